@@ -1,0 +1,55 @@
+"""The pipeline's exceptions, one base class mapped to exit codes by the command line.
+
+=====================  =========  ==============================================
+exception              exit code  meaning
+=====================  =========  ==============================================
+``InputError``         2          bad input or config: names the file, key or prim
+``NumericalError``     3          a numerical failure that could not be recovered
+``CheckFailed``        1          a comparison or check that failed
+=====================  =========  ==============================================
+"""
+
+from __future__ import annotations
+
+__all__ = ["SecondaryError", "InputError", "NumericalError", "CheckFailed"]
+
+
+class SecondaryError(Exception):
+    """Base class of every error the pipeline reports to a user."""
+
+    exit_code = 1
+
+
+class InputError(SecondaryError, ValueError):
+    """Bad input: a missing or malformed file, config key, prim or count.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what to do about it.
+    path : str or os.PathLike, optional
+        The file the problem is in; prefixed to the message.
+    key : str, optional
+        The config key or prim path the problem is at; prefixed after the path.
+    """
+
+    exit_code = 2
+
+    def __init__(self, message: str, path=None, key: str | None = None):
+        self.path = None if path is None else str(path)
+        self.key = key
+        self.message = message
+        where = ": ".join(s for s in (self.path, key) if s)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class NumericalError(SecondaryError, RuntimeError):
+    """A numerical failure (NaN, divergence, no convergence) that could not be recovered."""
+
+    exit_code = 3
+
+
+class CheckFailed(SecondaryError):
+    """A comparison or a check that ran and failed (exit code 1)."""
+
+    exit_code = 1
