@@ -1,0 +1,121 @@
+"""The complementarity constraint ``C u_c = 0`` and the KKT solve of a Newton step.
+
+``C = J^T M`` (or ``J^T M Phi`` with momentum leaking) has only 12 rows per handle but
+can be very badly conditioned: rows of very different sizes, and near-dependent rows
+where the leaking weight ``Phi`` fades to zero. The constraint is therefore replaced by
+an orthonormal basis ``Q`` of the row space of ``C`` (rows scaled to unit length, then a
+column-pivoted thin QR of the transpose): ``Q^T u_c = 0`` has the same solutions, and
+the Schur complement ``Q^T H^{-1} Q`` is conditioned by ``H`` alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+__all__ = ["OrthonormalConstraint", "KKTSolver", "relative_residual"]
+
+#: pivots of the row-normalised QR below this fraction of the largest are exact
+#: dependencies (a handle that moves too few vertices to use all 12 of its parameters)
+RANK_TOLERANCE = 1e-10
+
+
+def relative_residual(C, u: np.ndarray, C_norm: float) -> float:
+    """``|C u| / (|C| |u|)``, 0 where ``u`` is 0 (the report's ``constraint_residual``)."""
+    nu = float(np.linalg.norm(u))
+    if nu == 0.0:
+        return 0.0
+    return float(np.linalg.norm(C @ u) / (C_norm * nu))
+
+
+@dataclass(frozen=True, eq=False)
+class OrthonormalConstraint:
+    """An orthonormal basis of the row space of a constraint matrix.
+
+    Attributes
+    ----------
+    C : (k, N) array or sparse matrix
+        The constraint as given.
+    Q : (N, r) float
+        Orthonormal columns spanning the rows of ``C`` (``r <= k`` is its rank).
+    C_norm : float
+        Spectral norm of ``C`` (for relative residuals).
+    dropped : int
+        Rows found exactly dependent on the others (``k - r``), including zero rows.
+    """
+
+    C: object
+    Q: np.ndarray
+    C_norm: float
+    dropped: int
+
+    @classmethod
+    def from_matrix(cls, C) -> "OrthonormalConstraint":
+        Cd = C.toarray() if sp.issparse(C) else np.asarray(C, dtype=float)
+        k, N = Cd.shape
+        norms = np.linalg.norm(Cd, axis=1)
+        keep = norms > 0
+        Cs = Cd[keep] / norms[keep, None]
+        if len(Cs):
+            Qf, R, _ = sla.qr(Cs.T, mode="economic", pivoting=True)
+            d = np.abs(np.diag(R))
+            rank = int(np.sum(d > RANK_TOLERANCE * d[0]))
+            Q = np.ascontiguousarray(Qf[:, :rank])
+        else:
+            Q = np.zeros((N, 0))
+        C_norm = float(np.linalg.norm(Cd, 2)) if len(Cs) else 0.0
+        return cls(C=C, Q=Q, C_norm=C_norm, dropped=k - Q.shape[1])
+
+    @property
+    def n_rows(self) -> int:
+        return self.Q.shape[1]
+
+    def residual(self, u: np.ndarray) -> float:
+        """Relative residual ``|C u| / (|C| |u|)`` of the constraint as given."""
+        if self.C_norm == 0.0:
+            return 0.0
+        return relative_residual(self.C, u, self.C_norm)
+
+    def project(self, u: np.ndarray) -> np.ndarray:
+        """The closest (Euclidean) ``u'`` with ``C u' = 0``."""
+        return u - self.Q @ (self.Q.T @ u)
+
+
+class KKTSolver:
+    """Solves ``[H Q; Q^T 0] [d; lam] = [-g; -r]`` through the Schur complement.
+
+    ``H`` is factorised once per call of :meth:`factor` (sparse Cholesky); then
+    ``Y = H^{-1} Q`` and ``S = Q^T Y`` (r x r, dense Cholesky). :meth:`solve` costs one
+    sparse solve and two small dense ones, so a factorisation can serve many solves
+    (several right-hand sides, or a frozen Hessian over several iterations).
+    """
+
+    def __init__(self, constraint: OrthonormalConstraint, linear_solver):
+        self.constraint = constraint
+        self.linear_solver = linear_solver
+        self._S = None
+        self._Y = None
+
+    def factor(self, H) -> None:
+        """Factorise the SPD matrix ``H`` (raises ``NotPositiveDefinite``)."""
+        self.linear_solver.factor(H)
+        Q = self.constraint.Q
+        if Q.shape[1]:
+            self._Y = np.asarray(self.linear_solver.solve(Q))
+            S = Q.T @ self._Y
+            self._S = sla.cho_factor(0.5 * (S + S.T), lower=True)
+
+    def solve(self, g: np.ndarray, r: np.ndarray | None = None) -> np.ndarray:
+        """The step ``d`` minimising ``g.d + d.H.d/2`` subject to ``Q^T d = -r``."""
+        z = np.asarray(self.linear_solver.solve(g)).ravel()
+        Q = self.constraint.Q
+        if Q.shape[1] == 0:
+            return -z
+        rhs = -(Q.T @ z)
+        if r is not None:
+            rhs = rhs + r
+        lam = sla.cho_solve(self._S, rhs)
+        return -z - self._Y @ lam

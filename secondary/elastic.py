@@ -1,0 +1,118 @@
+"""Elastic potential of a tet mesh with a hyperelastic material (FEM, linear tets).
+
+``Psi(x) = sum_e vol_e * psi(F_e(x))`` with ``psi`` a material from
+:mod:`secondary.materials`; value, gradient and (projected) Hessian over all elements.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .assembly import SparseAssembler, tet_element_forces, tet_element_hessians
+from .tetmesh import TetMesh
+
+__all__ = ["ElasticEnergy"]
+
+
+class ElasticEnergy:
+    """Finite-element elastic energy on a tet mesh.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+        Rest shape (metres).
+    material : secondary.materials.Material
+        Energy density per unit rest volume, vectorised over elements.
+
+    Notes
+    -----
+    Positions ``x`` are dof vectors ``(3n,)`` (or ``(n, 3)``) of deformed positions,
+    ``x = X + u``. Energies are in joules when the material is in pascals.
+    """
+
+    def __init__(self, mesh: TetMesh, material):
+        self.mesh = mesh
+        self.material = material
+        self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
+        self._G = mesh.shape_gradients
+        self._vol = mesh.volumes
+
+    @property
+    def n_dofs(self) -> int:
+        return self.mesh.n_dofs
+
+    def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
+        """(t, 3, 3) deformation gradients at positions ``x``."""
+        return self.mesh.deformation_gradients(x)
+
+    def element_energies(self, x: np.ndarray) -> np.ndarray:
+        """(t,) energies ``vol_e * psi(F_e)`` in joules."""
+        return self._vol * self.material.energy(self.deformation_gradients(x))
+
+    def energy(self, x: np.ndarray) -> float:
+        """Total elastic energy (J)."""
+        return float(np.sum(self.element_energies(x)))
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """(3n,) gradient dPsi/dx (N)."""
+        P = self.material.gradient(self.deformation_gradients(x))
+        return self.assembler.vector(tet_element_forces(P, self._G, self._vol))
+
+    def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
+        """(t, 12, 12) element Hessians, per-element PSD when ``project``."""
+        H = self.material.hessian(self.deformation_gradients(x), project=project)
+        return tet_element_hessians(H, self._G, self._vol)
+
+    def hessian(self, x: np.ndarray, project: bool = True, diagonal=None) -> sp.csr_matrix:
+        """(3n, 3n) Hessian (N/m); ``diagonal`` (3n,) is added in place (a lumped mass)."""
+        return self.assembler.assemble(self.element_hessians(x, project), diagonal=diagonal)
+
+    def inverted(self, x: np.ndarray) -> np.ndarray:
+        """Indices of the elements with ``det F <= 0`` at positions ``x``."""
+        return np.flatnonzero(np.linalg.det(self.deformation_gradients(x)) <= 0)
+
+    def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:
+        """Largest ``alpha`` in (0, 1] keeping every non-inverted element non-inverted.
+
+        For each element with ``det F > 0`` finds the smallest positive root of
+        ``det(F + alpha dF) = eta * det F`` (a cubic in alpha) and returns the minimum
+        over elements, capped at 1. Elements already inverted are not constrained.
+        """
+        F = self.deformation_gradients(x)
+        dF = self.deformation_gradients(dx)
+        det0 = np.linalg.det(F)
+        ok = det0 > 0
+        if not np.any(ok):
+            return 1.0
+        F, dF, det0 = F[ok], dF[ok], det0[ok]
+        # det(F + a dF) = det0 + c1 a + c2 a^2 + c3 a^3
+        c3 = np.linalg.det(dF)
+        cof = lambda A: np.stack([np.cross(A[:, 1], A[:, 2]), np.cross(A[:, 2], A[:, 0]),
+                                  np.cross(A[:, 0], A[:, 1])], axis=1)
+        c1 = np.einsum("tij,tij->t", cof(F), dF)
+        c2 = np.einsum("tij,tij->t", cof(dF), F)
+        c0 = (1.0 - eta) * det0
+        alpha = _smallest_positive_cubic_root(c3, c2, c1, c0)
+        return float(min(1.0, np.min(alpha))) if len(alpha) else 1.0
+
+
+def _smallest_positive_cubic_root(a, b, c, d) -> np.ndarray:
+    """Per row, the smallest real root in (0, 1] of ``a x^3 + b x^2 + c x + d`` (else 1)."""
+    n = len(a)
+    out = np.ones(n)
+    # only elements whose det can reach the threshold within the step need roots
+    worst = d + np.minimum(0, c) + np.minimum(0, b) + np.minimum(0, a)
+    idx = np.flatnonzero(worst <= 0)
+    if len(idx) == 0:
+        return out
+    coeffs = np.stack([a[idx], b[idx], c[idx], d[idx]], axis=1)
+    scale = np.max(np.abs(coeffs), axis=1, keepdims=True)
+    coeffs = coeffs / scale
+    for k, (ca, cb, cc, cd) in zip(idx, coeffs):
+        r = np.roots([ca, cb, cc, cd]) if abs(ca) > 1e-14 else np.roots([cb, cc, cd])
+        r = r[np.abs(r.imag) < 1e-12].real
+        r = r[(r > 0) & (r <= 1)]
+        if len(r):
+            out[k] = r.min()
+    return out

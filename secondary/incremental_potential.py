@@ -1,0 +1,140 @@
+"""The implicit-Euler incremental potential of one time step, as a function of ``u_c``.
+
+With ``u = u_r + u_c`` the total displacement, the prediction
+``u_pred = u_n + h v_n`` (plus nothing else: gravity is a potential):
+
+    E(u_c) = 1/2 |u - u_pred|_M^2 + h^2 (Psi(X + u) - f_ext . u)
+             + h/2 |u_c - u_c,n|^2_(alpha M + beta K_0)
+
+The last term is Rayleigh damping of the secondary motion only (``alpha`` in 1/s on the
+mass, ``beta`` in s on the rest stiffness ``K_0``), so damping never resists the rig.
+Minimising ``E`` is one backward-Euler step. Differences ``E(u_c + a d) - E(u_c)`` are
+computed term by term (exactly for the quadratic terms, element by element for the
+elastic one) so that a line search can still see decreases near convergence, where
+the total energy has no digits left to show them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["IncrementalPotential"]
+
+
+class IncrementalPotential:
+    """Backward-Euler step energy of a body driven by a rig.
+
+    Parameters
+    ----------
+    elastic : ElasticEnergy (or any energy with the same methods)
+        ``element_energies``, ``gradient``, ``element_hessians``, ``assembler``.
+    X : (N,) float
+        Rest positions as a dof vector.
+    mass : (N, N) sparse matrix
+        Mass matrix (kg), lumped (diagonal) or consistent.
+    external_force : (N,) float, optional
+        Constant external force (N), e.g. gravity ``M g``.
+    mass_damping, stiffness_damping : float
+        Rayleigh coefficients ``alpha`` (1/s) and ``beta`` (s) of the secondary motion.
+    """
+
+    def __init__(self, elastic, X, mass, external_force=None, mass_damping=0.0,
+                 stiffness_damping=0.0):
+        self.elastic = elastic
+        self.X = np.asarray(X, dtype=float).ravel()
+        self.M = sp.csr_matrix(mass)
+        diag = self.M.diagonal()
+        self.lumped = (self.M - sp.diags(diag)).count_nonzero() == 0
+        self.m = diag
+        asm = elastic.assembler
+        self._mass_pos = None if self.lumped else asm.positions(self.M)
+        self.f_ext = None if external_force is None else np.asarray(external_force, float)
+        self.alpha = float(mass_damping)
+        self.beta = float(stiffness_damping)
+        self.K0 = None
+        self._K0_pos = None
+        if self.beta > 0:
+            self.K0 = elastic.hessian(self.X, project=True)
+            self._K0_pos = asm.positions(self.K0)
+        self.h = None
+
+    def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
+        """Fix the step's time step ``h`` (s), rig displacement, prediction and previous ``u_c``."""
+        self.h = float(h)
+        self.u_r = np.asarray(u_r, dtype=float)
+        self.u_pred = np.asarray(u_pred, dtype=float)
+        self.u_c_prev = np.asarray(u_c_prev, dtype=float)
+        self._E_elem = None
+
+    # the damping metric D = alpha M + beta K0, applied to a vector
+    def _D(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(v)
+        if self.alpha > 0:
+            out += self.alpha * (self.M @ v)
+        if self.beta > 0:
+            out += self.beta * (self.K0 @ v)
+        return out
+
+    @property
+    def damped(self) -> bool:
+        return self.alpha > 0 or self.beta > 0
+
+    def energy(self, u_c: np.ndarray) -> float:
+        """E(u_c) in J * s^2 / s^2 (an energy times h^2 where it is elastic)."""
+        h = self.h
+        w = self.u_r + u_c - self.u_pred
+        E = 0.5 * w @ (self.M @ w)
+        E += h * h * self.elastic.energy(self.X + self.u_r + u_c)
+        if self.f_ext is not None:
+            E -= h * h * (self.f_ext @ (self.u_r + u_c))
+        if self.damped:
+            dv = u_c - self.u_c_prev
+            E += 0.5 * h * (dv @ self._D(dv))
+        return float(E)
+
+    def gradient(self, u_c: np.ndarray) -> np.ndarray:
+        """(N,) dE/du_c."""
+        h = self.h
+        w = self.u_r + u_c - self.u_pred
+        g = self.M @ w + h * h * self.elastic.gradient(self.X + self.u_r + u_c)
+        if self.f_ext is not None:
+            g -= h * h * self.f_ext
+        if self.damped:
+            g += h * self._D(u_c - self.u_c_prev)
+        return g
+
+    def hessian(self, u_c: np.ndarray, project: bool = True) -> sp.csr_matrix:
+        """(N, N) d2E/du_c^2 with per-element PSD projection of the elastic part."""
+        h = self.h
+        Ke = self.elastic.element_hessians(self.X + self.u_r + u_c, project=project)
+        Ke *= h * h
+        diagonal, add = None, []
+        if self.lumped:
+            diagonal = self.m * (1.0 + h * self.alpha)
+        else:
+            add.append((self._mass_pos[0], self._mass_pos[1] * (1.0 + h * self.alpha)))
+        if self.beta > 0:
+            add.append((self._K0_pos[0], self._K0_pos[1] * (h * self.beta)))
+        return self.elastic.assembler.assemble(Ke, diagonal=diagonal, add=add)
+
+    def difference(self, u_c: np.ndarray, d: np.ndarray, a: float) -> float:
+        """``E(u_c + a d) - E(u_c)``, accurate to round-off of the *difference*."""
+        h = self.h
+        w = self.u_r + u_c - self.u_pred
+        Md = self.M @ d
+        dE = a * (d @ (self.M @ w)) + 0.5 * a * a * (d @ Md)
+        if self._E_elem is None or self._E_elem[0] is not u_c:
+            self._E_elem = (u_c, self.elastic.element_energies(self.X + self.u_r + u_c))
+        E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
+        dE += h * h * float(np.sum(E1 - self._E_elem[1]))
+        if self.f_ext is not None:
+            dE -= h * h * a * (self.f_ext @ d)
+        if self.damped:
+            dv = u_c - self.u_c_prev
+            dE += h * (a * (d @ self._D(dv)) + 0.5 * a * a * (d @ self._D(d)))
+        return float(dE)
+
+    def max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
+        """Largest step in (0, 1] that inverts no element (for inversion-aware models)."""
+        return self.elastic.max_feasible_step(self.X + self.u_r + u_c, d)

@@ -1,0 +1,120 @@
+"""Sparse symmetric positive-definite solvers behind one small interface.
+
+``make_spd_solver(name)`` returns a factoriser whose ``factor(A)`` reuses the symbolic
+analysis (fill-reducing ordering) of the first matrix for every later matrix with the
+same pattern, and whose ``solve(b)`` takes a vector or a block of right-hand sides.
+
+Backends, best first:
+
+``cholmod``
+    SuiteSparse CHOLMOD through scikit-sparse (``pip install "secondary[cholmod]"``,
+    which needs ``libsuitesparse-dev``). Supernodal Cholesky, 10x to 50x faster than
+    SuperLU on FEM systems.
+``superlu``
+    scipy's SuperLU in symmetric mode with a minimum-degree ordering on ``A + A^T``.
+    Always available; the fallback.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+__all__ = ["make_spd_solver", "available_backends", "NotPositiveDefinite"]
+
+log = logging.getLogger(__name__)
+
+
+class NotPositiveDefinite(ArithmeticError):
+    """The matrix given to ``factor`` is not (numerically) positive definite."""
+
+
+def _cholmod():
+    try:
+        from sksparse import cholmod
+    except ImportError:
+        return None
+    return cholmod
+
+
+class CholmodSolver:
+    """CHOLMOD supernodal Cholesky; the symbolic analysis is done once per pattern."""
+
+    name = "cholmod"
+
+    def __init__(self):
+        self._cholmod = _cholmod()
+        if self._cholmod is None:
+            raise ImportError("scikit-sparse is not installed: pip install 'secondary[cholmod]'")
+        self._factor = None
+        self._pattern = None
+
+    def factor(self, A: sp.spmatrix) -> None:
+        A = sp.csc_matrix(A)
+        pattern = (A.shape, A.nnz)
+        try:
+            if self._factor is None or pattern != self._pattern:
+                self._factor = self._cholmod.analyze(A, mode="supernodal")
+                self._pattern = pattern
+            self._factor.cholesky_inplace(A)
+        except self._cholmod.CholmodNotPositiveDefiniteError as err:
+            raise NotPositiveDefinite(str(err)) from err
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self._factor(b)
+
+
+class SuperLUSolver:
+    """scipy SuperLU in symmetric mode (no pivoting across the diagonal)."""
+
+    name = "superlu"
+
+    def __init__(self):
+        self._lu = None
+
+    def factor(self, A: sp.spmatrix) -> None:
+        A = sp.csc_matrix(A)
+        try:
+            self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                 options={"SymmetricMode": True})
+        except RuntimeError as err:  # "Factor is exactly singular"
+            raise NotPositiveDefinite(str(err)) from err
+        d = self._lu.U.diagonal()
+        if not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise NotPositiveDefinite("SuperLU found a non-positive pivot")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self._lu.solve(np.asarray(b, dtype=np.float64))
+
+
+_BACKENDS = {"cholmod": CholmodSolver, "superlu": SuperLUSolver}
+
+
+def available_backends() -> list[str]:
+    """Names of the backends that work on this machine, best first."""
+    names = []
+    if _cholmod() is not None:
+        names.append("cholmod")
+    names.append("superlu")
+    return names
+
+
+def make_spd_solver(name: str = "auto"):
+    """A new factoriser: ``"auto"`` picks the best available backend.
+
+    Raises
+    ------
+    ValueError
+        For an unknown backend name.
+    ImportError
+        When the named backend is not installed.
+    """
+    if name == "auto":
+        name = available_backends()[0]
+    if name not in _BACKENDS:
+        raise ValueError(f"unknown linear solver {name!r}: choose from auto, "
+                         + ", ".join(_BACKENDS))
+    return _BACKENDS[name]()

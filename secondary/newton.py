@@ -1,0 +1,150 @@
+"""Newton's method on a linearly constrained energy, with backtracking line search.
+
+Each iteration: gradient ``g`` and projected (PSD) Hessian ``H``; the constrained
+Newton step ``d`` from the KKT system (``Q^T d = -Q^T x``, so the iterate also returns
+onto the constraint if it was off); a backtracking line search on the exact energy
+difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when
+
+    max_i |d_i| <= tolerance * length_scale
+
+(the Newton step, which estimates the distance to the minimiser, is below a fraction
+of the body's size: scale-free and unit-free), or at the iteration cap. Every accepted
+step lowers the energy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .linsolve import NotPositiveDefinite
+
+__all__ = ["NewtonSettings", "NewtonResult", "newton"]
+
+
+@dataclass(frozen=True)
+class NewtonSettings:
+    """Parameters of :func:`newton`.
+
+    Attributes
+    ----------
+    tolerance : float
+        Converged when the largest Newton-step entry is below ``tolerance`` times the
+        length scale (the body's bounding-box diagonal).
+    max_iterations : int
+        Iteration cap per solve.
+    armijo : float
+        Sufficient-decrease constant ``c`` of the line search.
+    min_step : float
+        The line search gives up below this step length.
+    inversion_aware : bool
+        Limit the first trial step so that no element inverts (for energies such as
+        stable neo-Hookean whose Newton steps can fold elements over).
+    """
+
+    tolerance: float = 1e-6
+    max_iterations: int = 50
+    armijo: float = 1e-4
+    min_step: float = 1e-10
+    inversion_aware: bool = False
+
+    def __post_init__(self):
+        if not self.tolerance > 0:
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+        if self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be at least 1, got {self.max_iterations}")
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of one Newton solve.
+
+    Attributes
+    ----------
+    x : (N,) float
+        The last iterate.
+    iterations : int
+        Newton iterations taken (Hessian factorisations).
+    converged : bool
+    reason : str
+        ``"converged"``, ``"max_iterations"``, ``"line_search"``, ``"not_finite"`` or
+        ``"not_positive_definite"``.
+    decreases : list of float
+        Energy change of every accepted step (each <= 0).
+    step_norms : list of float
+        ``max |d|`` of every iteration, in units of the length scale.
+    """
+
+    x: np.ndarray
+    iterations: int
+    converged: bool
+    reason: str
+    decreases: list = field(default_factory=list)
+    step_norms: list = field(default_factory=list)
+
+
+def newton(problem, x0: np.ndarray, kkt, length_scale: float,
+           settings: NewtonSettings = NewtonSettings()) -> NewtonResult:
+    """Minimise ``problem`` from ``x0`` subject to the constraint held by ``kkt``.
+
+    Parameters
+    ----------
+    problem : IncrementalPotential-like
+        ``gradient(x)``, ``hessian(x)``, ``difference(x, d, a)`` and ``max_step(x, d)``.
+    x0 : (N,) float
+        Starting point.
+    kkt : KKTSolver
+        Factorises ``H`` and solves the constrained step.
+    length_scale : float
+        The body's size, for the scale-free convergence test.
+    """
+    x = np.array(x0, dtype=float)
+    Q = kkt.constraint.Q
+    result = NewtonResult(x=x, iterations=0, converged=False, reason="max_iterations")
+    tol = settings.tolerance * length_scale
+    for it in range(settings.max_iterations):
+        g = problem.gradient(x)
+        if not np.all(np.isfinite(g)):
+            result.reason = "not_finite"
+            break
+        H = problem.hessian(x)
+        try:
+            kkt.factor(H)
+        except NotPositiveDefinite:
+            result.reason = "not_positive_definite"
+            break
+        result.iterations = it + 1
+        r = Q.T @ x if Q.shape[1] else None
+        d = kkt.solve(g, r)
+        if not np.all(np.isfinite(d)):
+            result.reason = "not_finite"
+            break
+        step = float(np.max(np.abs(d))) if len(d) else 0.0
+        result.step_norms.append(step / length_scale)
+        slope = float(g @ d)
+        a = 1.0
+        if settings.inversion_aware:
+            a = min(1.0, problem.max_step(x, d))
+        accepted = False
+        if step <= tol:  # converged: take the full step only if it does not go uphill
+            dE = problem.difference(x, d, a)
+            accepted = bool(np.isfinite(dE) and dE <= 0.0)
+        while not accepted and step > tol and a >= settings.min_step:
+            dE = problem.difference(x, d, a)
+            if np.isfinite(dE) and dE <= settings.armijo * a * min(slope, 0.0):
+                accepted = True
+                break
+            a *= 0.5
+        if accepted:
+            x = x + a * d
+            result.decreases.append(dE)
+        if step <= tol:
+            result.converged = True
+            result.reason = "converged"
+            break
+        if not accepted:
+            result.reason = "line_search"
+            break
+    result.x = x
+    return result

@@ -1,0 +1,299 @@
+"""``Solver``: complementary dynamics of one body, stepped one frame at a time.
+
+Each frame, given the rig displacement ``u_r`` of the sim vertices (and the rig
+Jacobian ``J`` fixed at construction),
+
+    u_c = argmin E(u_r + u_c)   subject to   C u_c = 0,   C = J^T M  (or J^T M Phi)
+
+where ``E`` is the backward-Euler incremental potential. Everything that is constant
+over a shot (mass matrix, rest shapes, the orthonormalised constraint, the sparsity
+pattern and symbolic factorisation) is built once here; ``step`` is the cheap part.
+
+Numerical trouble is handled, not written out: a frame whose Newton solves fail (no
+convergence, NaN, a line search that cannot descend, a secondary displacement larger
+than the body) is re-run from the same state with twice the substeps, up to
+``max_substeps``; a frame that still ends unconverged but finite is kept with a
+warning, one that is not finite or blows up raises :class:`SimulationError`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from .constraint import KKTSolver, OrthonormalConstraint
+from .elastic import ElasticEnergy
+from .incremental_potential import IncrementalPotential
+from .leaking import leaking_weights
+from .linsolve import make_spd_solver
+from .mass import consistent_mass, lumped_mass
+from .newton import NewtonSettings, newton
+from .tetmesh import TetMesh
+
+__all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
+
+
+class SimulationError(RuntimeError):
+    """A frame could not be simulated (NaN or blow-up even with the most substeps)."""
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """How a body is simulated.
+
+    Attributes
+    ----------
+    time_step : float
+        Seconds per frame (1 / frames per second).
+    substeps : int
+        Backward-Euler steps per frame (the rig is interpolated linearly in between).
+    max_substeps : int
+        Substeps are doubled up to this many for a frame that fails.
+    newton : NewtonSettings
+    linear_solver : str
+        ``"auto"``, ``"cholmod"`` or ``"superlu"``.
+    density : float
+        kg/m^3.
+    mass : str
+        ``"lumped"`` (default) or ``"consistent"``.
+    momentum_leaking : bool
+        Weight the constraint by the Poisson leaking weights (0 on the surface).
+    gravity : (3,) float or None
+        Acceleration in m/s^2; None (the default) for no gravity.
+    mass_damping, stiffness_damping : float
+        Rayleigh damping of the secondary motion: ``alpha`` (1/s), ``beta`` (s).
+    max_displacement : float
+        A secondary displacement above this fraction of the body's size is a blow-up.
+    """
+
+    time_step: float
+    substeps: int = 1
+    max_substeps: int = 16
+    newton: NewtonSettings = NewtonSettings()
+    linear_solver: str = "auto"
+    density: float = 1000.0
+    mass: str = "lumped"
+    momentum_leaking: bool = False
+    gravity: tuple | None = None
+    mass_damping: float = 0.0
+    stiffness_damping: float = 0.0
+    max_displacement: float = 1.0
+
+    def __post_init__(self):
+        if not self.time_step > 0:
+            raise ValueError(f"time_step must be positive, got {self.time_step}")
+        if self.substeps < 1 or self.max_substeps < self.substeps:
+            raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
+                             f"{self.max_substeps}")
+        if self.mass not in ("lumped", "consistent"):
+            raise ValueError(f"mass must be 'lumped' or 'consistent', got {self.mass!r}")
+        if self.mass_damping < 0 or self.stiffness_damping < 0:
+            raise ValueError("damping coefficients must be nonnegative")
+        if not np.all(np.asarray(self.density) > 0):
+            raise ValueError("density must be positive")
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}
+        d["newton"] = dict(vars(self.newton))
+        if self.gravity is not None:
+            d["gravity"] = [float(g) for g in self.gravity]
+        if np.ndim(self.density):
+            d["density"] = "per-element"
+        return d
+
+
+@dataclass
+class StepResult:
+    """What one frame did.
+
+    Attributes
+    ----------
+    u_c : (N,) float
+        Secondary displacement of the sim vertices at the end of the frame (m).
+    iterations : int
+        Newton iterations, summed over substeps (and over retried attempts).
+    converged : bool
+    substeps : int
+        Substeps the accepted attempt used.
+    constraint_residual : float
+        ``|C u_c| / (|C| |u_c|)``, 0 where ``u_c`` is 0.
+    secondary_displacement : float
+        ``max_i |u_c,i|`` over the body's bounding-box diagonal.
+    inverted : int
+        Elements with ``det F <= 0`` at the end of the frame.
+    max_energy_change : float
+        The largest energy change of an accepted Newton step (<= 0).
+    seconds : float
+        Wall time of the frame.
+    warnings : list of str
+    """
+
+    u_c: np.ndarray
+    iterations: int
+    converged: bool
+    substeps: int
+    constraint_residual: float
+    secondary_displacement: float
+    inverted: int
+    max_energy_change: float
+    seconds: float
+    warnings: list = field(default_factory=list)
+
+
+class Solver:
+    """Complementary dynamics of a tet mesh driven by a rig.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+        The sim mesh at rest (metres).
+    material : secondary.materials.Material
+    J : (3n, p) array or sparse matrix
+        Rig Jacobian ``du_r/dp`` on the sim vertices (constant over the shot).
+    settings : SolverSettings
+    """
+
+    def __init__(self, mesh: TetMesh, material, J, settings: SolverSettings):
+        self.mesh = mesh
+        self.material = material
+        self.settings = settings
+        self.elastic = ElasticEnergy(mesh, material)
+        make_mass = lumped_mass if settings.mass == "lumped" else consistent_mass
+        self.M = make_mass(mesh, settings.density)
+        J = sp.csr_matrix(J) if sp.issparse(J) else np.asarray(J, dtype=float)
+        if J.shape[0] != mesh.n_dofs:
+            raise ValueError(f"rig Jacobian has {J.shape[0]} rows, the sim mesh has "
+                             f"{mesh.n_dofs} dofs (3 per vertex)")
+        self.J = J
+        MJ = self.M @ J
+        if settings.momentum_leaking:
+            self.leaking = leaking_weights(mesh)
+            MJ = sp.diags(np.repeat(self.leaking, 3)) @ MJ
+        else:
+            self.leaking = None
+        C = MJ.T
+        self.constraint = OrthonormalConstraint.from_matrix(C)
+        self.linear_solver = make_spd_solver(settings.linear_solver)
+        self.kkt = KKTSolver(self.constraint, self.linear_solver)
+        f_ext = None
+        if settings.gravity is not None:
+            g = np.asarray(settings.gravity, dtype=float).reshape(3)
+            f_ext = self.M @ np.tile(g, mesh.n_vertices)
+        self.potential = IncrementalPotential(
+            self.elastic, mesh.X.ravel(), self.M, external_force=f_ext,
+            mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping)
+        self.size = mesh.diameter
+        self.reset()
+
+    @property
+    def backend(self) -> str:
+        """Name of the sparse linear solver in use."""
+        return self.linear_solver.name
+
+    def reset(self, u_r0: np.ndarray | None = None) -> None:
+        """Start at rest: the body follows the rig pose ``u_r0`` with zero velocity."""
+        N = self.mesh.n_dofs
+        u_r0 = np.zeros(N) if u_r0 is None else self._check(u_r0)
+        self.u = u_r0.copy()
+        self.v = np.zeros(N)
+        self.u_c = np.zeros(N)
+        self.u_r = u_r0.copy()
+
+    def _check(self, u_r) -> np.ndarray:
+        u_r = np.asarray(u_r, dtype=float).ravel()
+        if u_r.shape != (self.mesh.n_dofs,):
+            raise ValueError(f"rig displacement has {u_r.size} values, expected "
+                             f"{self.mesh.n_dofs}")
+        if not np.all(np.isfinite(u_r)):
+            raise ValueError("rig displacement contains NaN or infinite values")
+        return u_r
+
+    def _state(self):
+        return (self.u.copy(), self.v.copy(), self.u_c.copy(), self.u_r.copy())
+
+    def _restore(self, state):
+        self.u, self.v, self.u_c, self.u_r = (a.copy() for a in state)
+
+    def _advance(self, u_r: np.ndarray, substeps: int):
+        """Advance one frame in ``substeps`` steps; returns (iterations, failure, max dE)."""
+        h = self.settings.time_step / substeps
+        u_r0 = self.u_r
+        iterations, max_dE = 0, -np.inf
+        failure = None
+        for s in range(1, substeps + 1):
+            ur = u_r0 + (s / substeps) * (u_r - u_r0)
+            u_pred = self.u + h * self.v
+            self.potential.begin_step(h, ur, u_pred, self.u_c)
+            res = newton(self.potential, self.u_c, self.kkt, self.size, self.settings.newton)
+            iterations += res.iterations
+            if res.decreases:
+                max_dE = max(max_dE, max(res.decreases))
+            u_c = res.x
+            if not np.all(np.isfinite(u_c)):
+                return iterations, "not_finite", max_dE
+            disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size
+            if disp > self.settings.max_displacement:
+                return iterations, "blow_up", max_dE
+            if not res.converged and failure is None:
+                failure = res.reason
+            u_new = ur + u_c
+            self.v = (u_new - self.u) / h
+            self.u = u_new
+            self.u_c = u_c
+        self.u_r = u_r.copy()
+        return iterations, failure, max_dE
+
+    def step(self, u_r: np.ndarray) -> StepResult:
+        """Simulate one frame to the rig displacement ``u_r`` (N,) and return its result.
+
+        Raises
+        ------
+        SimulationError
+            When the frame is not finite or blows up even at ``max_substeps``.
+        """
+        t0 = time.perf_counter()
+        u_r = self._check(u_r)
+        start = self._state()
+        substeps = self.settings.substeps
+        warnings, total_iterations = [], 0
+        while True:
+            iterations, failure, max_dE = self._advance(u_r, substeps)
+            total_iterations += iterations
+            if failure is None:
+                break
+            if 2 * substeps <= self.settings.max_substeps:
+                self._restore(start)
+                warnings.append(f"{_describe(failure)} with {substeps} substep(s): "
+                                f"retried with {2 * substeps}")
+                substeps *= 2
+                continue
+            if failure in ("not_finite", "blow_up"):
+                self._restore(start)
+                raise SimulationError(f"{_describe(failure)} even with {substeps} substeps")
+            warnings.append(f"{_describe(failure)} with {substeps} substeps (the most "
+                            "allowed): kept the last iterate")
+            break
+        u_c = self.u_c.copy()
+        inverted = len(self.elastic.inverted(self.mesh.X.ravel() + self.u))
+        if inverted:
+            warnings.append(f"{inverted} inverted element(s) at the end of the frame")
+        disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size)
+        return StepResult(
+            u_c=u_c, iterations=total_iterations, converged=failure is None,
+            substeps=substeps, constraint_residual=self.constraint.residual(u_c),
+            secondary_displacement=disp, inverted=inverted,
+            max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
+            seconds=time.perf_counter() - t0, warnings=warnings)
+
+
+def _describe(reason: str) -> str:
+    return {
+        "max_iterations": "Newton did not converge within the iteration cap",
+        "line_search": "the line search could not lower the energy",
+        "not_positive_definite": "the Hessian was not positive definite",
+        "not_finite": "the solve produced NaN or infinite values",
+        "blow_up": "the secondary motion grew larger than the body",
+    }.get(reason, reason)
