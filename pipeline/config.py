@@ -1,0 +1,413 @@
+"""Shot and batch configs: YAML (``yaml.safe_load`` only) into frozen, validated dataclasses.
+
+A shot config (public keys in ``DESIGN.md``)::
+
+    input: ../caches/sh020_anim.usd        # a USD cache, or a reference scene's .json
+    output: out/sh020_secondary.usdc
+    frames: [1, 48]                        # optional: default the stage's range
+    characters:                            # optional: default every skinned mesh
+      - prim: /Root/Body
+        material: {model: arap, youngs_modulus: 1.0e5, poisson_ratio: 0.4, density: 1000}
+        subspace: {modes: 16, clusters: 100}   # optional: absent means full space
+
+Relative paths resolve against the YAML file. Unknown keys are errors that name the file
+and the key and suggest the nearest valid one. Defaults model only what a scene needs:
+no gravity, no damping, one substep, the full space.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import yaml
+
+from .errors import InputError
+
+__all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
+           "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
+           "MODELS", "DEFAULT_MATERIAL"]
+
+MODELS = ("linear", "arap", "corotated", "neohookean")
+
+
+def _nearest(key: str, valid) -> str:
+    close = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else (
+        " (valid keys: " + ", ".join(sorted(valid)) + ")")
+
+
+class _Reader:
+    """Reads one mapping of a config, naming the file and the key path in every error."""
+
+    def __init__(self, data, path, where: str):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise InputError(f"expected a mapping, got {type(data).__name__}", path, where or None)
+        self.data, self.path, self.where = data, path, where
+
+    def key(self, name: str) -> str:
+        return f"{self.where}.{name}" if self.where else name
+
+    def check_keys(self, valid) -> None:
+        for k in self.data:
+            if k not in valid:
+                raise InputError(f"unknown key{_nearest(str(k), valid)}", self.path, self.key(str(k)))
+
+    def error(self, name, message):
+        return InputError(message, self.path, self.key(name))
+
+    def get(self, name, default=None):
+        return self.data.get(name, default)
+
+    def number(self, name, default=None, positive=False, nonnegative=False, lo=None, hi=None):
+        v = self.data.get(name, default)
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.error(name, f"expected a number, got {v!r}")
+        v = float(v)
+        if v != v or v in (float("inf"), float("-inf")):
+            raise self.error(name, f"expected a finite number, got {v}")
+        if positive and not v > 0:
+            raise self.error(name, f"must be positive, got {v}")
+        if nonnegative and v < 0:
+            raise self.error(name, f"must be nonnegative, got {v}")
+        if lo is not None and not v > lo or hi is not None and not v < hi:
+            raise self.error(name, f"must lie strictly between {lo} and {hi}, got {v}")
+        return v
+
+    def integer(self, name, default=None, minimum=None):
+        v = self.data.get(name, default)
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(name, f"expected a whole number, got {v!r}")
+        if minimum is not None and v < minimum:
+            raise self.error(name, f"must be at least {minimum}, got {v}")
+        return v
+
+    def boolean(self, name, default):
+        v = self.data.get(name, default)
+        if not isinstance(v, bool):
+            raise self.error(name, f"expected true or false, got {v!r}")
+        return v
+
+    def string(self, name, default=None, choices=None):
+        v = self.data.get(name, default)
+        if v is None:
+            return None
+        if not isinstance(v, str):
+            raise self.error(name, f"expected a string, got {v!r}")
+        if choices is not None and v not in choices:
+            raise self.error(name, f"must be one of {', '.join(choices)}, got {v!r}"
+                             + _nearest(v, choices).replace("valid keys", "choices"))
+        return v
+
+    def vector3(self, name, default=None):
+        v = self.data.get(name, default)
+        if v is None:
+            return None
+        if (not isinstance(v, (list, tuple)) or len(v) != 3
+                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
+            raise self.error(name, f"expected three numbers [x, y, z], got {v!r}")
+        return tuple(float(c) for c in v)
+
+    def path_value(self, name, required=False):
+        v = self.data.get(name)
+        if v is None:
+            if required:
+                raise InputError(f"missing required key '{name}'", self.path, self.key(name) if self.where else None)
+            return None
+        if not isinstance(v, str) or not v:
+            raise self.error(name, f"expected a file path, got {v!r}")
+        p = Path(v).expanduser()
+        if not p.is_absolute() and self.path is not None:
+            p = Path(self.path).resolve().parent / p
+        return p
+
+    def sub(self, name):
+        return _Reader(self.data.get(name), self.path, self.key(name))
+
+
+@dataclass(frozen=True)
+class MaterialConfig:
+    """Elastic material: ``model`` one of linear, arap, corotated, neohookean.
+
+    ``youngs_modulus`` in Pa, ``poisson_ratio`` in (-1, 0.5), ``density`` in kg/m^3,
+    ``stiffness_primvar``: a per-vertex primvar on the mesh scaling the modulus.
+    A field left ``None`` takes the input's own value (a reference scene's JSON) or the
+    default (:data:`DEFAULT_MATERIAL`) through :meth:`over`.
+    """
+
+    model: str | None = None
+    youngs_modulus: float | None = None
+    poisson_ratio: float | None = None
+    density: float | None = None
+    stiffness_primvar: str | None = None
+
+    KEYS = ("model", "youngs_modulus", "poisson_ratio", "density", "stiffness_primvar")
+
+    @classmethod
+    def read(cls, r: _Reader, base: "MaterialConfig") -> "MaterialConfig":
+        r.check_keys(cls.KEYS)
+        return cls(
+            model=r.string("model", base.model, MODELS),
+            youngs_modulus=r.number("youngs_modulus", base.youngs_modulus, positive=True),
+            poisson_ratio=r.number("poisson_ratio", base.poisson_ratio, lo=-1.0, hi=0.5),
+            density=r.number("density", base.density, positive=True),
+            stiffness_primvar=r.string("stiffness_primvar", base.stiffness_primvar))
+
+    def over(self, base: "MaterialConfig") -> "MaterialConfig":
+        """These settings where given, ``base``'s elsewhere."""
+        return MaterialConfig(**{f.name: getattr(self, f.name) if getattr(self, f.name)
+                                 is not None else getattr(base, f.name) for f in fields(self)})
+
+
+#: what a character is made of when neither the config nor the input says: a soft,
+#: cheap and stable flesh
+DEFAULT_MATERIAL = MaterialConfig(model="arap", youngs_modulus=1.0e5, poisson_ratio=0.4,
+                                  density=1000.0)
+
+
+@dataclass(frozen=True)
+class SimMeshConfig:
+    """The sim mesh: ``voxel`` (a lattice ``resolution`` cells along the longest axis),
+    ``file`` (a ``.mesh``/``.msh`` at ``path``), ``prim`` (a UsdGeom.TetMesh ``prim``),
+    or ``tetrahedralize`` (needs an optional package)."""
+
+    type: str = "voxel"
+    resolution: int = 12
+    path: Path | None = None
+    prim: str | None = None
+
+    KEYS = ("type", "resolution", "path", "prim")
+    TYPES = ("voxel", "file", "prim", "tetrahedralize")
+
+    @classmethod
+    def read(cls, r: _Reader, base: "SimMeshConfig") -> "SimMeshConfig":
+        r.check_keys(cls.KEYS)
+        c = cls(type=r.string("type", base.type, cls.TYPES),
+                resolution=r.integer("resolution", base.resolution, minimum=1),
+                path=r.path_value("path") or base.path, prim=r.string("prim", base.prim))
+        if c.type == "file" and c.path is None:
+            raise r.error("path", "sim_mesh of type 'file' needs a 'path' to a .mesh or .msh")
+        if c.type == "prim" and c.prim is None:
+            raise r.error("prim", "sim_mesh of type 'prim' needs the 'prim' path of a TetMesh")
+        return c
+
+
+@dataclass(frozen=True)
+class SubspaceConfig:
+    """Modal reduction (Fast Complementary Dynamics): ``modes`` and cubature ``clusters``."""
+
+    modes: int = 16
+    clusters: int = 100
+
+    KEYS = ("modes", "clusters")
+
+    @classmethod
+    def read(cls, r: _Reader) -> "SubspaceConfig":
+        r.check_keys(cls.KEYS)
+        return cls(modes=r.integer("modes", 16, minimum=1),
+                   clusters=r.integer("clusters", 100, minimum=1))
+
+
+@dataclass(frozen=True)
+class HandleConfig:
+    """A handle of a point-cache rig: a ``position`` with a ``radius`` (stage units)
+    selecting the sim vertices it owns, or explicit sim ``vertices``."""
+
+    position: tuple | None = None
+    radius: float | None = None
+    vertices: tuple | None = None
+
+    KEYS = ("position", "radius", "vertices")
+
+    @classmethod
+    def read(cls, r: _Reader) -> "HandleConfig":
+        r.check_keys(cls.KEYS)
+        verts = r.get("vertices")
+        if verts is not None and (not isinstance(verts, list) or not verts
+                                  or not all(isinstance(v, int) and v >= 0 for v in verts)):
+            raise r.error("vertices", "expected a list of vertex indices")
+        c = cls(position=r.vector3("position"), radius=r.number("radius", positive=True),
+                vertices=tuple(verts) if verts else None)
+        if c.position is None and c.vertices is None:
+            raise InputError("a handle needs a 'position' (with an optional 'radius') or "
+                             "'vertices'", r.path, r.where)
+        return c
+
+
+@dataclass(frozen=True)
+class CharacterConfig:
+    """One simulated mesh and how it is simulated."""
+
+    prim: str | None = None
+    enabled: bool = True
+    material: MaterialConfig = MaterialConfig()
+    rig: str | None = None           # "skel" or "handles"; None: skel if bound, else handles
+    handles: tuple = ()
+    sim_mesh: SimMeshConfig = SimMeshConfig()
+    damping: tuple = (0.0, 0.0)      # (mass 1/s, stiffness s)
+    gravity: tuple | None = None     # m/s^2 in world axes; None: off
+    substeps: int = 1
+    max_substeps: int = 16
+    momentum_leaking: bool | None = None   # None: the input's convention
+    subspace: SubspaceConfig | None = None
+
+    KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
+            "substeps", "max_substeps", "momentum_leaking", "subspace")
+
+    @classmethod
+    def read(cls, r: _Reader, base: "CharacterConfig") -> "CharacterConfig":
+        r.check_keys(cls.KEYS)
+        damping = base.damping
+        if "damping" in r.data:
+            d = r.get("damping")
+            if isinstance(d, (int, float)) and not isinstance(d, bool):
+                damping = (r.number("damping", nonnegative=True), 0.0)
+            else:
+                dr = r.sub("damping")
+                dr.check_keys(("mass", "stiffness"))
+                damping = (dr.number("mass", 0.0, nonnegative=True),
+                           dr.number("stiffness", 0.0, nonnegative=True))
+        gravity = base.gravity
+        if "gravity" in r.data:
+            g = r.get("gravity")
+            if g is False or g is None:
+                gravity = None
+            elif g is True:
+                gravity = "down"
+            else:
+                gravity = r.vector3("gravity")
+        handles = base.handles
+        if "handles" in r.data:
+            hs = r.get("handles")
+            if not isinstance(hs, list) or not hs:
+                raise r.error("handles", "expected a list of handles")
+            handles = tuple(HandleConfig.read(_Reader(h, r.path, f"{r.key('handles')}[{i}]"))
+                            for i, h in enumerate(hs))
+        substeps = r.integer("substeps", base.substeps, minimum=1)
+        max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps)
+        leaking = r.get("momentum_leaking", base.momentum_leaking)
+        if leaking is not None and not isinstance(leaking, bool):
+            raise r.error("momentum_leaking", f"expected true or false, got {leaking!r}")
+        return cls(
+            prim=r.string("prim", base.prim),
+            enabled=r.boolean("enabled", base.enabled),
+            material=MaterialConfig.read(r.sub("material"), base.material),
+            rig=r.string("rig", base.rig, ("skel", "handles")),
+            handles=handles,
+            sim_mesh=SimMeshConfig.read(r.sub("sim_mesh"), base.sim_mesh)
+            if "sim_mesh" in r.data else base.sim_mesh,
+            damping=damping, gravity=gravity, substeps=substeps, max_substeps=max_sub,
+            momentum_leaking=leaking,
+            subspace=SubspaceConfig.read(r.sub("subspace")) if r.get("subspace") is not None
+            else base.subspace)
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Newton and linear-solver settings shared by every character of a shot."""
+
+    tolerance: float = 1e-6
+    max_iterations: int = 50
+    linear_solver: str = "auto"
+
+    KEYS = ("tolerance", "max_iterations", "linear_solver")
+
+    @classmethod
+    def read(cls, r: _Reader) -> "SolverConfig":
+        r.check_keys(cls.KEYS)
+        return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
+                   max_iterations=r.integer("max_iterations", 50, minimum=1),
+                   linear_solver=r.string("linear_solver", "auto",
+                                          ("auto", "cholmod", "superlu")))
+
+
+@dataclass(frozen=True)
+class ShotConfig:
+    """A validated shot. ``characters`` empty means every skinned mesh, each with
+    ``defaults``."""
+
+    path: Path | None
+    input: Path
+    output: Path
+    frames: tuple | None = None
+    characters: tuple = ()
+    defaults: CharacterConfig = CharacterConfig()
+    solver: SolverConfig = SolverConfig()
+    flatten: bool = False
+    name: str = ""
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    KEYS = ("name", "input", "output", "frames", "characters", "defaults", "solver", "flatten")
+
+    @property
+    def is_reference_scene(self) -> bool:
+        return self.input.suffix.lower() == ".json"
+
+    def digest(self) -> str:
+        """sha256 of the config's data (recorded in outputs)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str)
+                              .encode()).hexdigest()
+
+    def with_overrides(self, frames=None, output=None) -> "ShotConfig":
+        return replace(self, frames=frames if frames is not None else self.frames,
+                       output=Path(output) if output is not None else self.output)
+
+
+def shot_from_dict(data, path=None) -> ShotConfig:
+    """Validate a shot config already loaded as data (``path`` for messages and paths)."""
+    r = _Reader(data, path, "")
+    r.check_keys(ShotConfig.KEYS)
+    inp = r.path_value("input", required=True)
+    out = r.path_value("output", required=True)
+    frames = r.get("frames")
+    if frames is not None:
+        if (not isinstance(frames, list) or len(frames) != 2
+                or not all(isinstance(f, (int, float)) and not isinstance(f, bool) for f in frames)
+                or frames[0] > frames[1]):
+            raise r.error("frames", f"expected [first, last] with first <= last, got {frames!r}")
+        frames = (float(frames[0]), float(frames[1]))
+    defaults = CharacterConfig()
+    if r.get("defaults") is not None:
+        defaults = CharacterConfig.read(r.sub("defaults"), defaults)
+    chars = []
+    cs = r.get("characters")
+    if cs is not None:
+        if not isinstance(cs, list):
+            raise r.error("characters", "expected a list of characters")
+        for i, c in enumerate(cs):
+            cr = _Reader(c, path, f"characters[{i}]")
+            cc = CharacterConfig.read(cr, defaults)
+            if cc.prim is None and not str(inp).lower().endswith(".json"):
+                raise InputError("each character needs a 'prim' path", path, f"characters[{i}]")
+            chars.append(cc)
+    solver = SolverConfig.read(r.sub("solver")) if r.get("solver") is not None else SolverConfig()
+    name = r.string("name", Path(path).stem if path else inp.stem)
+    return ShotConfig(path=Path(path) if path else None, input=inp, output=out,
+                      frames=frames, characters=tuple(chars), defaults=defaults,
+                      solver=solver, flatten=r.boolean("flatten", False), name=name,
+                      raw=data)
+
+
+def load_shot(path) -> ShotConfig:
+    """Read and validate a shot YAML file (``yaml.safe_load`` only)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError("shot config not found", path) from None
+    except OSError as err:
+        raise InputError(f"cannot read shot config: {err.strerror}", path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise InputError(f"not valid YAML: {err}", path) from None
+    return shot_from_dict(data, path)

@@ -1,0 +1,82 @@
+"""The shot report: ``<output>.report.json`` beside every output (public keys in DESIGN.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+from pathlib import Path
+
+__all__ = ["versions", "report_path", "write_json_atomic", "CharacterReport"]
+
+
+def versions() -> dict:
+    """Versions of the tool and the packages that decide its numbers."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for dist in ("secondary", "numpy", "scipy", "usd-core", "trimesh", "pyyaml",
+                 "scikit-sparse"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def report_path(output) -> Path:
+    """``out/sh020.usdc`` -> ``out/sh020.usdc.report.json``."""
+    output = Path(output)
+    return output.with_name(output.name + ".report.json")
+
+
+def write_json_atomic(path, data) -> None:
+    """Write JSON to a temporary file beside ``path``, then rename it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class CharacterReport:
+    """Collects one character's per-frame numbers (the report's public keys and more)."""
+
+    def __init__(self, prim: str, **info):
+        self.prim = prim
+        self.info = info
+        self.ms_per_frame, self.newton_iterations = [], []
+        self.constraint_residual, self.secondary_displacement = [], []
+        self.substeps, self.converged, self.inverted_elements = [], [], []
+        self.warnings = []
+
+    def add(self, frame, result, secondary_displacement: float) -> None:
+        """Record a frame's :class:`secondary.StepResult`."""
+        self.ms_per_frame.append(round(1000.0 * result.seconds, 3))
+        self.newton_iterations.append(int(result.iterations))
+        self.constraint_residual.append(float(result.constraint_residual))
+        self.secondary_displacement.append(float(secondary_displacement))
+        self.substeps.append(int(result.substeps))
+        self.converged.append(bool(result.converged))
+        self.inverted_elements.append(int(result.inverted))
+        self.warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
+
+    def as_dict(self) -> dict:
+        d = {"prim": self.prim,
+             "ms_per_frame": self.ms_per_frame,
+             "newton_iterations": self.newton_iterations,
+             "constraint_residual": self.constraint_residual,
+             "secondary_displacement": self.secondary_displacement,
+             "warnings": self.warnings,
+             "substeps": self.substeps,
+             "converged": self.converged,
+             "inverted_elements": self.inverted_elements}
+        d.update(self.info)
+        return d

@@ -1,0 +1,488 @@
+"""Shared pieces of the per-element hyperelastic kernels.
+
+Every material works on a batch of deformation gradients ``F : (t, 3, 3) float`` (one per
+element) and returns per-element values; nothing here loops over elements in Python.
+
+Conventions used by every material in this package:
+
+* ``vec(F)`` is ROW-MAJOR: ``vec(F)[3 * i + j] = F[i, j]``, i.e. ``F.reshape(t, 9)``. A
+  Hessian ``H : (t, 9, 9)`` is ``d2 psi / dvec(F)^2`` in that ordering.
+* Energies are densities per unit rest volume. With stiffness parameters in Pa the energy
+  density is in Pa = J/m^3, the first Piola-Kirchhoff stress in Pa and the Hessian in Pa
+  (per unit strain squared).
+* The singular value decomposition is rotation-variant (``svd_rv``): ``U`` and ``V`` are
+  rotations and an inversion shows up as a negative smallest singular value.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+__all__ = ["lame", "Material", "svd_rv", "project_psd"]
+
+_TINY = 1e-300
+# Rows (3 * i + j) of the three eigenmode pairs, indexed by the complementary singular value
+# k: pair k couples sigma_i and sigma_j with (i, j) = ((k + 1) % 3, (k + 2) % 3).
+_PAIRS = ((1, 2), (2, 0), (0, 1))
+_DIAG = np.array([0, 4, 8])
+_JACOBI_PAIRS = ((0, 1), (0, 2), (1, 2))
+
+
+def lame(youngs_modulus, poisson_ratio):
+    """Lame parameters from Young's modulus and Poisson's ratio.
+
+    Parameters
+    ----------
+    youngs_modulus : float or (t,) float
+        Young's modulus E in Pa; must be > 0.
+    poisson_ratio : float or (t,) float
+        Poisson's ratio nu, dimensionless; must satisfy -1 < nu < 0.5.
+
+    Returns
+    -------
+    mu : float or (t,) float
+        Shear modulus E / (2 (1 + nu)) in Pa.
+    lam : float or (t,) float
+        First Lame parameter E nu / ((1 + nu) (1 - 2 nu)) in Pa (negative for nu < 0).
+
+    Raises
+    ------
+    ValueError
+        If E is not positive and finite or nu is outside (-1, 0.5).
+    """
+    E = np.asarray(youngs_modulus, dtype=float)
+    nu = np.asarray(poisson_ratio, dtype=float)
+    if not np.all(np.isfinite(E)) or not np.all(E > 0):
+        raise ValueError(
+            f"youngs_modulus must be positive and finite (in Pa), got {youngs_modulus!r}"
+        )
+    if not np.all(np.isfinite(nu)) or not np.all((nu > -1.0) & (nu < 0.5)):
+        raise ValueError(
+            f"poisson_ratio must satisfy -1 < nu < 0.5 (0.5 is incompressible and has no "
+            f"finite lambda), got {poisson_ratio!r}"
+        )
+    mu = E / (2.0 * (1.0 + nu))
+    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    if mu.ndim == 0:
+        return float(mu), float(lam)
+    return mu, lam
+
+
+class Material(ABC):
+    """A hyperelastic energy density evaluated on all elements at once.
+
+    Subclasses are frozen dataclasses whose stiffness parameters are floats or ``(t,)``
+    arrays (one value per element), broadcast against the elements of ``F``.
+    """
+
+    @abstractmethod
+    def energy(self, F: np.ndarray) -> np.ndarray:
+        """Energy density per unit rest volume.
+
+        Parameters
+        ----------
+        F : (t, 3, 3) float
+            Deformation gradients.
+
+        Returns
+        -------
+        (t,) float
+            psi(F) in Pa (J/m^3) when the stiffness parameters are in Pa.
+        """
+
+    @abstractmethod
+    def gradient(self, F: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress dpsi/dF.
+
+        Parameters
+        ----------
+        F : (t, 3, 3) float
+            Deformation gradients.
+
+        Returns
+        -------
+        (t, 3, 3) float
+            P[e, i, j] = dpsi_e / dF[e, i, j], in Pa.
+        """
+
+    @abstractmethod
+    def hessian(self, F: np.ndarray, project: bool = True) -> np.ndarray:
+        """Second derivative d2psi/dvec(F)^2 with row-major vec (``F.reshape(t, 9)``).
+
+        Parameters
+        ----------
+        F : (t, 3, 3) float
+            Deformation gradients.
+        project : bool
+            If True return the per-element positive semi-definite projection (negative
+            eigenvalues clamped to zero) instead of the exact Hessian.
+
+        Returns
+        -------
+        (t, 9, 9) float
+            Symmetric per-element Hessians in Pa.
+        """
+
+
+# ----------------------------------------------------------------------------------------
+# parameters and inputs
+
+
+def _as_parameter(value, name: str, nonnegative: bool):
+    """A validated stiffness parameter: a float or a read-only (t,) float array."""
+    arr = np.array(value, dtype=float)
+    if arr.ndim > 1:
+        raise ValueError(
+            f"{name} must be a float or a (t,) array of per-element values, got shape "
+            f"{arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if nonnegative and not np.all(arr >= 0):
+        raise ValueError(f"{name} must be >= 0 (a stiffness in Pa), got {value!r}")
+    if arr.ndim == 0:
+        return float(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+def _per_element(value, t: int, name: str) -> np.ndarray:
+    """The parameter as a (t,) array, checking a per-element array has length t."""
+    if isinstance(value, np.ndarray) and value.shape != (t,):
+        raise ValueError(
+            f"{name} has {value.shape[0]} per-element values but F has {t} elements"
+        )
+    return np.broadcast_to(value, (t,))
+
+
+def _check_F(F) -> np.ndarray:
+    F = np.asarray(F, dtype=float)
+    if F.ndim != 3 or F.shape[1:] != (3, 3):
+        raise ValueError(f"F must have shape (t, 3, 3), got {F.shape}")
+    return F
+
+
+def _det3(F: np.ndarray) -> np.ndarray:
+    """det F : (t,) of F : (t, 3, 3)."""
+    a, b, c = F[:, 0, 0], F[:, 0, 1], F[:, 0, 2]
+    d, e, f = F[:, 1, 0], F[:, 1, 1], F[:, 1, 2]
+    g, h, i = F[:, 2, 0], F[:, 2, 1], F[:, 2, 2]
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def _cofactor(F: np.ndarray) -> np.ndarray:
+    """dJ/dF = J F^-T : (t, 3, 3), defined for singular F too."""
+    a, b, c = F[:, 0, 0], F[:, 0, 1], F[:, 0, 2]
+    d, e, f = F[:, 1, 0], F[:, 1, 1], F[:, 1, 2]
+    g, h, i = F[:, 2, 0], F[:, 2, 1], F[:, 2, 2]
+    C = np.empty_like(F)
+    C[:, 0, 0] = e * i - f * h
+    C[:, 0, 1] = f * g - d * i
+    C[:, 0, 2] = d * h - e * g
+    C[:, 1, 0] = c * h - b * i
+    C[:, 1, 1] = a * i - c * g
+    C[:, 1, 2] = b * g - a * h
+    C[:, 2, 0] = b * f - c * e
+    C[:, 2, 1] = c * d - a * f
+    C[:, 2, 2] = a * e - b * d
+    return C
+
+
+def _levi_civita_hessian_basis() -> np.ndarray:
+    """(81, 9) constant with d2J/dvec(F)^2 = (vec(F) @ basis.T).reshape(9, 9)."""
+    eps = np.zeros((3, 3, 3))
+    eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
+    eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
+    # d2J / dF_ij dF_kl = eps_ikm eps_jln F_mn
+    C = np.einsum("ikm,jln->ijklmn", eps, eps)
+    return C.reshape(81, 9)
+
+
+_HJ_BASIS = _levi_civita_hessian_basis()
+
+
+def _hessian_of_det(F: np.ndarray) -> np.ndarray:
+    """d2J/dvec(F)^2 : (t, 9, 9), row-major vec; linear in F."""
+    return (F.reshape(-1, 9) @ _HJ_BASIS.T).reshape(-1, 9, 9)
+
+
+# ----------------------------------------------------------------------------------------
+# rotation-variant SVD
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _jacobi_rotation(alpha, beta, gamma):
+    """Cosine and sine of the plane rotation that makes two columns orthogonal.
+
+    alpha, beta are the squared norms of the columns p, q and gamma their inner product;
+    the rotation p' = c p - s q, q' = s p + c q is the smaller of the two that zero gamma.
+    """
+    d = beta - alpha
+    g2 = 2.0 * gamma
+    r = np.sqrt(d * d + g2 * g2) + _TINY
+    tan = g2 / (d + np.copysign(r, d))
+    c = 1.0 / np.sqrt(1.0 + tan * tan)
+    return tan, c, c * tan
+
+
+def _rotate(X: np.ndarray, p: int, q: int, c: np.ndarray, s: np.ndarray) -> None:
+    xp = X[p]
+    xq = X[q]
+    xp_new = c * xp - s * xq
+    X[q] = s * xp + c * xq
+    X[p] = xp_new
+
+
+def _svd_rv_lapack(F: np.ndarray):
+    """Reference rotation-variant SVD through np.linalg.svd (slower, same contract)."""
+    U, S, Vt = np.linalg.svd(F)
+    fu = np.sign(_det3(U))
+    fv = np.sign(_det3(Vt))
+    U[:, :, 2] *= fu[:, None]
+    Vt[:, 2, :] *= fv[:, None]
+    S[:, 2] *= fu * fv
+    return U, S, Vt
+
+
+def _svd_rv(F: np.ndarray, tol: float = 1e-14, gram_sweeps: int = 3, max_sweeps: int = 12):
+    t = F.shape[0]
+    if t == 0:
+        return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3, 3))
+    scale = np.abs(F).max(axis=(1, 2))
+    scale[scale == 0] = 1.0
+    Fs = F / scale[:, None, None]
+
+    # Arrays are component-major, (3, 3, t) or (3, t), so that every operation below is a
+    # contiguous vector operation over the elements. W[p] is column p of V.
+    W = np.zeros((3, 3, t))
+    W[0, 0] = W[1, 1] = W[2, 2] = 1.0
+
+    # 1. A few cheap two-sided Jacobi sweeps on the Gram matrix Fs^T Fs give V roughly.
+    Gm = np.einsum("tki,tkj->ijt", Fs, Fs)
+    G = {(i, j): Gm[i, j] for i in range(3) for j in range(i, 3)}
+    zero = np.zeros(t)
+    for _ in range(gram_sweeps):
+        for p, q in _JACOBI_PAIRS:
+            r = 3 - p - q
+            tan, c, s = _jacobi_rotation(G[p, p], G[q, q], G[p, q])
+            tg = tan * G[p, q]
+            G[p, p] = G[p, p] - tg
+            G[q, q] = G[q, q] + tg
+            G[p, q] = zero
+            krp, krq = (min(r, p), max(r, p)), (min(r, q), max(r, q))
+            grp, grq = G[krp], G[krq]
+            G[krp] = c * grp - s * grq
+            G[krq] = s * grp + c * grq
+            _rotate(W, p, q, c, s)
+
+    # 2. One-sided (Hestenes) Jacobi on the columns of A = Fs V until they are orthogonal
+    #    to `tol`: accurate for small singular values, and V stays a product of rotations.
+    A = np.ascontiguousarray(np.einsum("tij,pjt->pit", Fs, W))
+    tol2 = tol * tol
+    for sweep in range(max_sweeps + 1):
+        n2 = (A * A).sum(axis=1)
+        excess = [_dot(A[p], A[q]) ** 2 - tol2 * n2[p] * n2[q] for p, q in _JACOBI_PAIRS]
+        converged = max(e.max() for e in excess) <= 0
+        if converged or sweep == max_sweeps:
+            break
+        for p, q in _JACOBI_PAIRS:
+            ap, aq = A[p], A[q]
+            _, c, s = _jacobi_rotation(_dot(ap, ap), _dot(aq, aq), _dot(ap, aq))
+            _rotate(A, p, q, c, s)
+            _rotate(W, p, q, c, s)
+    bad = None if converged else (excess[0] > 0) | (excess[1] > 0) | (excess[2] > 0)
+
+    # 3. Sort columns by norm, descending. A swap of two columns of both A and V, with one
+    #    of them negated, keeps A V^T and det V = +1. Exact 0/1 blends, no np.where.
+    for p, q in ((0, 1), (1, 2), (0, 1)):
+        m = (n2[q] > n2[p]).astype(float)
+        k = 1.0 - m
+        for X in (A, W):
+            xp = X[p].copy()
+            xq = X[q]
+            X[p] = m * xq + k * xp
+            X[q] = k * xq - m * xp
+        np_, nq = n2[p].copy(), n2[q]
+        n2[p] = m * nq + k * np_
+        n2[q] = m * np_ + k * nq
+
+    # 4. U from the columns: u1, u2 normalised (Gram-Schmidt), u3 = u1 x u2 so det U = +1;
+    #    sigma_3 = u3 . a3 then carries the sign of det F.
+    s1 = np.sqrt(n2[0])
+    ok1 = s1 > np.finfo(float).tiny
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u1 = A[0] / s1
+    if not ok1.all():
+        u1[:, ~ok1] = np.array([[1.0], [0.0], [0.0]])
+    a2 = A[1] - _dot(u1, A[1]) * u1
+    s2 = np.sqrt(_dot(a2, a2))
+    ok2 = s2 > 1e-30 * s1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u2 = a2 / s2
+    if not ok2.all():
+        # rank <= 1: any unit vector orthogonal to u1 (u1 x e_x or u1 x e_y, the longer)
+        bad2 = ~ok2
+        v = u1[:, bad2]
+        nb = v.shape[1]
+        cx = np.stack([np.zeros(nb), v[2], -v[1]])
+        cy = np.stack([-v[2], np.zeros(nb), v[0]])
+        cc = np.where(v[0] ** 2 < v[1] ** 2, cx, cy)
+        u2[:, bad2] = cc / np.sqrt(_dot(cc, cc))
+        s2[bad2] = np.sqrt(n2[1][bad2])
+    u3 = np.stack(
+        [
+            u1[1] * u2[2] - u1[2] * u2[1],
+            u1[2] * u2[0] - u1[0] * u2[2],
+            u1[0] * u2[1] - u1[1] * u2[0],
+        ]
+    )
+    s3 = _dot(u3, A[2])
+
+    U = np.ascontiguousarray(np.stack([u1, u2, u3]).transpose(2, 1, 0))
+    S = np.stack([s1, s2, s3], axis=1) * scale[:, None]
+    Vt = np.ascontiguousarray(W.transpose(2, 0, 1))
+    if bad is not None:
+        U[bad], S[bad], Vt[bad] = _svd_rv_lapack(F[bad])
+    return U, S, Vt
+
+
+def svd_rv(F: np.ndarray):
+    """Batched rotation-variant singular value decomposition of 3x3 matrices.
+
+    ``F[e] = U[e] @ diag(S[e]) @ Vt[e]`` with ``det U = det V = +1``. The singular values
+    are ordered ``S[:, 0] >= S[:, 1] >= |S[:, 2]|`` (up to rounding) and the sign of
+    ``det F`` is carried by the smallest one, so an inverted element has ``S[:, 2] < 0``.
+
+    Computed by a vectorised Jacobi method (a few two-sided sweeps on ``F^T F``, then
+    one-sided sweeps on the columns of ``F V`` to full accuracy); elements that do not
+    converge in 12 sweeps fall back to ``np.linalg.svd``. Each matrix is scaled by its
+    largest entry first, so any finite magnitude is fine.
+
+    Parameters
+    ----------
+    F : (t, 3, 3) float
+        Matrices to decompose (deformation gradients); must be finite.
+
+    Returns
+    -------
+    U : (t, 3, 3) float
+        Left singular vectors as columns, rotations.
+    S : (t, 3) float
+        Signed singular values, same units as F.
+    Vt : (t, 3, 3) float
+        Right singular vectors as rows (V transposed), rotations.
+
+    Raises
+    ------
+    ValueError
+        If F does not have shape (t, 3, 3) or has non-finite entries.
+    """
+    F = _check_F(F)
+    if not np.all(np.isfinite(F)):
+        bad = np.flatnonzero(~np.isfinite(F).all(axis=(1, 2)))
+        raise ValueError(
+            f"F has non-finite entries in {bad.size} element(s), first at element {bad[0]}"
+        )
+    return _svd_rv(F)
+
+
+# ----------------------------------------------------------------------------------------
+# positive semi-definite projection
+
+
+def project_psd(H: np.ndarray) -> np.ndarray:
+    """Batched projection of symmetric matrices onto the positive semi-definite cone.
+
+    Eigen-decomposes each matrix (``np.linalg.eigh``) and clamps negative eigenvalues to
+    zero: the nearest PSD matrix in the Frobenius norm.
+
+    Parameters
+    ----------
+    H : (t, k, k) float
+        Symmetric matrices (only the lower triangle is read by ``eigh``).
+
+    Returns
+    -------
+    (t, k, k) float
+        ``Q @ diag(max(w, 0)) @ Q^T``, exactly symmetric, same units as H.
+    """
+    H = np.asarray(H, dtype=float)
+    if H.ndim < 2 or H.shape[-1] != H.shape[-2]:
+        raise ValueError(f"H must have shape (t, k, k), got {H.shape}")
+    w, Q = np.linalg.eigh(H)
+    P = (Q * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(Q, -1, -2)
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def _project_psd3(A: np.ndarray) -> np.ndarray:
+    """PSD projection of (t, 3, 3) symmetric blocks; eigh only where A is not PD.
+
+    Positive definiteness is tested in closed form (leading principal minors), and the
+    blocks that pass are returned unchanged.
+    """
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
+    m2 = a * d - b * b
+    m3 = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c)
+    pd = (a > 0) & (m2 > 0) & (m3 > 0)
+    if pd.all():
+        return A
+    out = A.copy()
+    out[~pd] = project_psd(A[~pd])
+    return out
+
+
+def _eigensystem_hessian(U, Vt, A, twist, flip, project):
+    """Hessian of an isotropic energy from its analytic eigensystem.
+
+    With ``F = U diag(sigma) V^T`` and ``psi_i = dpsi/dsigma_i`` the Hessian is
+    (Smith, De Goes, Kim 2019) the 3x3 scaling block ``A = d2psi/dsigma^2`` acting on
+    ``U diag(.) V^T`` plus, for each pair (i, j), a twist mode ``U (e_i e_j^T - e_j e_i^T)
+    V^T / sqrt 2`` with eigenvalue ``(psi_i + psi_j) / (sigma_i + sigma_j)`` and a flip mode
+    ``U (e_i e_j^T + e_j e_i^T) V^T / sqrt 2`` with eigenvalue ``(psi_i - psi_j) / (sigma_i -
+    sigma_j)``. Materials pass those eigenvalues in closed form, so repeated singular
+    values need no special case.
+
+    Parameters
+    ----------
+    U, Vt : (t, 3, 3) float
+        Rotation-variant SVD factors of F.
+    A : (t, 3, 3) float
+        Symmetric scaling block.
+    twist, flip : (t, 3) float
+        Eigenvalues of pair k, which couples sigma_i, sigma_j with
+        (i, j) = ((k + 1) % 3, (k + 2) % 3).
+    project : bool
+        Clamp negative eigenvalues to zero (PSD projection).
+
+    Returns
+    -------
+    (t, 9, 9) float
+        Symmetric Hessian in row-major vec(F) coordinates.
+    """
+    t = U.shape[0]
+    if project:
+        A = _project_psd3(A)
+        twist = np.maximum(twist, 0.0)
+        flip = np.maximum(flip, 0.0)
+    # Hessian in the basis E_ab = e_a e_b^T of sigma-space, row-major index 3 a + b.
+    Hh = np.zeros((t, 81))
+    Hh[:, (9 * _DIAG[:, None] + _DIAG[None, :]).ravel()] = A.reshape(t, 9)
+    half_sum = 0.5 * (flip + twist)
+    half_diff = 0.5 * (flip - twist)
+    for k, (i, j) in enumerate(_PAIRS):
+        r, s = 3 * i + j, 3 * j + i
+        Hh[:, 9 * r + r] = half_sum[:, k]
+        Hh[:, 9 * s + s] = half_sum[:, k]
+        Hh[:, 9 * r + s] = half_diff[:, k]
+        Hh[:, 9 * s + r] = half_diff[:, k]
+    Hh = Hh.reshape(t, 9, 9)
+    # vec(U X V^T) = K vec(X) with K[3 i + j, 3 a + b] = U[i, a] V[j, b] (row-major kron)
+    K = (U[:, :, None, :, None] * np.swapaxes(Vt, 1, 2)[:, None, :, None, :]).reshape(t, 9, 9)
+    H = K @ Hh @ np.swapaxes(K, 1, 2)
+    return 0.5 * (H + np.swapaxes(H, 1, 2))
