@@ -19,9 +19,11 @@ Dof vectors are vertex-major interleaved xyz (``u.reshape(n, 3)``), as in :mod:`
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -956,6 +958,24 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
 # --------------------------------------------------------------------------------------
 
 
+@contextlib.contextmanager
+def _native_output_silenced():
+    """Point file descriptors 1 and 2 at /dev/null while native code runs."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
 def tetrahedralize(vertices, faces, *, edge_length_r: float = 0.05, epsilon: float = 1e-3,
                    stop_quality: float = 10.0, max_its: int = 80):
     """Tetrahedralise a surface with fTetWild through the optional ``wildmeshing`` package.
@@ -988,16 +1008,17 @@ def tetrahedralize(vertices, faces, *, edge_length_r: float = 0.05, epsilon: flo
 
     V = _as_points(vertices, "surface vertices")
     F = _as_cells(faces, len(V), 3, "surface faces")
-    tz = wildmeshing.Tetrahedralizer(
-        stop_quality=float(stop_quality),
-        max_its=int(max_its),
-        epsilon=float(epsilon),
-        edge_length_r=float(edge_length_r),
-    )
-    tz.set_log_level(6)
-    tz.set_mesh(V, F.astype(np.int32))
-    tz.tetrahedralize()
-    out = tz.get_tet_mesh()
+    with _native_output_silenced():  # its C++ logger writes to the process's stdout
+        tz = wildmeshing.Tetrahedralizer(
+            stop_quality=float(stop_quality),
+            max_its=int(max_its),
+            epsilon=float(epsilon),
+            edge_length_r=float(edge_length_r),
+        )
+        tz.set_log_level(6)
+        tz.set_mesh(V, F.astype(np.int32))
+        tz.tetrahedralize()
+        out = tz.get_tet_mesh()
     X = np.asarray(out[0], dtype=np.float64)
     T = orient_tets(X, np.asarray(out[1], dtype=np.int64))
     check_tets(X, T)

@@ -36,6 +36,10 @@ from .tetmesh import TetMesh
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
 
 
+#: secondary displacements below this fraction of the body's size are round-off of zero
+ROUND_OFF = 1e-13
+
+
 class SimulationError(RuntimeError):
     """A frame could not be simulated (NaN or blow-up even with the most substeps)."""
 
@@ -281,9 +285,11 @@ class Solver:
         if inverted:
             warnings.append(f"{inverted} inverted element(s) at the end of the frame")
         disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size)
+        # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
+        residual = self.constraint.residual(u_c) if disp > ROUND_OFF else 0.0
         return StepResult(
             u_c=u_c, iterations=total_iterations, converged=failure is None,
-            substeps=substeps, constraint_residual=self.constraint.residual(u_c),
+            substeps=substeps, constraint_residual=residual,
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
             seconds=time.perf_counter() - t0, warnings=warnings)

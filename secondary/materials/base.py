@@ -26,7 +26,7 @@ _TINY = 1e-300
 # Rows (3 * i + j) of the three eigenmode pairs, indexed by the complementary singular value
 # k: pair k couples sigma_i and sigma_j with (i, j) = ((k + 1) % 3, (k + 2) % 3).
 _PAIRS = ((1, 2), (2, 0), (0, 1))
-_DIAG = np.array([0, 4, 8])
+_SQRT_HALF = np.sqrt(0.5)
 _JACOBI_PAIRS = ((0, 1), (0, 2), (1, 2))
 
 
@@ -470,19 +470,25 @@ def _eigensystem_hessian(U, Vt, A, twist, flip, project):
         A = _project_psd3(A)
         twist = np.maximum(twist, 0.0)
         flip = np.maximum(flip, 0.0)
-    # Hessian in the basis E_ab = e_a e_b^T of sigma-space, row-major index 3 a + b.
-    Hh = np.zeros((t, 81))
-    Hh[:, (9 * _DIAG[:, None] + _DIAG[None, :]).ravel()] = A.reshape(t, 9)
-    half_sum = 0.5 * (flip + twist)
-    half_diff = 0.5 * (flip - twist)
+    # Work component-major (elements last, contiguous) until the single batched matmul.
+    # P[a, b, 3 i + j] = vec(u_a v_b^T)[3 i + j] = U[i, a] V[j, b]
+    Uc = np.ascontiguousarray(U.transpose(2, 1, 0))  # Uc[a, i] = U[:, i, a]
+    Vc = np.ascontiguousarray(Vt.transpose(1, 2, 0))  # Vc[b, j] = V[:, j, b]
+    P = (Uc[:, None, :, None, :] * Vc[None, :, None, :, :]).reshape(3, 3, 9, t)
+    # Modes (rows): scaling u_a v_a^T, then twist and flip of each pair k.
+    M = np.empty((9, 9, t))
+    for a in range(3):
+        M[a] = P[a, a]
     for k, (i, j) in enumerate(_PAIRS):
-        r, s = 3 * i + j, 3 * j + i
-        Hh[:, 9 * r + r] = half_sum[:, k]
-        Hh[:, 9 * s + s] = half_sum[:, k]
-        Hh[:, 9 * r + s] = half_diff[:, k]
-        Hh[:, 9 * s + r] = half_diff[:, k]
-    Hh = Hh.reshape(t, 9, 9)
-    # vec(U X V^T) = K vec(X) with K[3 i + j, 3 a + b] = U[i, a] V[j, b] (row-major kron)
-    K = (U[:, :, None, :, None] * np.swapaxes(Vt, 1, 2)[:, None, :, None, :]).reshape(t, 9, 9)
-    H = K @ Hh @ np.swapaxes(K, 1, 2)
+        M[3 + k] = (P[i, j] - P[j, i]) * _SQRT_HALF
+        M[6 + k] = (P[i, j] + P[j, i]) * _SQRT_HALF
+    # N = C M with the core C = blockdiag(A, diag(twist), diag(flip)) acting on the modes
+    Ac = A.transpose(1, 2, 0)
+    N = np.empty((9, 9, t))
+    for a in range(3):
+        N[a] = Ac[a, 0] * M[0] + Ac[a, 1] * M[1] + Ac[a, 2] * M[2]
+    N[3:6] = twist.T[:, None, :] * M[3:6]
+    N[6:9] = flip.T[:, None, :] * M[6:9]
+    # H = M^T C M, elements first
+    H = np.ascontiguousarray(N.transpose(2, 1, 0)) @ np.ascontiguousarray(M.transpose(2, 0, 1))
     return 0.5 * (H + np.swapaxes(H, 1, 2))

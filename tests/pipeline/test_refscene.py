@@ -163,6 +163,75 @@ def test_tiny_bone_scene_conventions(tmp_path):
         np.testing.assert_allclose(A[:, :3] @ c0 + A[:, 3], c0, atol=1e-15)
 
 
+def _write_anim(d, rows):
+    (d / "tiny_anim.txt").write_text(_fmt(rows) + "\n")
+
+
+def test_point_rotations_are_relative_to_the_rest_orientation(tmp_path):
+    j = write_scene(tmp_path)
+    s0 = read_reference_scene(j)
+    C = s0.handles * s0.scale + s0.center
+    rest_e = [30.0, -20.0, 45.0]
+    # frame 0 repeats the rest angles (rest pose); frame 1 has zero angles; frame 2 turns
+    # 90 degrees about the rest frame's z axis
+    rows = [[2, 3], list(C[0]), [0.0, 0.0, 0.0], list(C[1]), rest_e]
+    rows += [list(C[0]), [0.0, 0.0, 0.0], list(C[1]), rest_e]
+    rows += [list(C[0]), [0.0, 0.0, 0.0], list(C[1]), [0.0, 0.0, 0.0]]
+    rows += [list(C[0]), [0.0, 0.0, 0.0], list(C[1]), [0.0, 0.0, 90.0]]
+    _write_anim(tmp_path, rows)
+    s = read_reference_scene(j)
+    assert np.abs(s.rig_displacement(0)).max() < 1e-14
+    Rr = euler_to_matrix(np.radians(rest_e))
+    np.testing.assert_allclose(s.transforms[1, 1, :, :3], Rr.T, atol=1e-14)
+    Rz = euler_to_matrix([0.0, 0.0, np.pi / 2])
+    np.testing.assert_allclose(s.transforms[2, 1, :, :3], Rr.T @ Rr @ Rz @ Rr.T, atol=1e-14)
+    c = s.handles[1]
+    A = s.transforms[2, 1]
+    np.testing.assert_allclose(A[:, :3] @ c + A[:, 3], c, atol=1e-14)
+
+
+def test_bone_rotations_about_the_rest_frame_without_rest_inverse(tmp_path):
+    j = write_scene(tmp_path, bones=True)
+    s0 = read_reference_scene(j)
+    C = s0.handles * s0.scale + s0.center
+    rest_e = [10.0, 20.0, -35.0]
+    rows = [[2, 2], list(C[0]), [0.0, 0.0, 0.0], rest_e, [0.0, 0.0, 0.0]]
+    rows += [[0.0, 0.0, 0.0], list(C[0]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    rows += [[0.0, 0.0, 90.0], list(C[0]), [0.0, 0.0, 90.0], [0.0, 0.0, 0.0]]
+    _write_anim(tmp_path, rows)
+    s = read_reference_scene(j)
+    assert np.abs(s.rig_displacement(0)).max() < 1e-14  # zero angles: identity
+    Rr = euler_to_matrix(np.radians(rest_e))
+    Rz = euler_to_matrix([0.0, 0.0, np.pi / 2])
+    # a single root bone: the root rotation (here 90 degrees) is ignored, as the reference
+    for b in range(2):
+        np.testing.assert_allclose(s.transforms[1, b, :, :3], Rr @ Rz @ Rr.T, atol=1e-14)
+
+
+def test_several_root_bones_take_the_root_rotation(tmp_path):
+    j = write_scene(tmp_path, bones=True)
+    # a V: joint 1 -> joint 2 and joint 1 -> joint 3, two root bones
+    _edit(tmp_path / "tiny.tgf", lambda t: t.replace("2 3 1 0 0 0", "1 3 1 0 0 0"))
+    s0 = read_reference_scene(j)
+    np.testing.assert_array_equal(s0.bone_parents, [-1, -1])
+    C = s0.handles * s0.scale + s0.center
+    root_e = [0.0, 45.0, 0.0]
+    rows = [[2, 2], list(C[0]), root_e, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    rows += [[0.0, 0.0, 0.0], list(C[0]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    rows += [[0.0, 0.0, 90.0], list(C[0] + [2.0, 0.0, 0.0]), [30.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    _write_anim(tmp_path, rows)
+    s = read_reference_scene(j)
+    assert np.abs(s.rig_displacement(0)).max() < 1e-14
+    R_root = euler_to_matrix(np.radians(root_e))
+    root_q = R_root @ euler_to_matrix([0.0, 0.0, np.pi / 2]) @ R_root.T
+    q0 = euler_to_matrix([np.pi / 6, 0.0, 0.0])
+    c0 = s.handles[0]
+    for b, q in ((0, q0 @ root_q), (1, root_q)):
+        A = s.transforms[1, b]
+        np.testing.assert_allclose(A[:, :3], q, atol=1e-14)
+        np.testing.assert_allclose(A[:, :3] @ c0 + A[:, 3], c0 + [2.0 / s.scale, 0, 0], atol=1e-14)
+
+
 def test_uniformly_negative_tets_are_reoriented(tmp_path):
     j = write_scene(tmp_path)
     ref = read_reference_scene(j)

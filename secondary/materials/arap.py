@@ -1,0 +1,67 @@
+"""As-rigid-as-possible energy: psi = k/2 |F - R|_F^2 = k/2 sum_i (sigma_i - 1)^2."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import Material, _as_parameter, _check_F, _eigensystem_hessian, _per_element, svd_rv
+
+__all__ = ["ARAP"]
+
+
+@dataclass(frozen=True, eq=False)
+class ARAP(Material):
+    """As-rigid-as-possible (co-rotational shear only) energy.
+
+    ``psi = k/2 |F - R|_F^2 = k/2 sum_i (sigma_i - 1)^2`` with ``R = U V^T`` from the
+    rotation-variant SVD (``det R = +1``, sigma_3 < 0 for inverted elements). The gradient
+    is ``k (F - R)`` wherever the SVD is non-degenerate, inverted elements included.
+
+    The Hessian is ``k (I - dR/dF)``: eigenvalue k on the three scaling and three flip
+    modes and ``k (1 - 2 / (sigma_i + sigma_j))`` on the twist modes. It is unbounded where
+    sigma_i + sigma_j = 0 (R is not differentiable there); the projected Hessian is finite
+    everywhere (those twist eigenvalues clamp to 0).
+
+    Parameters
+    ----------
+    k : float or (t,) float
+        Stiffness in Pa, >= 0 (k = 2 mu matches the shear response of linear elasticity).
+    """
+
+    k: float | np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "k", _as_parameter(self.k, "k", nonnegative=True))
+
+    def energy(self, F):
+        """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
+        F = _check_F(F)
+        k = _per_element(self.k, F.shape[0], "k")
+        _, S, _ = svd_rv(F)
+        return 0.5 * k * ((S - 1.0) ** 2).sum(axis=1)
+
+    def gradient(self, F):
+        """First Piola-Kirchhoff stress k (F - R) : (t, 3, 3) in Pa."""
+        F = _check_F(F)
+        k = _per_element(self.k, F.shape[0], "k")
+        U, _, Vt = svd_rv(F)
+        return k[:, None, None] * (F - U @ Vt)
+
+    def hessian(self, F, project=True):
+        """Hessian : (t, 9, 9) in Pa, row-major vec(F), from the analytic eigensystem."""
+        F = _check_F(F)
+        t = F.shape[0]
+        k = _per_element(self.k, t, "k")
+        U, S, Vt = svd_rv(F)
+        A = k[:, None, None] * np.eye(3)
+        flip = np.repeat(k[:, None], 3, axis=1)
+        pair_sum = np.stack([S[:, 1] + S[:, 2], S[:, 2] + S[:, 0], S[:, 0] + S[:, 1]], axis=1)
+        if project:
+            # 1 - 2/s < 0 for s < 2, so the clamp is 0 there; no division by ~0
+            safe = np.maximum(pair_sum, 2.0)
+            twist = k[:, None] * (1.0 - 2.0 / safe)
+        else:
+            twist = k[:, None] * (1.0 - 2.0 / pair_sum)
+        return _eigensystem_hessian(U, Vt, A, twist, flip, project)

@@ -1,0 +1,118 @@
+"""Stable neo-Hookean (Smith, De Goes, Kim 2018; Kim and Eberle, "Dynamic Deformables").
+
+psi = mu/2 (I_C - 3) - mu (J - 1) + lam/2 (J - 1)^2, I_C = |F|_F^2, J = det F.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import (
+    Material,
+    _as_parameter,
+    _check_F,
+    _cofactor,
+    _det3,
+    _eigensystem_hessian,
+    _hessian_of_det,
+    _per_element,
+    svd_rv,
+)
+
+__all__ = ["StableNeoHookean"]
+
+
+@dataclass(frozen=True, eq=False)
+class StableNeoHookean(Material):
+    """Rest-stable neo-Hookean energy, defined for inverted (det F < 0) elements.
+
+    ``psi = mu/2 (|F|^2 - 3) - mu (J - 1) + lam/2 (J - 1)^2`` (the form of Kim and Eberle's
+    "Dynamic Deformables" course notes, equal to ``mu/2 (I_C - 3) + lam/2 (J - alpha)^2``
+    with ``alpha = 1 + mu / lam`` up to a constant). Zero energy and stress at any
+    rotation; gradient ``P = mu F + (lam (J - 1) - mu) J F^-T``.
+
+    ``lam`` here is the parameter of this energy, not the Lame parameter: its small-strain
+    limit is linear elasticity with Lame parameters (mu, lam - mu). Use :meth:`from_lame`
+    to build it from Lame parameters (``lam = lam_lame + mu``).
+
+    Hessian: the exact one is closed form without an SVD,
+    ``mu I + lam vec(cof F) vec(cof F)^T + (lam (J - 1) - mu) d2J/dF2``. The projected one
+    uses the analytic eigensystem (Smith, De Goes, Kim 2019) with ``p_i = J / sigma_i``
+    and ``c = lam (J - 1) - mu``: scaling block ``A_ii = mu + lam p_i^2``,
+    ``A_ij = lam p_i p_j + c sigma_k``; twist ``mu + c sigma_k``; flip ``mu - c sigma_k``.
+    All are polynomials in the singular values, so it is exact for repeated and
+    inverted singular values alike.
+
+    Parameters
+    ----------
+    mu : float or (t,) float
+        Shear modulus in Pa, >= 0.
+    lam : float or (t,) float
+        Volume stiffness of this energy in Pa (``lam_lame + mu``, see above).
+    """
+
+    mu: float | np.ndarray
+    lam: float | np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", _as_parameter(self.mu, "mu", nonnegative=True))
+        object.__setattr__(self, "lam", _as_parameter(self.lam, "lam", nonnegative=False))
+
+    @classmethod
+    def from_lame(cls, mu, lam) -> "StableNeoHookean":
+        """The energy whose small-strain limit is linear elasticity with Lame (mu, lam).
+
+        Parameters
+        ----------
+        mu, lam : float or (t,) float
+            Lame parameters in Pa, e.g. from :func:`lame`.
+        """
+        return cls(mu=mu, lam=np.add(lam, mu))
+
+    def energy(self, F):
+        """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
+        F = _check_F(F)
+        t = F.shape[0]
+        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        Jm1 = _det3(F) - 1.0
+        Ic = np.einsum("tij,tij->t", F, F)
+        return 0.5 * mu * (Ic - 3.0) - mu * Jm1 + 0.5 * lam * Jm1 * Jm1
+
+    def gradient(self, F):
+        """First Piola-Kirchhoff stress : (t, 3, 3) in Pa."""
+        F = _check_F(F)
+        t = F.shape[0]
+        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        c = lam * (_det3(F) - 1.0) - mu
+        return mu[:, None, None] * F + c[:, None, None] * _cofactor(F)
+
+    def hessian(self, F, project=True):
+        """Hessian : (t, 9, 9) in Pa, row-major vec(F); PSD projection if project."""
+        F = _check_F(F)
+        t = F.shape[0]
+        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        if not project:
+            c = lam * (_det3(F) - 1.0) - mu
+            g = _cofactor(F).reshape(t, 9)
+            H = lam[:, None, None] * g[:, :, None] * g[:, None, :]
+            H += c[:, None, None] * _hessian_of_det(F)
+            H[:, np.arange(9), np.arange(9)] += mu[:, None]
+            return H
+        U, S, Vt = svd_rv(F)
+        s0, s1, s2 = S[:, 0], S[:, 1], S[:, 2]
+        p = np.stack([s1 * s2, s2 * s0, s0 * s1], axis=1)  # p_k = J / sigma_k
+        c = lam * (s0 * s1 * s2 - 1.0) - mu
+        A = lam[:, None, None] * p[:, :, None] * p[:, None, :]
+        A[:, 1, 2] += c * s0
+        A[:, 2, 1] += c * s0
+        A[:, 0, 2] += c * s1
+        A[:, 2, 0] += c * s1
+        A[:, 0, 1] += c * s2
+        A[:, 1, 0] += c * s2
+        A[:, [0, 1, 2], [0, 1, 2]] += mu[:, None]
+        cs = c[:, None] * S  # c sigma_k for pair k
+        twist = mu[:, None] + cs
+        flip = mu[:, None] - cs
+        return _eigensystem_hessian(U, Vt, A, twist, flip, project)
