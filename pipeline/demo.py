@@ -2,15 +2,15 @@
 
 Everything here is plain numpy data, built by the project's own code (no pxr, no files):
 ``pipeline.usd_io`` writes it out as a UsdSkel character. The creature is a bean-shaped
-body about 0.46 m tall with two long ears, on a three-joint skeleton ``root`` (on the
-ground), ``root/body`` (hips) and ``root/body/head``. There are no ear joints: the ears
-are flesh skinned to the head, so under Complementary Dynamics they lag, overshoot and
-wobble after every sharp change of the head's motion.
+body with two long drooping ears, about 0.43 m tall, on a three-joint skeleton ``root``
+(on the ground), ``root/body`` (hips) and ``root/body/head``. There are no ear joints:
+the ears are flesh skinned to the head, so under Complementary Dynamics they lag,
+overshoot and wobble after every sharp change of the head's motion.
 
-The 48 frames at 24 fps: a hold, an anticipation crouch (frames 5-12), a launch and a
-hop of 0.35 m forward with a 45 degree turn in the air (frames 13-21, at up to about
-1.8 m/s), a hard landing (frame 21: the root stops dead), a squash and a quick recovery,
-and a still hold from frame 28 to the end, where only the secondary motion moves.
+The 48 frames at 24 fps: a hold, an anticipation crouch (frames 5-12), a launch and a hop
+of 0.35 m forward with a 45 degree turn in the air (frames 13-21; the joints reach about
+2 m/s), a hard landing (frame 21: the root stops dead), a squash and a quick recovery, and
+a still hold from frame 28 to the end, where only the secondary motion moves.
 
 Transform convention (UsdSkel's)
 --------------------------------
@@ -126,7 +126,9 @@ def compose_world_transforms(local: np.ndarray, parents) -> np.ndarray:
     local = np.asarray(local, dtype=np.float64)
     world = np.empty_like(local)
     for j, p in enumerate(parents):
-        world[..., j, :, :] = local[..., j, :, :] if p < 0 else local[..., j, :, :] @ world[..., p, :, :]
+        world[..., j, :, :] = local[..., j, :, :]
+        if p >= 0:
+            world[..., j, :, :] = local[..., j, :, :] @ world[..., p, :, :]
     return world
 
 
@@ -137,15 +139,18 @@ def compose_world_transforms(local: np.ndarray, parents) -> np.ndarray:
 # body: an ellipsoid (semi-axes, meters) with a flattened bottom and a belly
 _SEMI_AXES = np.array([0.15, 0.165, 0.13])
 _CENTRE = np.array([0.0, 0.165, 0.0])
-# ears: directions on the parameter sphere, length, angular half-widths (width, thickness)
-_EAR_DIRS = np.array([[-0.6, 0.8, 0.05], [0.6, 0.8, 0.05]])
-_EAR_LENGTH = 0.17
-_EAR_SIGMA = (0.26, 0.13)
-_EAR_TILT = 0.35  # the ear axes lean from the body's normal this far towards the vertical
-_EAR_DROOP = 1.2  # 1/m: outward droop of the tips, per squared extension
-# vertex concentration around the ears on the parameter sphere
-_WARP_RADIUS = 0.6
-_WARP_SCALE = 0.4
+# ears: where they sit on the body (directions from the body's centre), the hole cut for
+# each (angle around that direction), their length, cross-section semi-axes (wide across
+# the ear, thin front to back), rings along them and vertices around each ring
+_EAR_DIRS = np.array([[-0.45, 0.87, -0.05], [0.45, 0.87, -0.05]])
+_EAR_HOLE = 0.27
+_EAR_LENGTH = 0.21
+_EAR_SECTION = (0.028, 0.016)
+_EAR_RINGS = 14
+_EAR_AROUND = 14
+_EAR_SPLAY = 0.45  # radians from the vertical, outwards, at the root
+_EAR_BACK = 0.12  # radians from the vertical, backwards (-Z), at the root
+_EAR_DROOP = 0.07  # meters the tip bends outwards and down, beyond the straight line
 
 
 def _smoothstep(t):
@@ -157,65 +162,131 @@ def _unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _concentrate(d: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Pull unit directions towards ``axis`` inside a cap, for finer ears.
+def _body(d: np.ndarray) -> np.ndarray:
+    """Body surface points of unit directions d (r, 3): a bean, bottom at y = 0."""
+    y = d[:, 1]
+    g = np.where(y < 0.0, y - 0.22 * y**3, y)  # flatter bottom, monotone in y
+    p = _CENTRE + _SEMI_AXES * np.column_stack([d[:, 0], g, d[:, 2]])
+    p[:, 2] += 0.025 * np.exp(-(((y + 0.15) / 0.45) ** 2)) * np.clip(d[:, 2], 0.0, None) ** 2
+    p[:, 1] -= _CENTRE[1] - _SEMI_AXES[1] * 0.78  # y(-1) = -0.78 * semi-axis: stand on y = 0
+    return p
 
-    The angle to the axis maps as ``a -> a (s + (1 - s) smoothstep(a / a0))``: monotone,
-    C1 at the cap's rim, the identity outside it; density rises by 1/s^2 at the axis.
+
+def _boundary_loop(faces: np.ndarray) -> np.ndarray:
+    """The boundary of a disk-like patch of faces as one loop, in the faces' edge direction."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = e[:, 0] * (faces.max() + 1) + e[:, 1]
+    rkey = e[:, 1] * (faces.max() + 1) + e[:, 0]
+    border = e[~np.isin(key, rkey)]
+    nxt = dict(zip(border[:, 0].tolist(), border[:, 1].tolist()))
+    start = int(border[0, 0])
+    loop = [start]
+    while nxt[loop[-1]] != start:
+        loop.append(nxt[loop[-1]])
+        if len(loop) > len(border):
+            raise RuntimeError("boundary is not a simple loop")
+    if len(loop) != len(border):
+        raise RuntimeError("more than one boundary loop")
+    return np.array(loop)
+
+
+def _ear(root_centre: np.ndarray, side: float):
+    """Ring vertices (K, N, 3), the tip vertex (3,) and the root frame of one ear.
+
+    The centre line leaves the root splayed outwards and tilted back, then bends further
+    out and down (a quadratic droop); the rings are ellipses in planes normal to it,
+    flared at the root and rounded at the tip.
     """
-    c = np.clip(d @ axis, -1.0, 1.0)
-    a = np.arccos(c)
-    inside = a < _WARP_RADIUS
-    t = a / _WARP_RADIUS
-    a2 = a * (_WARP_SCALE + (1.0 - _WARP_SCALE) * _smoothstep(t))
-    perp = d - c[:, None] * axis
-    norm = np.linalg.norm(perp, axis=1, keepdims=True)
-    u = np.divide(perp, norm, out=np.zeros_like(perp), where=norm > 1e-12)
-    out = np.cos(a2)[:, None] * axis + np.sin(a2)[:, None] * u
-    return np.where(inside[:, None], out, d)
+    up = np.array([0.0, 1.0, 0.0])
+    out = np.array([side, 0.0, 0.0])
+    back = np.array([0.0, 0.0, -1.0])
+    n = _unit(np.cos(_EAR_SPLAY) * up + np.sin(_EAR_SPLAY) * out
+              + np.sin(_EAR_BACK) * back)
+    droop = _unit(out - 0.6 * up)
+    s = np.linspace(0.0, 1.0, _EAR_RINGS + 1)[:-1]
+    s = 1.0 - (1.0 - s) ** 1.15  # rings slightly closer towards the tip
+    centre = root_centre + _EAR_LENGTH * s[:, None] * n + _EAR_DROOP * (s**2)[:, None] * droop
+    tangent = _unit(_EAR_LENGTH * n + 2.0 * _EAR_DROOP * s[:, None] * droop)
+    wide0 = _unit(np.cross(np.array([0.0, 0.0, 1.0]), n))  # across the ear, in x-y
+    wide = _unit(wide0 - (tangent @ wide0)[:, None] * tangent)
+    thin = np.cross(tangent, wide)
+    flare = 1.0 + 0.45 * np.clip(1.0 - s / 0.3, 0.0, None) ** 2
+    tip = np.sqrt(np.clip(1.0 - ((s - 0.72) / 0.28).clip(0.0, None) ** 2, 0.0, None))
+    rho = flare * np.maximum(tip, 0.0)
+    phi = 2.0 * np.pi * np.arange(_EAR_AROUND) / _EAR_AROUND
+    ring = (
+        centre[:, None, :]
+        + (rho[:, None, None] * _EAR_SECTION[0] * np.cos(phi)[None, :, None]) * wide[:, None, :]
+        + (rho[:, None, None] * _EAR_SECTION[1] * np.sin(phi)[None, :, None]) * thin[:, None, :]
+    )
+    tip_vertex = root_centre + _EAR_LENGTH * n + _EAR_DROOP * droop
+    return ring, tip_vertex, (wide[0], thin[0])
 
 
-def _ear_base_normal(axis: np.ndarray) -> np.ndarray:
-    """Outward normal of the body ellipsoid where the parameter direction ``axis`` lands."""
-    return _unit(axis / _SEMI_AXES)
+def _zip(lower: np.ndarray, lower_phi: np.ndarray, upper: np.ndarray) -> list:
+    """Triangles joining two closed loops, both ordered by increasing angle.
+
+    lower : (M,) vertex ids with angles lower_phi (M,); upper : (N,) ids evenly spaced in
+    angle from 0. Outward when the loops run anticlockwise seen from beyond ``upper``.
+    """
+    M, N = len(lower), len(upper)
+    lphi = np.mod(lower_phi, 2.0 * np.pi)
+    start = int(np.argmin(lphi))
+    lower = np.roll(lower, -start)
+    lphi = np.roll(lphi, -start)
+    lphi = np.concatenate([lphi, [lphi[0] + 2.0 * np.pi]])
+    uphi = 2.0 * np.pi * np.arange(N + 1) / N
+    tris = []
+    i = j = 0
+    while i < M or j < N:
+        if j == N or (i < M and lphi[i + 1] <= uphi[j + 1]):
+            tris.append((lower[i], lower[(i + 1) % M], upper[j % N]))
+            i += 1
+        else:
+            tris.append((lower[i % M], upper[(j + 1) % N], upper[j]))
+            j += 1
+    return tris
 
 
 def _surface() -> tuple[np.ndarray, np.ndarray]:
+    """The closed, outward-oriented surface: the bean with an ear tube on each hole."""
     sphere = trimesh.creation.icosphere(subdivisions=4)
     d = np.asarray(sphere.vertices, dtype=np.float64)
     faces = np.asarray(sphere.faces, dtype=np.int64)
-    axes = _unit(_EAR_DIRS)
-    for a in axes:
-        d = _concentrate(d, a)
-
-    # body: ellipsoid, bottom flattened (y scaled down smoothly below the equator),
-    # a belly bulging forward below the middle
-    y = d[:, 1]
-    g = np.where(y < 0.0, y - 0.22 * y**3, y)
-    p = _CENTRE + _SEMI_AXES * np.column_stack([d[:, 0], g, d[:, 2]])
-    belly = 0.025 * np.exp(-(((y + 0.15) / 0.45) ** 2)) * np.clip(d[:, 2], 0.0, None) ** 2
-    p[:, 2] += belly
-
-    # ears: a bump over the body around each ear direction, pushed out along an axis
-    # between the body's normal and the vertical; its angular profile is wide in the
-    # ear's plane (x-y) and thin front to back (z), like a long flat ear
-    up = np.array([0.0, 1.0, 0.0])
-    for a in axes:
-        t_thin = _unit(np.cross(a, up))  # ~ +-z
-        t_wide = np.cross(t_thin, a)  # in the x-y plane, across the ear
-        ca = d @ a
-        u = np.arctan2(d @ t_wide, ca)
-        v = np.arctan2(d @ t_thin, ca)
-        r2 = (u / _EAR_SIGMA[0]) ** 2 + (v / _EAR_SIGMA[1]) ** 2
-        h = np.where(ca > 0.0, np.exp(-r2), 0.0)  # 1 at the tip, fading to 0 on the body
-        normal = _ear_base_normal(a)
-        axis = _unit(normal + _EAR_TILT * (up - normal))
-        ext = _EAR_LENGTH * h
-        p += ext[:, None] * axis[None, :]
-        # a slight droop of the tip outwards, quadratic in the extension
-        p[:, 0] += np.sign(a[0]) * _EAR_DROOP * ext**2
-    p[:, 1] -= p[:, 1].min()  # stand on the ground
-    return p, faces
+    points = [_body(d)]
+    count = len(d)
+    new_faces = []
+    for a in _unit(_EAR_DIRS):
+        cut = np.any(d[faces] @ a > np.cos(_EAR_HOLE), axis=1)
+        hole = faces[cut]
+        faces = faces[~cut]
+        loop = _boundary_loop(hole)[::-1]  # the hole's own border, reversed: anticlockwise
+        rim = points[0][loop]
+        centre = rim.mean(axis=0)
+        ring, tip, (w, t) = _ear(centre, np.sign(a[0]))
+        q = rim - centre
+        phi = np.arctan2((q @ t) / _EAR_SECTION[1], (q @ w) / _EAR_SECTION[0])
+        if np.sum(np.diff(np.unwrap(phi))) < 0:  # make sure the rim runs anticlockwise
+            loop, phi = loop[::-1], phi[::-1]
+        K, N = ring.shape[:2]
+        ids = count + np.arange(K * N).reshape(K, N)
+        tip_id = count + K * N
+        points += [ring.reshape(-1, 3), tip[None]]
+        count += K * N + 1
+        tris = _zip(loop, phi, ids[0])
+        for k in range(K - 1):
+            A, B = ids[k], np.roll(ids[k], -1)
+            C, D = np.roll(ids[k + 1], -1), ids[k + 1]
+            tris += list(zip(A, B, C)) + list(zip(A, C, D))
+        tris += list(zip(ids[-1], np.roll(ids[-1], -1), np.full(N, tip_id)))
+        new_faces.append(np.array(tris, dtype=np.int64))
+    faces = np.concatenate([faces] + new_faces)
+    P = np.concatenate(points)
+    P[:, 1] -= P[:, 1].min()  # stand on the ground
+    used = np.zeros(len(P), dtype=bool)
+    used[faces.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return P[used], remap[faces]
 
 
 # --------------------------------------------------------------------------------------
@@ -226,8 +297,8 @@ def _surface() -> tuple[np.ndarray, np.ndarray]:
 def _weights(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Three influences per vertex: root (the feet), body, head (and the ears)."""
     y = points[:, 1]
-    a = _smoothstep(y / 0.07)  # root -> body
-    b = _smoothstep((y - 0.13) / 0.13)  # body -> head
+    a = _smoothstep(y / 0.12)  # root -> body
+    b = _smoothstep((y - 0.12) / 0.17)  # body -> head
     W = np.column_stack([1.0 - a, a * (1.0 - b), a * b])
     W /= W.sum(axis=1, keepdims=True)
     idx = np.tile(np.arange(3, dtype=np.int32), (len(points), 1))
@@ -300,19 +371,19 @@ def _animation(frames: np.ndarray) -> np.ndarray:
     yaw = _curve([(1, 0, "linear"), (13, 0.0, "linear"), (21, 45 * deg, "linear")], frames)
     # body: crouch (down, lean forward), launch (up, lean back), landing squash, recovery
     dy = _curve(
-        [(1, 0, "linear"), (5, 0.0, "ease"), (12, -0.035, "linear"), (14, 0.02, "linear"),
-         (21, 0.02, "linear"), (23, -0.03, "out"), (28, 0.0, "linear")],
+        [(1, 0, "linear"), (5, 0.0, "ease"), (12, -0.025, "linear"), (14, 0.02, "linear"),
+         (21, 0.02, "linear"), (23, -0.025, "out"), (28, 0.0, "linear")],
         frames,
     )
     pitch = _curve(
-        [(1, 0, "linear"), (5, 0.0, "ease"), (12, 14 * deg, "linear"), (14, -10 * deg, "ease"),
-         (19, -4 * deg, "in"), (21, 0.0, "linear"), (23, 16 * deg, "out"), (28, 0.0, "linear")],
+        [(1, 0, "linear"), (5, 0.0, "ease"), (12, 8 * deg, "linear"), (14, -10 * deg, "ease"),
+         (19, -4 * deg, "in"), (21, 0.0, "linear"), (23, 9 * deg, "out"), (28, 0.0, "linear")],
         frames,
     )
     # head: counter-rotations with a small lag, and a snap on landing
     hpitch = _curve(
-        [(1, 0, "linear"), (5, 0.0, "ease"), (12, -12 * deg, "linear"), (14, 10 * deg, "ease"),
-         (20, -6 * deg, "in"), (21, -6 * deg, "linear"), (23, 14 * deg, "out"),
+        [(1, 0, "linear"), (5, 0.0, "ease"), (12, -14 * deg, "linear"), (14, 10 * deg, "ease"),
+         (20, -6 * deg, "in"), (21, -6 * deg, "linear"), (23, 16 * deg, "out"),
          (28, 0.0, "linear")],
         frames,
     )

@@ -54,6 +54,8 @@ __all__ = [
     "read_obj",
     "read_tgf",
     "read_dmat",
+    "point_handle_transforms",
+    "bone_transforms",
 ]
 
 log = logging.getLogger(__name__)

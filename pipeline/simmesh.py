@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import os
 import sys
 from dataclasses import dataclass
@@ -374,32 +373,6 @@ def voxel_tet_mesh(vertices, faces, resolution: int, *, return_cells: bool = Fal
 # --------------------------------------------------------------------------------------
 # files
 # --------------------------------------------------------------------------------------
-
-# MEDIT sections and the numbers on each of their lines, for sections with a count
-_MEDIT_WIDTH = {
-    "edges": 3,
-    "triangles": 4,
-    "quadrilaterals": 5,
-    "tetrahedra": 5,
-    "hexahedra": 9,
-    "prisms": 7,
-    "corners": 1,
-    "requiredvertices": 1,
-    "ridges": 1,
-    "requirededges": 1,
-    "requiredtriangles": 1,
-    "normalatvertices": 2,
-    "tangentatedges": 3,
-    "normalattrianglevertices": 3,
-}
-
-# gmsh element types and their node counts
-_GMSH_NODES = {
-    1: 2, 2: 3, 3: 4, 4: 4, 5: 8, 6: 6, 7: 5, 8: 3, 9: 6, 10: 9, 11: 10, 12: 27, 13: 18,
-    14: 14, 15: 1, 16: 8, 17: 20, 18: 15, 19: 13, 20: 9, 21: 10, 22: 12, 23: 15, 24: 15,
-    25: 21, 26: 4, 27: 5, 28: 6, 29: 20, 30: 35, 31: 56, 92: 64, 93: 125,
-}
-
 
 def _is_keyword(tok: str) -> bool:
     c = tok[0]

@@ -166,7 +166,7 @@ class Character:
     skeleton : str or None
         The Skeleton prim path; None for point caches.
     has_blend_shapes : bool
-        Whether UsdSkel applies blend shapes to the mesh.
+        Whether the mesh is bound to blend shapes (UsdSkel applies them before skinning).
     meters_per_unit : float
         The stage's units.
     """
@@ -241,7 +241,8 @@ def _mat(m: Gf.Matrix4d) -> np.ndarray:
 
 def _apply(P: np.ndarray, M: np.ndarray) -> np.ndarray:
     """Row-vector transform of points P (n, 3) by M (4, 4)."""
-    return P @ M[:3, :3] + M[3, :3]
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN input is reported by the caller
+        return P @ M[:3, :3] + M[3, :3]
 
 
 def world_to_local(points_world, mesh_to_world) -> np.ndarray:
@@ -411,19 +412,29 @@ class _Bound:
     skel: UsdSkel.SkeletonQuery
 
 
-def _skinned_prims(stage: Usd.Stage) -> dict:
-    """prim path -> _Bound, for every prim some skeleton binding deforms (in traversal order)."""
+def _skinned_prims(stage: Usd.Stage, notes: list | None = None) -> dict:
+    """prim path -> _Bound, for every prim some skeleton binding deforms (in traversal order).
+
+    Prims bound to a skeleton that have neither joint influences nor blend shapes (UsdSkel
+    leaves them alone) are left out, with a note in `notes`."""
     cache = UsdSkel.Cache()
     out: dict = {}
+    seen: set = set()
     for root in _skel_roots(stage):
         cache.Populate(root, Usd.PrimDefaultPredicate)
         for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
             skel_query = cache.GetSkelQuery(binding.GetSkeleton())
             for q in binding.GetSkinningTargets():
                 path = str(q.GetPrim().GetPath())
-                if path in out:  # nested SkelRoots list a prim more than once
+                if path in seen:  # nested SkelRoots list a prim more than once
                     continue
+                seen.add(path)
                 if not (q.HasJointInfluences() or q.HasBlendShapes()):
+                    if notes is not None and q.GetPrim().IsA(UsdGeom.Mesh):
+                        notes.append(
+                            f"skipped {path}: bound to a skeleton but without joint influences "
+                            "or blend shapes, so UsdSkel does not deform it"
+                        )
                     continue
                 out[path] = _Bound(q.GetPrim(), q, skel_query)
     return out
@@ -463,7 +474,7 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
     stage = _open_stage(path)
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
     notes: list[str] = []
-    bound = _skinned_prims(stage)
+    bound = _skinned_prims(stage, notes if prims is None else None)
 
     selected: list[tuple[Usd.Prim, _Bound | None]] = []
     if prims is None:
@@ -700,10 +711,10 @@ def _read_skel_mesh(stage, b: _Bound, frames, path, xf_cache, notes) -> Characte
     if q.HasBlendShapes() and anim:
         bsq = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(prim))
         offsets = bsq.ComputeSubShapePointOffsets()
-        if any(len(o) for o in offsets):
+        if any(len(o) and np.any(np.asarray(o)) for o in offsets):
             blend = (bsq, bsq.ComputeBlendShapePointIndices(), offsets, q.GetBlendShapeMapper())
         else:
-            notes.append(f"{sp}: its blend shapes have no point offsets (normals only)")
+            notes.append(f"{sp}: its blend shapes move no points (no nonzero point offsets)")
     if not lbs:
         notes.append(
             f"{sp}: blend shapes only (no joint influences); points stay in the mesh's space"
@@ -795,7 +806,7 @@ def _read_skel_mesh(stage, b: _Bound, frames, path, xf_cache, notes) -> Characte
         joint_parents=parents,
         skinning_transforms=S if lbs else None,
         skeleton=str(skel_prim.GetPath()),
-        has_blend_shapes=blend is not None,
+        has_blend_shapes=bool(q.HasBlendShapes()),
     )
 
 
@@ -893,19 +904,33 @@ def _vt_value(v):
 
 
 def _write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=f".tmp{out.suffix}", dir=out.parent)
-    os.close(fd)
+    """Export `layer` to a temporary file beside `out`, then rename it over `out`.
+
+    On any failure the temporary file is removed and `out` is left as it was; OS and USD
+    write errors become an InputError naming `out`."""
+    tmp = None
     try:
-        if not layer.Export(tmp, args={"format": fmt}):
-            raise OSError(f"USD could not write {tmp}")
-        os.replace(tmp, out)
-    except BaseException:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{out.name}.", suffix=f".tmp{out.suffix}", dir=out.parent
+        )
+        os.close(fd)
         try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+            ok = layer.Export(tmp, args={"format": fmt})
+        except Tf.ErrorException as exc:
+            raise OSError(" ".join(str(exc).split())) from None
+        if not ok:
+            raise OSError("USD could not export the layer")
+        os.replace(tmp, out)
+        tmp = None
+    except OSError as exc:
+        raise InputError(f"cannot write the output ({exc})", path=out) from exc
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
     # A layer of that name already open in this process would be stale.
     existing = Sdf.Layer.Find(str(out))
     if existing:
@@ -1038,7 +1063,9 @@ def write_augmented_layer(
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             _check_finite(arr, fr, "override points", out, sp)  # raises, naming the frame
         if np.any(np.abs(lo) > limit) or np.any(np.abs(hi) > limit):
-            raise InputError("override points overflow single precision", path=out, key=sp)
+            raise InputError(
+                "override points are too large for the points' precision", path=out, key=sp
+            )
         stale = []
         if block_stale:
             for name in STALE_ATTRIBUTES:

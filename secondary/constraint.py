@@ -20,7 +20,7 @@ __all__ = ["OrthonormalConstraint", "KKTSolver", "relative_residual"]
 
 #: pivots of the row-normalised QR below this fraction of the largest are exact
 #: dependencies (a handle that moves too few vertices to use all 12 of its parameters)
-RANK_TOLERANCE = 1e-10
+RANK_TOLERANCE = 1e-13
 
 
 def relative_residual(C, u: np.ndarray, C_norm: float) -> float:
@@ -87,26 +87,32 @@ class OrthonormalConstraint:
 class KKTSolver:
     """Solves ``[H Q; Q^T 0] [d; lam] = [-g; -r]`` through the Schur complement.
 
-    ``H`` is factorised once per call of :meth:`factor` (sparse Cholesky); then
-    ``Y = H^{-1} Q`` and ``S = Q^T Y`` (r x r, dense Cholesky). :meth:`solve` costs one
-    sparse solve and two small dense ones, so a factorisation can serve many solves
-    (several right-hand sides, or a frozen Hessian over several iterations).
+    :meth:`factor` factorises ``H`` (sparse Cholesky) and the Schur complement
+    ``S = Q^T H^{-1} Q`` (r x r, dense Cholesky). With a Cholesky backend
+    ``S = W^T W``, ``W = L^{-1} P Q`` (one triangular solve per row of the constraint,
+    and ``S`` symmetric positive definite by construction); otherwise
+    ``S = Q^T (H^{-1} Q)``. :meth:`solve` then costs two sparse solves with one
+    right-hand side and two small dense ones.
     """
 
     def __init__(self, constraint: OrthonormalConstraint, linear_solver):
         self.constraint = constraint
         self.linear_solver = linear_solver
         self._S = None
-        self._Y = None
 
     def factor(self, H) -> None:
         """Factorise the SPD matrix ``H`` (raises ``NotPositiveDefinite``)."""
         self.linear_solver.factor(H)
         Q = self.constraint.Q
         if Q.shape[1]:
-            self._Y = np.asarray(self.linear_solver.solve(Q))
-            S = Q.T @ self._Y
-            self._S = sla.cho_factor(0.5 * (S + S.T), lower=True)
+            half = getattr(self.linear_solver, "half_solve", None)
+            if half is not None:
+                W = np.asfortranarray(half(Q))
+                S = sla.blas.dsyrk(1.0, W, trans=1, lower=1)  # W^T W, lower triangle
+            else:
+                S = Q.T @ np.asarray(self.linear_solver.solve(Q))
+                S = 0.5 * (S + S.T)
+            self._S = sla.cho_factor(S, lower=True)
 
     def solve(self, g: np.ndarray, r: np.ndarray | None = None) -> np.ndarray:
         """The step ``d`` minimising ``g.d + d.H.d/2`` subject to ``Q^T d = -r``."""
@@ -118,4 +124,4 @@ class KKTSolver:
         if r is not None:
             rhs = rhs + r
         lam = sla.cho_solve(self._S, rhs)
-        return -z - self._Y @ lam
+        return -z - np.asarray(self.linear_solver.solve(Q @ lam)).ravel()

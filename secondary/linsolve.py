@@ -66,11 +66,16 @@ class CholmodSolver:
     def solve(self, b: np.ndarray) -> np.ndarray:
         return self._factor(b)
 
+    def half_solve(self, b: np.ndarray) -> np.ndarray:
+        """``L^{-1} P b`` for ``P A P^T = L L^T``, so that ``b^T A^{-1} b = |L^{-1} P b|^2``."""
+        return self._factor.solve_L(self._factor.apply_P(b), use_LDLt_decomposition=False)
+
 
 class SuperLUSolver:
     """scipy SuperLU in symmetric mode (no pivoting across the diagonal)."""
 
     name = "superlu"
+    half_solve = None  # no symmetric factor to split
 
     def __init__(self):
         self._lu = None

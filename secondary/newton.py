@@ -41,6 +41,14 @@ class NewtonSettings:
     inversion_aware : bool
         Limit the first trial step so that no element inverts (for energies such as
         stable neo-Hookean whose Newton steps can fold elements over).
+    projection : str
+        ``"auto"`` (default): use the exact Hessian whenever the whole Hessian is
+        positive definite (its Cholesky factorisation succeeds; the mass term usually
+        makes it so) and fall back to per-element PSD projection when it is not;
+        ``"always"``: always project. Both give descent directions and the same
+        minimiser; the exact Hessian keeps Newton's quadratic convergence, where
+        projection (which clamps every compressed element's negative modes) makes it
+        linear: on the elephant scene 4 to 5 iterations a frame instead of 8 to 13.
     """
 
     tolerance: float = 1e-6
@@ -48,10 +56,13 @@ class NewtonSettings:
     armijo: float = 1e-4
     min_step: float = 1e-10
     inversion_aware: bool = False
+    projection: str = "auto"
 
     def __post_init__(self):
         if not self.tolerance > 0:
             raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+        if self.projection not in ("auto", "always"):
+            raise ValueError(f"projection must be 'auto' or 'always', got {self.projection!r}")
         if self.max_iterations < 1:
             raise ValueError(f"max_iterations must be at least 1, got {self.max_iterations}")
 
@@ -74,6 +85,10 @@ class NewtonResult:
         Energy change of every accepted step (each <= 0).
     step_norms : list of float
         ``max |d|`` of every iteration, in units of the length scale.
+    alphas : list of float
+        Line-search step length of every accepted step.
+    projected : int
+        Iterations that used the per-element PSD-projected Hessian.
     """
 
     x: np.ndarray
@@ -82,6 +97,8 @@ class NewtonResult:
     reason: str
     decreases: list = field(default_factory=list)
     step_norms: list = field(default_factory=list)
+    alphas: list = field(default_factory=list)
+    projected: int = 0
 
 
 def newton(problem, x0: np.ndarray, kkt, length_scale: float,
@@ -108,9 +125,16 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
-        H = problem.hessian(x)
         try:
-            kkt.factor(H)
+            if settings.projection == "auto":
+                try:
+                    kkt.factor(problem.hessian(x, project=False))
+                except NotPositiveDefinite:
+                    result.projected += 1
+                    kkt.factor(problem.hessian(x, project=True))
+            else:
+                result.projected += 1
+                kkt.factor(problem.hessian(x, project=True))
         except NotPositiveDefinite:
             result.reason = "not_positive_definite"
             break
@@ -138,6 +162,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             a *= 0.5
         if accepted:
             x = x + a * d
+            result.alphas.append(a)
             result.decreases.append(dE)
         if step <= tol:
             result.converged = True

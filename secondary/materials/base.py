@@ -208,6 +208,32 @@ def _hessian_of_det(F: np.ndarray) -> np.ndarray:
     return (F.reshape(-1, 9) @ _HJ_BASIS.T).reshape(-1, 9, 9)
 
 
+# Elements per block in _chunked: small enough that the (block, 9, 9) temporaries stay in
+# cache and are recycled by the allocator instead of page-faulting fresh memory each call.
+_CHUNK = 2048
+
+
+def _chunked(func, out, *arrays):
+    """Evaluate ``func`` on consecutive blocks of elements, writing into ``out``.
+
+    A loop over blocks of ``_CHUNK`` elements, not over elements: ``func`` is vectorised.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(*blocks) -> (b, ...)`` for blocks of the arrays below.
+    out : (t, ...) float
+        Preallocated result.
+    *arrays : (t, ...) arrays
+        Per-element inputs, sliced along their first axis.
+    """
+    t = out.shape[0]
+    for s in range(0, t, _CHUNK):
+        e = min(s + _CHUNK, t)
+        out[s:e] = func(*(a[s:e] for a in arrays))
+    return out
+
+
 # ----------------------------------------------------------------------------------------
 # rotation-variant SVD
 
@@ -255,7 +281,8 @@ def _svd_rv(F: np.ndarray, tol: float = 1e-14, gram_sweeps: int = 3, max_sweeps:
         return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3, 3))
     scale = np.abs(F).max(axis=(1, 2))
     scale[scale == 0] = 1.0
-    Fs = F / scale[:, None, None]
+    # Fc[p, i] = F[:, i, p] / scale: the columns of the scaled F, component-major
+    Fc = F.transpose(2, 1, 0) / scale
 
     # Arrays are component-major, (3, 3, t) or (3, t), so that every operation below is a
     # contiguous vector operation over the elements. W[p] is column p of V.
@@ -263,8 +290,7 @@ def _svd_rv(F: np.ndarray, tol: float = 1e-14, gram_sweeps: int = 3, max_sweeps:
     W[0, 0] = W[1, 1] = W[2, 2] = 1.0
 
     # 1. A few cheap two-sided Jacobi sweeps on the Gram matrix Fs^T Fs give V roughly.
-    Gm = np.einsum("tki,tkj->ijt", Fs, Fs)
-    G = {(i, j): Gm[i, j] for i in range(3) for j in range(i, 3)}
+    G = {(i, j): _dot(Fc[i], Fc[j]) for i in range(3) for j in range(i, 3)}
     zero = np.zeros(t)
     for _ in range(gram_sweeps):
         for p, q in _JACOBI_PAIRS:
@@ -282,7 +308,9 @@ def _svd_rv(F: np.ndarray, tol: float = 1e-14, gram_sweeps: int = 3, max_sweeps:
 
     # 2. One-sided (Hestenes) Jacobi on the columns of A = Fs V until they are orthogonal
     #    to `tol`: accurate for small singular values, and V stays a product of rotations.
-    A = np.ascontiguousarray(np.einsum("tij,pjt->pit", Fs, W))
+    A = np.empty((3, 3, t))  # A[p] = Fs v_p
+    for p in range(3):
+        A[p] = Fc[0] * W[p, 0] + Fc[1] * W[p, 1] + Fc[2] * W[p, 2]
     tol2 = tol * tol
     for sweep in range(max_sweeps + 1):
         n2 = (A * A).sum(axis=1)
@@ -465,15 +493,21 @@ def _eigensystem_hessian(U, Vt, A, twist, flip, project):
     (t, 9, 9) float
         Symmetric Hessian in row-major vec(F) coordinates.
     """
-    t = U.shape[0]
     if project:
         A = _project_psd3(A)
         twist = np.maximum(twist, 0.0)
         flip = np.maximum(flip, 0.0)
+    out = np.empty((U.shape[0], 9, 9))
+    return _chunked(_assemble_eigensystem, out, U, Vt, A, twist, flip)
+
+
+def _assemble_eigensystem(U, Vt, A, twist, flip):
+    """H = M^T C M for one block of elements; see _eigensystem_hessian."""
+    t = U.shape[0]
     # Work component-major (elements last, contiguous) until the single batched matmul.
-    # P[a, b, 3 i + j] = vec(u_a v_b^T)[3 i + j] = U[i, a] V[j, b]
     Uc = np.ascontiguousarray(U.transpose(2, 1, 0))  # Uc[a, i] = U[:, i, a]
     Vc = np.ascontiguousarray(Vt.transpose(1, 2, 0))  # Vc[b, j] = V[:, j, b]
+    # P[a, b, 3 i + j] = vec(u_a v_b^T)[3 i + j] = U[i, a] V[j, b]
     P = (Uc[:, None, :, None, :] * Vc[None, :, None, :, :]).reshape(3, 3, 9, t)
     # Modes (rows): scaling u_a v_a^T, then twist and flip of each pair k.
     M = np.empty((9, 9, t))
@@ -483,7 +517,7 @@ def _eigensystem_hessian(U, Vt, A, twist, flip, project):
         M[3 + k] = (P[i, j] - P[j, i]) * _SQRT_HALF
         M[6 + k] = (P[i, j] + P[j, i]) * _SQRT_HALF
     # N = C M with the core C = blockdiag(A, diag(twist), diag(flip)) acting on the modes
-    Ac = A.transpose(1, 2, 0)
+    Ac = np.ascontiguousarray(A.transpose(1, 2, 0))
     N = np.empty((9, 9, t))
     for a in range(3):
         N[a] = Ac[a, 0] * M[0] + Ac[a, 1] * M[1] + Ac[a, 2] * M[2]
@@ -491,4 +525,6 @@ def _eigensystem_hessian(U, Vt, A, twist, flip, project):
     N[6:9] = flip.T[:, None, :] * M[6:9]
     # H = M^T C M, elements first
     H = np.ascontiguousarray(N.transpose(2, 1, 0)) @ np.ascontiguousarray(M.transpose(2, 0, 1))
-    return 0.5 * (H + np.swapaxes(H, 1, 2))
+    H += np.swapaxes(H, 1, 2).copy()
+    H *= 0.5
+    return H

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Material, _as_parameter, _check_F, _per_element
+from .base import Material, _as_parameter, _check_F, _chunked, _per_element
 
 __all__ = ["Linear"]
 
@@ -80,4 +80,10 @@ class Linear(Material):
         if project:
             dev = np.maximum(dev, 0.0)
             vol = np.maximum(vol, 0.0)
-        return dev[:, None, None] * _DEVIATORIC + vol[:, None, None] * _TRACE
+        return _chunked(_combine, np.empty((t, 9, 9)), dev, vol)
+
+
+def _combine(dev, vol):
+    H = dev[:, None, None] * _DEVIATORIC
+    H += vol[:, None, None] * _TRACE
+    return H

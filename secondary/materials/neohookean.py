@@ -17,6 +17,7 @@ from .base import (
     _det3,
     _eigensystem_hessian,
     _hessian_of_det,
+    _chunked,
     _per_element,
     svd_rv,
 )
@@ -94,12 +95,7 @@ class StableNeoHookean(Material):
         t = F.shape[0]
         mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
         if not project:
-            c = lam * (_det3(F) - 1.0) - mu
-            g = _cofactor(F).reshape(t, 9)
-            H = lam[:, None, None] * g[:, :, None] * g[:, None, :]
-            H += c[:, None, None] * _hessian_of_det(F)
-            H[:, np.arange(9), np.arange(9)] += mu[:, None]
-            return H
+            return _chunked(_exact_hessian, np.empty((t, 9, 9)), F, mu, lam)
         U, S, Vt = svd_rv(F)
         s0, s1, s2 = S[:, 0], S[:, 1], S[:, 2]
         p = np.stack([s1 * s2, s2 * s0, s0 * s1], axis=1)  # p_k = J / sigma_k
@@ -116,3 +112,16 @@ class StableNeoHookean(Material):
         twist = mu[:, None] + cs
         flip = mu[:, None] - cs
         return _eigensystem_hessian(U, Vt, A, twist, flip, project)
+
+
+def _exact_hessian(F, mu, lam):
+    """mu I + lam vec(cof) vec(cof)^T + (lam (J - 1) - mu) d2J/dF2 : (b, 9, 9)."""
+    c = lam * (_det3(F) - 1.0) - mu
+    g = _cofactor(F).reshape(-1, 9)
+    H = _hessian_of_det(F * c[:, None, None])  # d2J/dF2 is linear in F
+    H += (lam[:, None] * g)[:, :, None] * g[:, None, :]
+    H[:, _DIAG9, _DIAG9] += mu[:, None]
+    return H
+
+
+_DIAG9 = np.arange(9)

@@ -6,7 +6,6 @@ shipped scenes are read from ../shared/assets (or $SECONDARY_ASSETS) and skipped
 
 import itertools
 import json
-import shutil
 
 import numpy as np
 import pytest

@@ -111,6 +111,10 @@ def test_bounded_biharmonic_weights():
     # the unnormalised weights are the box-constrained minimisers: smooth and bounded
     Wu = bounded_biharmonic_weights(X, T, handles, normalize=False)
     assert Wu.min() >= 0.0 and Wu.max() <= 1.0
+    assert Wu.min() == 0.0  # the bounds are active: the unconstrained minimiser overshoots
+    # the quasi-Newton fallback (active set cut short) reaches the same minimiser
+    Wf = bounded_biharmonic_weights(X, T, handles, normalize=False, max_iter=1)
+    np.testing.assert_allclose(Wf, Wu, atol=1e-4)
 
 
 def test_nearest_vertices_regions():
