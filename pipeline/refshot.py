@@ -19,6 +19,7 @@ from . import usd_io
 from .config import MaterialConfig, ShotConfig
 from .errors import InputError
 from .refscene import read_reference_scene
+from .report import tool_version
 from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
 from .simmesh import embed
 
@@ -88,15 +89,7 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None) -> dict:
         shot.output, f"/{scene.name}/render", points, faces, ch.frames,
         time_codes_per_second=fps,
         custom_data={"secondary:input": str(shot.input), "secondary:config_sha256": shot.digest(),
-                     "secondary:version": _version()})
+                     "secondary:version": tool_version()})
     return finish_report(shot, ch.frames, [rep], solver_info=ch.settings.as_dict()
                          | {"linear_solver_backend": solver.backend})
 
-
-def _version() -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version("secondary")
-    except metadata.PackageNotFoundError:
-        return "unknown"

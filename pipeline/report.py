@@ -8,7 +8,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-__all__ = ["versions", "report_path", "write_json_atomic", "CharacterReport"]
+__all__ = ["versions", "tool_version", "report_path", "write_json_atomic", "CharacterReport"]
 
 
 def versions() -> dict:
@@ -23,6 +23,16 @@ def versions() -> dict:
         except metadata.PackageNotFoundError:
             out[dist] = None
     return out
+
+
+def tool_version() -> str:
+    """The installed version of ``secondary`` ("unknown" when run from a bare checkout)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("secondary")
+    except metadata.PackageNotFoundError:
+        return "unknown"
 
 
 def report_path(output) -> Path:

@@ -59,6 +59,7 @@ __all__ = [
     "read_characters",
     "read_points",
     "write_augmented_layer",
+    "write_mesh_cache",
     "write_skel_asset",
     "read_tet_mesh_prim",
     "world_to_local",
@@ -529,6 +530,8 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
             ch = _read_skel_mesh(stage, b, fr, path, xf_cache, notes)
         ch.meters_per_unit = mpu
         chars.append(ch)
+    for note in notes:
+        log.debug("%s: %s", path, note)
     return chars, notes
 
 
@@ -753,9 +756,12 @@ def _read_skel_mesh(stage, b: _Bound, frames, path, xf_cache, notes) -> Characte
                 if mapper is not None and not mapper.IsNull():
                     weights = mapper.Remap(weights)
                 sub_w, bs_idx, sub_idx = bsq.ComputeSubShapeWeights(weights)
-                if not bsq.ComputeDeformedPoints(sub_w, bs_idx, sub_idx, point_indices, offsets, pts):
+                ok = bsq.ComputeDeformedPoints(sub_w, bs_idx, sub_idx, point_indices, offsets, pts)
+                if not ok:
                     raise InputError(
-                        f"UsdSkel could not apply the blend shapes at frame {t:g}", path=path, key=sp
+                        f"UsdSkel could not apply the blend shapes at frame {t:g}",
+                        path=path,
+                        key=sp,
                     )
         if lbs:
             xforms = sq.ComputeSkinningTransforms(t)
@@ -895,6 +901,8 @@ def _vt_value(v):
         items = [x.item() if isinstance(x, np.generic) else x for x in v]
         if all(isinstance(x, str) for x in items):
             return Vt.StringArray(items)
+        if all(isinstance(x, int) and not isinstance(x, bool) for x in items):
+            return Vt.Int64Array(items)
         if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
             return Vt.DoubleArray([float(x) for x in items])
         return Vt.StringArray([str(x) for x in items])
@@ -1006,7 +1014,9 @@ def write_augmented_layer(
     fmt = _file_format(out)
     stage = _open_stage(inp)
     if out.exists() and os.path.samefile(out, inp) or out.resolve() == inp.resolve():
-        raise InputError("the output would overwrite the input; choose another output path", path=out)
+        raise InputError(
+            "the output would overwrite the input; choose another output path", path=out
+        )
     fr = _check_frames(frames, inp)
     if np.unique(fr).size != fr.size:
         raise InputError("frames must be distinct time codes", path=out)
@@ -1084,7 +1094,8 @@ def write_augmented_layer(
     else:
         layer.startTimeCode = float(fr.min())
         layer.endTimeCode = float(fr.max())
-    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(UsdGeom.GetStageMetersPerUnit(stage)))
+    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, mpu)
     layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, str(UsdGeom.GetStageUpAxis(stage)))
     if root.HasDefaultPrim():
         layer.defaultPrim = root.defaultPrim
@@ -1098,7 +1109,9 @@ def write_augmented_layer(
         for sp, arr, type_name, double, skinned, stale in plan:
             spec = Sdf.CreatePrimInLayer(layer, sp)  # 'over' specs down to the mesh
             pts_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.points, type_name)
-            ext_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array)
+            ext_spec = Sdf.AttributeSpec(
+                spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array
+            )
             if skinned:
                 rel = Sdf.RelationshipSpec(spec, "skel:skeleton", custom=False)
                 rel.targetPathList.ClearEditsAndMakeExplicit()
@@ -1122,6 +1135,114 @@ def write_augmented_layer(
     else:
         layer.subLayerPaths[0] = _relative_asset_path(inp.resolve(), out.resolve().parent)
         _write_layer_atomically(layer, out, fmt)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Public: write_mesh_cache
+# --------------------------------------------------------------------------------------
+
+
+def write_mesh_cache(
+    out_path,
+    prim: str,
+    points,
+    faces,
+    frames,
+    time_codes_per_second: float = 24.0,
+    custom_data: Mapping | None = None,
+    meters_per_unit: float = 1.0,
+    up_axis: str = "Y",
+) -> Path:
+    """Write a standalone point cache: one Mesh with time-sampled points (no input stage).
+
+    For results that have no USD input (the reference scenes).  Ancestors of `prim` are
+    defined as Xforms; the first one is the stage's defaultPrim.
+
+    Parameters
+    ----------
+    out_path : str or os.PathLike
+        ``.usdc`` / ``.usd`` (binary) or ``.usda``; written atomically.
+    prim : str
+        Absolute path of the mesh, e.g. ``"/sphere/render"``.
+    points : (F, n, 3) float
+        Points per frame (they are the mesh's local and world space).
+    faces : (f, k) int, or a (face_vertex_counts, face_vertex_indices) pair
+        Polygons: triangles (f, 3), quads, or mixed polygons as counts and indices.
+    frames : (F,) float
+        Time codes; the stage range is their min..max.
+    time_codes_per_second, meters_per_unit, up_axis, custom_data
+        Stage metadata and customLayerData.
+
+    Returns
+    -------
+    Path
+    """
+    out = Path(out_path)
+    fmt = _file_format(out)
+    fr = _check_frames(frames, out)
+    if np.unique(fr).size != fr.size:
+        raise InputError("frames must be distinct time codes", path=out)
+    sp = str(prim)
+    if not (Sdf.Path.IsValidPathString(sp) and Sdf.Path(sp).IsAbsolutePath()
+            and Sdf.Path(sp).IsPrimPath()):
+        raise InputError("not a valid absolute prim path", path=out, key=sp)
+    P = np.asarray(points, dtype=np.float64)
+    if P.ndim != 3 or P.shape[0] != fr.size or P.shape[2] != 3:
+        raise InputError(
+            f"points have shape {P.shape}, expected (frames, points, 3) with {fr.size} frames",
+            path=out,
+            key=sp,
+        )
+    _check_finite(P, fr, "points", out, sp)
+    n = P.shape[1]
+    if isinstance(faces, tuple) and len(faces) == 2:
+        counts = np.asarray(faces[0], dtype=np.int64).reshape(-1)
+        idx = np.asarray(faces[1], dtype=np.int64).reshape(-1)
+    else:
+        Fc = np.asarray(faces, dtype=np.int64)
+        if Fc.ndim != 2 or Fc.shape[1] < 3:
+            raise InputError(f"faces have shape {Fc.shape}, expected (f, 3+)", path=out, key=sp)
+        counts, idx = np.full(Fc.shape[0], Fc.shape[1], dtype=np.int64), Fc.reshape(-1)
+    bad_index = idx.size and (idx.min() < 0 or idx.max() >= n)
+    if counts.sum() != idx.size or np.any(counts < 3) or bad_index:
+        raise InputError(f"faces do not index the {n} points", path=out, key=sp)
+    if up_axis not in ("Y", "Z"):
+        raise InputError("up_axis must be 'Y' or 'Z'", path=out)
+
+    layer = Sdf.Layer.CreateAnonymous("cache" + out.suffix.lower())
+    layer.timeCodesPerSecond = float(time_codes_per_second)
+    layer.framesPerSecond = float(time_codes_per_second)
+    layer.startTimeCode, layer.endTimeCode = float(fr.min()), float(fr.max())
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(meters_per_unit))
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, up_axis)
+    if custom_data:
+        layer.customLayerData = {str(k): _vt_value(v) for k, v in custom_data.items()}
+    path = Sdf.Path(sp)
+    with Sdf.ChangeBlock():
+        spec = Sdf.CreatePrimInLayer(layer, path)
+        for p in path.GetPrefixes():
+            s = layer.GetPrimAtPath(p)
+            s.specifier = Sdf.SpecifierDef
+            s.typeName = "Mesh" if p == path else "Xform"
+        layer.defaultPrim = path.GetPrefixes()[0].name
+        Sdf.AttributeSpec(
+            spec, UsdGeom.Tokens.faceVertexCounts, Sdf.ValueTypeNames.IntArray
+        ).default = Vt.IntArray(counts.tolist())
+        Sdf.AttributeSpec(
+            spec, UsdGeom.Tokens.faceVertexIndices, Sdf.ValueTypeNames.IntArray
+        ).default = Vt.IntArray(idx.tolist())
+        Sdf.AttributeSpec(
+            spec, UsdGeom.Tokens.subdivisionScheme, Sdf.ValueTypeNames.Token,
+            Sdf.VariabilityUniform,
+        ).default = UsdGeom.Tokens.none
+        pts = Sdf.AttributeSpec(spec, UsdGeom.Tokens.points, Sdf.ValueTypeNames.Point3fArray)
+        ext = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array)
+        for i, t in enumerate(fr):
+            v = Vt.Vec3fArray.FromNumpy(P[i])
+            layer.SetTimeSample(pts.path, float(t), v)
+            layer.SetTimeSample(ext.path, float(t), UsdGeom.PointBased.ComputeExtent(v))
+    _write_layer_atomically(layer, out, fmt)
     return out
 
 
@@ -1261,7 +1382,9 @@ def write_skel_asset(
         counts = np.asarray(face_vertex_counts, dtype=np.int64).reshape(-1)
         fvi = np.asarray(face_vertex_indices, dtype=np.int64).reshape(-1)
         if counts.sum() != fvi.size or (fvi.size and (fvi.min() < 0 or fvi.max() >= n)):
-            raise ValueError("face_vertex_counts / face_vertex_indices do not describe faces of the points")
+            raise ValueError(
+                "face_vertex_counts / face_vertex_indices do not describe faces of the points"
+            )
         JI = np.asarray(joint_indices, dtype=np.int64)
         JW = np.asarray(joint_weights, dtype=np.float64)
         if JI.shape != JW.shape:
@@ -1313,11 +1436,15 @@ def write_skel_asset(
         if L is not None:
             anim.SetTransforms(Vt.Matrix4dArray.FromNumpy(L[i]), float(t))
         else:
-            anim.GetTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(Tr[i].astype(np.float32)), float(t))
+            anim.GetTranslationsAttr().Set(
+                Vt.Vec3fArray.FromNumpy(Tr[i].astype(np.float32)), float(t)
+            )
             anim.GetRotationsAttr().Set(
                 Vt.QuatfArray([Gf.Quatf(*map(float, q)) for q in R[i]]), float(t)
             )
-            anim.GetScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(*map(float, s)) for s in Sc[i]]), float(t))
+            anim.GetScalesAttr().Set(
+                Vt.Vec3hArray([Gf.Vec3h(*map(float, s)) for s in Sc[i]]), float(t)
+            )
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
 
     mesh = UsdGeom.Mesh.Define(stage, f"{root_path}/{mesh_name}")
@@ -1325,7 +1452,8 @@ def write_skel_asset(
     mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray(counts.tolist()))
     mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray(fvi.tolist()))
     mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
-    mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([P.min(0), P.max(0)]).astype(np.float32)))
+    extent = np.stack([P.min(0), P.max(0)]).astype(np.float32)
+    mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent))
     binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
     binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
     binding.CreateJointIndicesPrimvar(interp == UsdGeom.Tokens.constant, int(k)).Set(
@@ -1380,9 +1508,13 @@ def read_tet_mesh_prim(path, prim: str, frame: float | None = None, world: bool 
         raise InputError("no such prim in the stage", path=path, key=sp)
     tet_type = getattr(UsdGeom, "TetMesh", None)
     if tet_type is None:
-        raise InputError("this usd-core has no UsdGeom.TetMesh (needs 24.03 or later)", path=path, key=sp)
+        raise InputError(
+            "this usd-core has no UsdGeom.TetMesh (needs 24.03 or later)", path=path, key=sp
+        )
     if not p.IsA(tet_type):
-        raise InputError(f"is a {p.GetTypeName() or 'untyped prim'}, not a TetMesh", path=path, key=sp)
+        raise InputError(
+            f"is a {p.GetTypeName() or 'untyped prim'}, not a TetMesh", path=path, key=sp
+        )
     t = float(stage.GetStartTimeCode()) if frame is None else float(frame)
     tm = tet_type(p)
     pts = tm.GetPointsAttr().Get(t)

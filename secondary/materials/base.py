@@ -12,6 +12,17 @@ Conventions used by every material in this package:
   (per unit strain squared).
 * The singular value decomposition is rotation-variant (``svd_rv``): ``U`` and ``V`` are
   rotations and an inversion shows up as a negative smallest singular value.
+
+Projected Hessians come from the analytic eigensystem of each energy (Smith, De Goes, Kim
+2019): 3 twist and 3 flip modes with closed-form eigenvalues plus a 3x3 scaling block.
+The materials give the twist and flip eigenvalues as closed forms in which the ratios
+``(psi_i -+ psi_j) / (sigma_i -+ sigma_j)`` have been divided out, so repeated singular
+values are exact, not a special case. The one remaining singularity, ``sigma_i + sigma_j
+-> 0`` in the ARAP-like twist term, is where the exact Hessian is unbounded (the rotation
+is not differentiable); its eigenvalue goes to -infinity and the projection clamps it to
+0. The 3x3 scaling blocks that are not positive definite are projected by vectorised
+Jacobi sweeps (``np.linalg.eigh`` for any that do not converge), so the projection
+equals the ``eigh`` projection of the exact 9x9 Hessian to rounding.
 """
 
 from __future__ import annotations
@@ -23,8 +34,8 @@ import numpy as np
 __all__ = ["lame", "Material", "svd_rv", "project_psd"]
 
 _TINY = 1e-300
-# Rows (3 * i + j) of the three eigenmode pairs, indexed by the complementary singular value
-# k: pair k couples sigma_i and sigma_j with (i, j) = ((k + 1) % 3, (k + 2) % 3).
+# The three twist/flip pairs (i, j), indexed by the complementary singular value k:
+# pair k couples sigma_i and sigma_j with (i, j) = ((k + 1) % 3, (k + 2) % 3).
 _PAIRS = ((1, 2), (2, 0), (0, 1))
 _SQRT_HALF = np.sqrt(0.5)
 _JACOBI_PAIRS = ((0, 1), (0, 2), (1, 2))
@@ -264,6 +275,28 @@ def _rotate(X: np.ndarray, p: int, q: int, c: np.ndarray, s: np.ndarray) -> None
     X[p] = xp_new
 
 
+def _jacobi_sweeps(G: dict, W: np.ndarray, sweeps: int) -> None:
+    """Cyclic two-sided Jacobi sweeps on batched symmetric 3x3 matrices, in place.
+
+    G maps (i, j), i <= j, to the (t,) entries of the matrices; W : (3, 3, t) accumulates
+    the rotations (W[p] is the p-th eigenvector estimate). G tends to W^T G0 W, diagonal.
+    """
+    zero = np.zeros(W.shape[2])
+    for _ in range(sweeps):
+        for p, q in _JACOBI_PAIRS:
+            r = 3 - p - q
+            tan, c, s = _jacobi_rotation(G[p, p], G[q, q], G[p, q])
+            tg = tan * G[p, q]
+            G[p, p] = G[p, p] - tg
+            G[q, q] = G[q, q] + tg
+            G[p, q] = zero
+            krp, krq = (min(r, p), max(r, p)), (min(r, q), max(r, q))
+            grp, grq = G[krp], G[krq]
+            G[krp] = c * grp - s * grq
+            G[krq] = s * grp + c * grq
+            _rotate(W, p, q, c, s)
+
+
 def _svd_rv_lapack(F: np.ndarray):
     """Reference rotation-variant SVD through np.linalg.svd (slower, same contract)."""
     U, S, Vt = np.linalg.svd(F)
@@ -291,20 +324,7 @@ def _svd_rv(F: np.ndarray, tol: float = 1e-14, gram_sweeps: int = 3, max_sweeps:
 
     # 1. A few cheap two-sided Jacobi sweeps on the Gram matrix Fs^T Fs give V roughly.
     G = {(i, j): _dot(Fc[i], Fc[j]) for i in range(3) for j in range(i, 3)}
-    zero = np.zeros(t)
-    for _ in range(gram_sweeps):
-        for p, q in _JACOBI_PAIRS:
-            r = 3 - p - q
-            tan, c, s = _jacobi_rotation(G[p, p], G[q, q], G[p, q])
-            tg = tan * G[p, q]
-            G[p, p] = G[p, p] - tg
-            G[q, q] = G[q, q] + tg
-            G[p, q] = zero
-            krp, krq = (min(r, p), max(r, p)), (min(r, q), max(r, q))
-            grp, grq = G[krp], G[krq]
-            G[krp] = c * grp - s * grq
-            G[krq] = s * grp + c * grq
-            _rotate(W, p, q, c, s)
+    _jacobi_sweeps(G, W, gram_sweeps)
 
     # 2. One-sided (Hestenes) Jacobi on the columns of A = Fs V until they are orthogonal
     #    to `tol`: accurate for small singular values, and V stays a product of rotations.
@@ -447,11 +467,14 @@ def project_psd(H: np.ndarray) -> np.ndarray:
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
-def _project_psd3(A: np.ndarray) -> np.ndarray:
-    """PSD projection of (t, 3, 3) symmetric blocks; eigh only where A is not PD.
+def _project_psd3(A: np.ndarray, tol: float = 1e-15, max_sweeps: int = 10) -> np.ndarray:
+    """PSD projection of (t, 3, 3) symmetric blocks.
 
-    Positive definiteness is tested in closed form (leading principal minors), and the
-    blocks that pass are returned unchanged.
+    Positive definiteness is tested in closed form (leading principal minors) and those
+    blocks are returned unchanged. The others are diagonalised by vectorised Jacobi sweeps
+    until their off-diagonal part is below ``tol`` times their norm (``np.linalg.eigh``
+    for any that do not converge in ``max_sweeps``), and their negative eigenvalues
+    clamped to zero.
     """
     a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
     d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
@@ -461,7 +484,24 @@ def _project_psd3(A: np.ndarray) -> np.ndarray:
     if pd.all():
         return A
     out = A.copy()
-    out[~pd] = project_psd(A[~pd])
+    sub = np.flatnonzero(~pd)
+    Ac = A[sub].transpose(1, 2, 0)  # (3, 3, n)
+    n = sub.size
+    G = {(i, j): Ac[i, j].copy() for i in range(3) for j in range(i, 3)}
+    W = np.zeros((3, 3, n))
+    W[0, 0] = W[1, 1] = W[2, 2] = 1.0
+    norm2 = (Ac * Ac).sum(axis=(0, 1))
+    for _ in range(max_sweeps):
+        _jacobi_sweeps(G, W, 1)
+        off2 = G[0, 1] ** 2 + G[0, 2] ** 2 + G[1, 2] ** 2
+        converged = off2 <= tol * tol * norm2
+        if converged.all():
+            break
+    w = np.maximum(np.stack([G[0, 0], G[1, 1], G[2, 2]]), 0.0)  # (3, n)
+    out[sub] = np.einsum("pn,pin,pjn->nij", w, W, W)
+    if not converged.all():
+        bad = sub[~converged]
+        out[bad] = project_psd(A[bad])
     return out
 
 

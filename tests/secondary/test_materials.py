@@ -228,10 +228,20 @@ def test_svd_rv_inverted_has_negative_smallest_value():
     np.testing.assert_allclose(S.prod(axis=1), np.linalg.det(F), rtol=1e-12)
 
 
-def test_svd_rv_lapack_fallback_path():
+def test_svd_rv_lapack_fallback_path(monkeypatch):
     """Elements the Jacobi iteration leaves unconverged go through np.linalg.svd."""
+    from secondary.materials import base
+
+    fallback_sizes = []
+
+    def counting(F):
+        fallback_sizes.append(F.shape[0])
+        return _svd_rv_lapack(F)
+
+    monkeypatch.setattr(base, "_svd_rv_lapack", counting)
     F = svd_cases()["random"]
-    U, S, Vt = _svd_rv(F, max_sweeps=0)  # Gram sweeps only: most elements fall back
+    U, S, Vt = _svd_rv(F, max_sweeps=0)  # Gram sweeps only: some elements fall back
+    assert len(fallback_sizes) == 1 and 0 < fallback_sizes[0] < F.shape[0]
     check_svd_rv(F, U, S, Vt)
     check_svd_rv(F, *_svd_rv_lapack(F.copy()))
 

@@ -1,0 +1,211 @@
+"""Shots whose input is an animated USD cache: UsdSkel characters and point caches.
+
+Per character: the render surface at rest (world space, converted to metres) gives the
+sim mesh (voxel lattice, a tet-mesh file or a TetMesh prim) and the embedding of the
+render vertices in it. The rig on the sim mesh:
+
+- ``skel``: the joints' skinning transforms from UsdSkel applied by linear blend
+  skinning to the sim vertices, with the joint weights carried onto them; J is the LBS
+  matrix (constant over the shot). The render surface's primary motion stays UsdSkel's
+  own skinning (blend shapes and dual-quaternion skinning included).
+- ``handles``: a point cache's primary motion is the cache itself, interpolated onto the
+  sim vertices; J is the LBS matrix of the config's handles with harmonic weights
+  computed on the sim mesh (no per-frame rig fitting: the constraint only uses J).
+
+The render points written are ``primary + embedding @ u_c``, back in stage units and
+in each mesh's local space, as an ``over`` layer that sublayers the input.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from rigs import harmonic_weights, lbs_jacobian, nearest_vertices
+from secondary.tetmesh import TetMesh
+
+from . import usd_io
+from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig
+from .errors import InputError
+from .report import CharacterReport, tool_version
+from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
+from .simmesh import embed, tet_mesh_from_file, transfer_weights, voxel_tet_mesh
+
+__all__ = ["run_usd_shot", "usd_characters", "interpolation_matrix"]
+
+log = logging.getLogger(__name__)
+
+
+def interpolation_matrix(source, targets, k: int = 8, power: float = 2.0) -> sp.csr_matrix:
+    """(len(targets), len(source)) inverse-distance interpolation, rows summing to one.
+
+    A target that coincides with a source point takes that point's value.
+    """
+    source = np.asarray(source, float)
+    targets = np.asarray(targets, float)
+    k = min(k, len(source))
+    d, idx = cKDTree(source).query(targets, k=k)
+    d = d.reshape(len(targets), k)
+    idx = idx.reshape(len(targets), k)
+    scale = max(float(np.max(d)), 1e-300)
+    w = 1.0 / np.maximum(d / scale, 1e-12) ** power
+    exact = d[:, 0] <= 1e-12 * scale
+    w[exact] = 0.0
+    w[exact, 0] = 1.0
+    w /= w.sum(axis=1, keepdims=True)
+    rows = np.repeat(np.arange(len(targets)), k)
+    return sp.csr_matrix((w.ravel(), (rows, idx.ravel())), shape=(len(targets), len(source)))
+
+
+def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float):
+    sm = cfg.sim_mesh
+    key = f"{ch.prim}: sim_mesh"
+    if sm.type == "voxel":
+        X, T = voxel_tet_mesh(ch.rest_points * to_m, ch.faces, sm.resolution)
+    elif sm.type == "file":
+        X, T = tet_mesh_from_file(sm.path)
+        X = X * to_m
+    elif sm.type == "prim":
+        X, T = usd_io.read_tet_mesh_prim(shot.input, sm.prim)
+        X = X * to_m
+    else:
+        raise InputError("sim_mesh type 'tetrahedralize' needs an optional tetrahedraliser "
+                         "that is not installed here: use type 'voxel' or give a tet mesh "
+                         "file", shot.path, key)
+    try:
+        return TetMesh(X, T)
+    except ValueError as err:
+        raise InputError(str(err), shot.path, key) from None
+
+
+def _handle_weights(cfg: CharacterConfig, shot: ShotConfig, X: np.ndarray, T, to_m: float):
+    if not cfg.handles:
+        raise InputError("a point cache needs 'handles' (positions with radii, or vertex "
+                         "lists) to define its rig", shot.path, f"{cfg.prim}: handles")
+    regions = []
+    for i, h in enumerate(cfg.handles):
+        if h.vertices is not None:
+            v = np.asarray(h.vertices)
+            if v.max() >= len(X):
+                raise InputError(f"vertex {v.max()} out of range: the sim mesh has {len(X)} "
+                                 "vertices", shot.path, f"{cfg.prim}: handles[{i}]")
+            regions.append(v)
+        else:
+            r = None if h.radius is None else h.radius * to_m
+            regions.append(nearest_vertices(X, np.asarray(h.position)[None] * to_m,
+                                            r if r is not None else 0.0)[0])
+    try:
+        return harmonic_weights(X, T, regions)
+    except ValueError as err:
+        raise InputError(str(err), shot.path, f"{cfg.prim}: handles") from None
+
+
+def usd_characters(shot: ShotConfig):
+    """Read the shot's characters and build their :class:`SimCharacter`.
+
+    Returns (info, list of (character config, usd Character, SimCharacter or None), notes).
+    """
+    info = usd_io.stage_info(shot.input)
+    frames = None
+    if shot.frames is not None:
+        frames = np.arange(shot.frames[0], shot.frames[1] + 0.5, 1.0)
+    configs = list(shot.characters)
+    prims = [c.prim for c in configs] if configs else None
+    chars, notes = usd_io.read_characters(shot.input, prims=prims, frames=frames)
+    if not chars:
+        raise InputError("no skinned meshes found: name the meshes to simulate under "
+                         "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
+    by_prim = {c.prim: c for c in configs}
+    to_m = info.meters_per_unit
+    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
+    out = []
+    for ch in chars:
+        cfg = by_prim.get(ch.prim) or _with_prim(shot.defaults, ch.prim)
+        if not cfg.enabled:
+            out.append((cfg, ch, None))
+            continue
+        material_cfg = cfg.material.over(DEFAULT_MATERIAL)
+        material = make_material(material_cfg)
+        mesh = _sim_mesh(cfg, shot, ch, to_m)
+        rest_m = ch.rest_points * to_m
+        E = embed(mesh.X, mesh.T, rest_m).matrix
+        rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
+        if rig == "skel":
+            if ch.kind != "skel":
+                raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
+                                 shot.path, f"{ch.prim}: rig")
+            W = transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
+            S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
+            S[..., 3, :3] *= to_m
+            # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
+            A = np.transpose(S[..., :, :3], (0, 1, 3, 2))  # (F, m, 3, 4)
+            J = lbs_jacobian(mesh.X, W)
+            X0 = mesh.X.ravel()
+            rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
+        else:
+            W = _handle_weights(cfg, shot, mesh.X, mesh.T, to_m)
+            J = lbs_jacobian(mesh.X, W)
+            I = interpolation_matrix(rest_m, mesh.X)
+            U = (ch.primary_points * to_m - rest_m[None]).astype(float)
+            rig_u = (lambda I, U: (lambda i: (I @ U[i]).ravel()))(I, U)
+        fps = info.time_codes_per_second
+        steps = np.diff(ch.frames)
+        if len(steps) and not np.allclose(steps, steps[0]):
+            raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
+        dt = (steps[0] if len(steps) else 1.0) / fps
+        leaking = bool(cfg.momentum_leaking)
+        settings = solver_settings(cfg, shot, dt, material_cfg.density, leaking, up=up)
+        size = ch.extent_diagonal * to_m
+        sim = SimCharacter(
+            prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
+            frames=ch.frames, embedding=E, render_size=size, settings=settings,
+            info={"rig": rig, "sim_mesh": {"type": cfg.sim_mesh.type, "vertices": mesh.n_vertices,
+                                            "tets": mesh.n_tets},
+                  "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
+                  "render_points": int(ch.n_points)})
+        out.append((cfg, ch, sim))
+    return info, out, notes
+
+
+def _with_prim(defaults: CharacterConfig, prim: str) -> CharacterConfig:
+    from dataclasses import replace
+
+    return replace(defaults, prim=prim)
+
+
+def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
+    info, chars, notes = usd_characters(shot)
+    to_m = info.meters_per_unit
+    overrides, reports, solver_info = {}, [], {}
+    for cfg, ch, sim in chars:
+        primary = ch.primary_points
+        if sim is None:
+            rep = CharacterReport(ch.prim, enabled=False)
+            for _ in ch.frames:
+                rep.ms_per_frame.append(0.0)
+                rep.newton_iterations.append(0)
+                rep.constraint_residual.append(0.0)
+                rep.secondary_displacement.append(0.0)
+            world = primary
+        else:
+            progress = progress_factory(ch.prim) if progress_factory else None
+            u_c, rep, solver = simulate(sim, progress)
+            world = primary + np.stack([sim.embedding @ u for u in u_c]) / to_m
+            solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
+        overrides[ch.prim] = usd_io.world_to_local(world, ch.mesh_to_world)
+        reports.append(rep)
+    frames = chars[0][1].frames
+    usd_io.write_augmented_layer(
+        shot.output, shot.input, overrides, frames,
+        time_codes_per_second=info.time_codes_per_second,
+        custom_data={"secondary:input": str(shot.input),
+                     "secondary:config_sha256": shot.digest(),
+                     "secondary:version": tool_version()},
+        flatten=shot.flatten)
+    return finish_report(shot, frames, reports, solver_info=solver_info,
+                         extra={"notes": notes, "meters_per_unit": to_m,
+                                "up_axis": info.up_axis})
+
