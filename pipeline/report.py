@@ -8,7 +8,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-__all__ = ["versions", "tool_version", "report_path", "write_json_atomic", "CharacterReport"]
+__all__ = ["versions", "tool_version", "publish", "report_path", "write_json_atomic", "CharacterReport"]
 
 
 def versions() -> dict:
@@ -41,6 +41,18 @@ def report_path(output) -> Path:
     return output.with_name(output.name + ".report.json")
 
 
+def publish(tmp, path) -> None:
+    """Give a finished temporary file the usual permissions and rename it onto ``path``.
+
+    (``mkstemp`` makes files readable by their owner only; outputs go to farm and
+    pipeline users, so they get ``0666`` less the umask like any other new file.)
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
 def write_json_atomic(path, data) -> None:
     """Write JSON to a temporary file beside ``path``, then rename it into place."""
     path = Path(path)
@@ -50,7 +62,7 @@ def write_json_atomic(path, data) -> None:
         with os.fdopen(fd, "w") as f:
             json.dump(data, f, indent=1, allow_nan=False)
             f.write("\n")
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

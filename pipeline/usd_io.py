@@ -51,6 +51,7 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
 from pipeline.errors import InputError
+from pipeline.report import publish
 
 __all__ = [
     "StageInfo",
@@ -929,7 +930,7 @@ def _write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
             raise OSError(" ".join(str(exc).split())) from None
         if not ok:
             raise OSError("USD could not export the layer")
-        os.replace(tmp, out)
+        publish(tmp, out)
         tmp = None
     except OSError as exc:
         raise InputError(f"cannot write the output ({exc})", path=out) from exc
