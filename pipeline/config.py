@@ -68,6 +68,11 @@ class _Reader:
         v = self.data.get(name, default)
         if v is None:
             return None
+        if isinstance(v, str):  # PyYAML reads 1e5 and 2.0e4 (no exponent sign) as strings
+            try:
+                v = float(v)
+            except ValueError:
+                raise self.error(name, f"expected a number, got {v!r}") from None
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(name, f"expected a number, got {v!r}")
         v = float(v)

@@ -53,7 +53,7 @@ def make_material(cfg: MaterialConfig, arap_modulus: str = "2mu"):
     if cfg.model == "corotated":
         return mat.FixedCorotated(mu=mu, lam=lam)
     if cfg.model == "neohookean":
-        return mat.StableNeoHookean(mu=mu, lam=lam)
+        return mat.StableNeoHookean.from_lame(mu, lam)
     raise InputError(f"unknown material model {cfg.model!r}", key="material.model")
 
 

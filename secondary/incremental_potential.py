@@ -19,7 +19,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["IncrementalPotential"]
+__all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
+
+#: the "mass" projection keeps each element's stiffness plus mass at least this fraction
+#: of its mass (positive definite with room for round-off)
+MASS_FLOOR_MARGIN = 0.05
 
 
 class IncrementalPotential:
@@ -37,10 +41,13 @@ class IncrementalPotential:
         Constant external force (N), e.g. gravity ``M g``.
     mass_damping, stiffness_damping : float
         Rayleigh coefficients ``alpha`` (1/s) and ``beta`` (s) of the secondary motion.
+    element_mass : (t,) float, optional
+        Each element's share of the lumped mass per dof (``rho vol / 4``), for the
+        ``"mass"`` projection of :meth:`hessian`.
     """
 
     def __init__(self, elastic, X, mass, external_force=None, mass_damping=0.0,
-                 stiffness_damping=0.0):
+                 stiffness_damping=0.0, element_mass=None):
         self.elastic = elastic
         self.X = np.asarray(X, dtype=float).ravel()
         self.M = sp.csr_matrix(mass)
@@ -57,6 +64,7 @@ class IncrementalPotential:
         if self.beta > 0:
             self.K0 = elastic.hessian(self.X, project=True)
             self._K0_pos = asm.positions(self.K0)
+        self.element_mass = None if element_mass is None else np.asarray(element_mass, float)
         self.h = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
@@ -75,6 +83,11 @@ class IncrementalPotential:
         if self.beta > 0:
             out += self.beta * (self.K0 @ v)
         return out
+
+    @property
+    def mass_projection(self) -> bool:
+        """Whether :meth:`hessian` offers the ``"mass"`` projection (lumped mass)."""
+        return self.lumped and self.element_mass is not None
 
     @property
     def damped(self) -> bool:
@@ -104,11 +117,40 @@ class IncrementalPotential:
             g += h * self._D(u_c - self.u_c_prev)
         return g
 
-    def hessian(self, u_c: np.ndarray, project: bool = True) -> sp.csr_matrix:
-        """(N, N) d2E/du_c^2 with per-element PSD projection of the elastic part."""
+    def hessian(self, u_c: np.ndarray, project="psd") -> sp.csr_matrix:
+        """(N, N) d2E/du_c^2.
+
+        ``project`` says what is done to the elastic element Hessians:
+
+        ``"none"`` (or False)
+            the exact Hessian;
+        ``"psd"`` (or True)
+            each made positive semi-definite (the analytic eigensystems of the material);
+        ``"mass"``
+            (lumped mass only) each element's eigenvalues raised to no less than
+            ``-(1 - MASS_FLOOR_MARGIN)`` times its share of the mass term, so that every
+            element's stiffness plus mass is positive definite: the sum is then positive
+            definite while elements whose stiffness the mass can carry stay exact (in
+            practice only the badly inverted ones change).
+        """
+        if project is True:
+            project = "psd"
+        elif project is False:
+            project = "none"
         h = self.h
-        Ke = self.elastic.element_hessians(self.X + self.u_r + u_c, project=project)
+        x = self.X + self.u_r + u_c
+        Ke = self.elastic.element_hessians(x, project=project == "psd")
         Ke *= h * h
+        if project == "mass":
+            if not self.lumped or self.element_mass is None:
+                raise ValueError("mass-floored projection needs a lumped mass and element masses")
+            w, V = np.linalg.eigh(Ke)
+            floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
+            low = w < floor[:, None]
+            if np.any(low):
+                rows = np.flatnonzero(low.any(axis=1))
+                w = np.where(low, floor[:, None], w)[rows]
+                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[rows], w, V[rows])
         diagonal, add = None, []
         if self.lumped:
             diagonal = self.m * (1.0 + h * self.alpha)

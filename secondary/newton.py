@@ -22,6 +22,12 @@ from .linsolve import NotPositiveDefinite
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
 
+#: an inversion-free first step shorter than this is not taken (it would stall Newton)
+MIN_SAFE_STEP = 1e-2
+
+#: the Hessians tried in turn, for each ``NewtonSettings.projection``
+HESSIANS = {"auto": ("none", "mass", "psd"), "always": ("psd",)}
+
 
 @dataclass(frozen=True)
 class NewtonSettings:
@@ -42,13 +48,16 @@ class NewtonSettings:
         Limit the first trial step so that no element inverts (for energies such as
         stable neo-Hookean whose Newton steps can fold elements over).
     projection : str
-        ``"auto"`` (default): use the exact Hessian whenever the whole Hessian is
-        positive definite (its Cholesky factorisation succeeds; the mass term usually
-        makes it so) and fall back to per-element PSD projection when it is not;
-        ``"always"``: always project. Both give descent directions and the same
-        minimiser; the exact Hessian keeps Newton's quadratic convergence, where
-        projection (which clamps every compressed element's negative modes) makes it
-        linear: on the elephant scene 4 to 5 iterations a frame instead of 8 to 13.
+        ``"auto"`` (default): the exact Hessian whenever the whole Hessian is positive
+        definite (its Cholesky factorisation succeeds; the mass term usually makes it
+        so); where it is not, the "mass" projection (each element's eigenvalues kept
+        above minus its share of the mass, which changes only the elements the mass
+        cannot carry), then the per-element PSD projection as the last resort.
+        ``"always"``: always the per-element PSD projection. All give descent
+        directions and the same minimiser; the exact Hessian keeps Newton's quadratic
+        convergence, where projection (which clamps every compressed element's
+        negative modes) makes it linear: on the elephant scene 4 to 5 iterations a
+        frame instead of 8 to 13.
     """
 
     tolerance: float = 1e-6
@@ -125,19 +134,23 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
-        try:
-            if settings.projection == "auto":
-                try:
-                    kkt.factor(problem.hessian(x, project=False))
-                except NotPositiveDefinite:
-                    result.projected += 1
-                    kkt.factor(problem.hessian(x, project=True))
-            else:
-                result.projected += 1
-                kkt.factor(problem.hessian(x, project=True))
-        except NotPositiveDefinite:
+        modes = [m for m in HESSIANS[settings.projection]
+                 if m != "mass" or getattr(problem, "mass_projection", False)]
+        for k, mode in enumerate(modes):
+            try:
+                H = problem.hessian(x, project=mode)
+                if not np.all(np.isfinite(H.data)):  # exactly degenerate elements
+                    raise NotPositiveDefinite("the Hessian has non-finite entries")
+                kkt.factor(H)
+                break
+            except NotPositiveDefinite:
+                if k == len(modes) - 1:
+                    mode = None
+        if mode is None:
             result.reason = "not_positive_definite"
             break
+        if mode != "none":
+            result.projected += 1
         result.iterations = it + 1
         r = Q.T @ x if Q.shape[1] else None
         d = kkt.solve(g, r)
@@ -149,7 +162,11 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         slope = float(g @ d)
         a = 1.0
         if settings.inversion_aware:
-            a = min(1.0, problem.max_step(x, d))
+            # start where no element inverts; where the rig itself drives elements
+            # through inversion that start would stall Newton, and an energy that is
+            # defined for inverted elements (stable neo-Hookean) can take the full step
+            a_safe = problem.max_step(x, d)
+            a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
         accepted = False
         if step <= tol:  # converged: take the full step only if it does not go uphill
             dE = problem.difference(x, d, a)

@@ -188,7 +188,9 @@ class Solver:
             f_ext = self.M @ np.tile(g, mesh.n_vertices)
         self.potential = IncrementalPotential(
             self.elastic, mesh.X.ravel(), self.M, external_force=f_ext,
-            mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping)
+            mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping,
+            element_mass=(np.broadcast_to(np.asarray(settings.density, float), (mesh.n_tets,))
+                          * mesh.volumes / 4.0) if settings.mass == "lumped" else None)
         self.size = mesh.diameter
         self.reset()
 

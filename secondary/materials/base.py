@@ -201,22 +201,30 @@ def _cofactor(F: np.ndarray) -> np.ndarray:
     return C
 
 
-def _levi_civita_hessian_basis() -> np.ndarray:
-    """(81, 9) constant with d2J/dvec(F)^2 = (vec(F) @ basis.T).reshape(9, 9)."""
+def _det_hessian_pattern():
+    """Sparsity of d2J/dvec(F)^2: entry ``rows[n]`` (of 81) is ``signs[n] * vec(F)[cols[n]]``.
+
+    d2J / dF_ij dF_kl = eps_ikm eps_jln F_mn: 36 non-zeros, each +-one entry of F.
+    """
     eps = np.zeros((3, 3, 3))
     eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
     eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
-    # d2J / dF_ij dF_kl = eps_ikm eps_jln F_mn
-    C = np.einsum("ikm,jln->ijklmn", eps, eps)
-    return C.reshape(81, 9)
+    C = np.einsum("ikm,jln->ijklmn", eps, eps).reshape(81, 9)
+    rows, cols = np.nonzero(C)
+    return rows, cols, C[rows, cols]
 
 
-_HJ_BASIS = _levi_civita_hessian_basis()
+_HJ_ROWS, _HJ_COLS, _HJ_SIGNS = _det_hessian_pattern()
 
 
 def _hessian_of_det(F: np.ndarray) -> np.ndarray:
-    """d2J/dvec(F)^2 : (t, 9, 9), row-major vec; linear in F."""
-    return (F.reshape(-1, 9) @ _HJ_BASIS.T).reshape(-1, 9, 9)
+    """d2J/dvec(F)^2 : (t, 9, 9), row-major vec; linear in F.
+
+    A gather, not a matrix product: a 2-D BLAS call here would start OpenBLAS threads.
+    """
+    H = np.zeros((F.shape[0], 81))
+    H[:, _HJ_ROWS] = F.reshape(-1, 9)[:, _HJ_COLS] * _HJ_SIGNS
+    return H.reshape(-1, 9, 9)
 
 
 # Elements per block in _chunked: small enough that the (block, 9, 9) temporaries stay in

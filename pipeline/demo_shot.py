@@ -1,0 +1,43 @@
+"""``secondary demo``: build the bundled demo shot from code and run it.
+
+The demo character (:mod:`pipeline.demo`: a soft blob with floppy ears on a three-joint
+skeleton, hopping and stopping hard) is written as a UsdSkel cache next to the shot
+config ``shots/demo.yaml``, then the shot runs like any other.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import usd_io
+from .config import load_shot
+from .demo import build_demo_character
+from .run import run_shot
+
+__all__ = ["DEMO_SHOT", "build_demo_cache", "run_demo"]
+
+#: the demo's shot config, in the repository (its input path is relative to it)
+DEMO_SHOT = Path(__file__).resolve().parents[1] / "shots" / "demo.yaml"
+
+
+def build_demo_cache(path) -> str:
+    """Write the demo character's animated UsdSkel cache to ``path``; returns the mesh prim."""
+    c = build_demo_character()
+    return usd_io.write_skel_asset(
+        path, joints=c.joint_names, bind_transforms=c.bind_transforms, points=c.points,
+        face_vertex_counts=c.face_vertex_counts, face_vertex_indices=c.face_vertex_indices,
+        joint_indices=c.joint_indices, joint_weights=c.joint_weights,
+        local_transforms=c.local_transforms, rest_transforms=c.rest_transforms,
+        frames=list(range(c.frames[0], c.frames[1] + 1)), time_codes_per_second=c.fps,
+        meters_per_unit=c.meters_per_unit, up_axis=c.up_axis, root_path="/Demo",
+        mesh_name=c.name)
+
+
+def run_demo(out_dir: Path, progress_factory=None, shot_path: Path = DEMO_SHOT) -> dict:
+    """Build the demo cache (if missing) and run the demo shot into ``out_dir``."""
+    shot = load_shot(shot_path)
+    if not shot.input.exists():
+        build_demo_cache(shot.input)
+    out_dir = Path(out_dir)
+    shot = shot.with_overrides(output=out_dir / shot.output.name)
+    return run_shot(shot, progress_factory=progress_factory)
