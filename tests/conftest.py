@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-import itertools
 import os
+
+# one BLAS thread (see pipeline.cli.main): set before numpy is imported
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import itertools  # noqa: E402
 from pathlib import Path
 
 import numpy as np
