@@ -30,12 +30,12 @@ def check_shot(path) -> list[str]:
         from .usdshot import usd_characters
 
         info, chars, notes = usd_characters(shot)
-        sims = [s for _, _, s in chars if s is not None]
+        sims = [s for _, _, s, _ in chars if s is not None]
         lines.append(f"stage: {info.time_codes_per_second:g} time codes/s, "
                      f"{info.meters_per_unit:g} m/unit, up {info.up_axis}")
         lines += [f"note: {n}" for n in notes]
         lines += [f"{c.prim}: secondary motion off (enabled: false)"
-                  for c, _, s in chars if s is None]
+                  for c, _, s, _ in chars if s is None]
     for s in sims:
         lines.append(
             f"{s.prim}: {len(s.frames)} frames [{s.frames[0]:g}, {s.frames[-1]:g}], sim mesh "

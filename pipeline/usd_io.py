@@ -857,6 +857,44 @@ def read_points(path, prim: str, frames) -> np.ndarray:
     return _read_local_points(UsdGeom.PointBased(p).GetPointsAttr(), fr, path, str(prim))
 
 
+def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
+    """World-space points of every mesh as it renders: skinned by UsdSkel where bound,
+    else its composed points.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    frames : sequence of float, optional
+        Default: the stage's integer time codes (or the points' time samples).
+
+    Returns
+    -------
+    frames : (F,) float
+    points : dict of prim path -> (F, n, 3) float
+    """
+    stage = _open_stage(path)
+    skinned = _skinned_prims(stage)
+    meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    if frames is None:
+        times = set()
+        for p in meshes:
+            times.update(UsdGeom.Mesh(p).GetPointsAttr().GetTimeSamples())
+        fr = _default_frames(stage, times)
+    else:
+        fr = _check_frames(frames, path)
+    chars, _ = read_characters(path, prims=list(skinned), frames=fr) if skinned else ([], [])
+    out = {c.prim: c.primary_points for c in chars}
+    xf_cache = UsdGeom.XformCache()
+    for p in meshes:
+        key = str(p.GetPath())
+        if key in out:
+            continue
+        local = _read_local_points(UsdGeom.Mesh(p).GetPointsAttr(), fr, path, key)
+        M = _mesh_to_world(p, fr, xf_cache)
+        out[key] = np.einsum("fni,fij->fnj", local, M[:, :3, :3]) + M[:, None, 3, :3]
+    return fr, out
+
+
 # --------------------------------------------------------------------------------------
 # Public: write_augmented_layer
 # --------------------------------------------------------------------------------------

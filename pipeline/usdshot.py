@@ -106,15 +106,21 @@ def _handle_weights(cfg: CharacterConfig, shot: ShotConfig, X: np.ndarray, T, to
 def usd_characters(shot: ShotConfig):
     """Read the shot's characters and build their :class:`SimCharacter`.
 
-    Returns (info, list of (character config, usd Character, SimCharacter or None), notes).
+    Returns (info, list of (character config, usd Character, SimCharacter or None,
+    indices of the simulated frames in the Character's frames), notes).
     """
     info = usd_io.stage_info(shot.input)
-    frames = None
-    if shot.frames is not None:
-        frames = np.arange(shot.frames[0], shot.frames[1] + 0.5, 1.0)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
-    chars, notes = usd_io.read_characters(shot.input, prims=prims, frames=frames)
+    # every frame of the stage is read and written (once skinning is off for a mesh,
+    # frames outside the layer's samples would hold its first or last sample); only
+    # the shot's range is simulated, the rest keeps the primary motion
+    chars, notes = usd_io.read_characters(shot.input, prims=prims)
+    if chars and shot.frames is not None:
+        all_frames = chars[0].frames
+        if shot.frames[0] < all_frames[0] or shot.frames[1] > all_frames[-1]:
+            raise InputError(f"frames {list(shot.frames)} reach outside the stage's range "
+                             f"[{all_frames[0]:g}, {all_frames[-1]:g}]", shot.path, "frames")
     if not chars:
         raise InputError("no skinned meshes found: name the meshes to simulate under "
                          "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
@@ -124,8 +130,14 @@ def usd_characters(shot: ShotConfig):
     out = []
     for ch in chars:
         cfg = by_prim.get(ch.prim) or _with_prim(shot.defaults, ch.prim)
+        sel = np.arange(len(ch.frames))
+        if shot.frames is not None:
+            sel = np.flatnonzero((ch.frames >= shot.frames[0]) & (ch.frames <= shot.frames[1]))
+            if len(sel) == 0:
+                raise InputError(f"no time code of the stage lies in frames {list(shot.frames)}",
+                                 shot.path, "frames")
         if not cfg.enabled:
-            out.append((cfg, ch, None))
+            out.append((cfg, ch, None, sel))
             continue
         material_cfg = cfg.material.over(DEFAULT_MATERIAL)
         material = make_material(material_cfg)
@@ -144,15 +156,16 @@ def usd_characters(shot: ShotConfig):
             A = np.transpose(S[..., :, :3], (0, 1, 3, 2))  # (F, m, 3, 4)
             J = lbs_jacobian(mesh.X, W)
             X0 = mesh.X.ravel()
+            A = A[sel]
             rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
         else:
             W = _handle_weights(cfg, shot, mesh.X, mesh.T, to_m)
             J = lbs_jacobian(mesh.X, W)
             I = interpolation_matrix(rest_m, mesh.X)
-            U = (ch.primary_points * to_m - rest_m[None]).astype(float)
+            U = ch.primary_points[sel] * to_m - rest_m[None]
             rig_u = (lambda I, U: (lambda i: (I @ U[i]).ravel()))(I, U)
         fps = info.time_codes_per_second
-        steps = np.diff(ch.frames)
+        steps = np.diff(ch.frames[sel])
         if len(steps) and not np.allclose(steps, steps[0]):
             raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
         dt = (steps[0] if len(steps) else 1.0) / fps
@@ -161,12 +174,12 @@ def usd_characters(shot: ShotConfig):
         size = ch.extent_diagonal * to_m
         sim = SimCharacter(
             prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
-            frames=ch.frames, embedding=E, render_size=size, settings=settings,
+            frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
             info={"rig": rig, "sim_mesh": {"type": cfg.sim_mesh.type, "vertices": mesh.n_vertices,
                                             "tets": mesh.n_tets},
                   "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
                   "render_points": int(ch.n_points)})
-        out.append((cfg, ch, sim))
+        out.append((cfg, ch, sim, sel))
     return info, out, notes
 
 
@@ -180,11 +193,11 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
     info, chars, notes = usd_characters(shot)
     to_m = info.meters_per_unit
     overrides, reports, solver_info = {}, [], {}
-    for cfg, ch, sim in chars:
+    for cfg, ch, sim, sel in chars:
         primary = ch.primary_points
         if sim is None:
             rep = CharacterReport(ch.prim, enabled=False)
-            for _ in ch.frames:
+            for _ in sel:
                 rep.ms_per_frame.append(0.0)
                 rep.newton_iterations.append(0)
                 rep.constraint_residual.append(0.0)
@@ -193,11 +206,13 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
         else:
             progress = progress_factory(ch.prim) if progress_factory else None
             u_c, rep, solver = simulate(sim, progress)
-            world = primary + np.stack([sim.embedding @ u for u in u_c]) / to_m
+            world = np.array(primary, dtype=float)
+            world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
         overrides[ch.prim] = usd_io.world_to_local(world, ch.mesh_to_world)
         reports.append(rep)
     frames = chars[0][1].frames
+    report_frames = frames[chars[0][3]]
     usd_io.write_augmented_layer(
         shot.output, shot.input, overrides, frames,
         time_codes_per_second=info.time_codes_per_second,
@@ -205,7 +220,7 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
                      "secondary:config_sha256": shot.digest(),
                      "secondary:version": tool_version()},
         flatten=shot.flatten)
-    return finish_report(shot, frames, reports, solver_info=solver_info,
+    return finish_report(shot, report_frames, reports, solver_info=solver_info,
                          extra={"notes": notes, "meters_per_unit": to_m,
                                 "up_axis": info.up_axis})
 
