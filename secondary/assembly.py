@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["SparseAssembler", "tet_element_hessians", "tet_element_forces"]
+__all__ = ["SparseAssembler", "tet_element_hessians", "tet_element_forces", "tet_gradient_blocks"]
 
 
 class SparseAssembler:
@@ -45,6 +45,10 @@ class SparseAssembler:
         inverse = inverse.ravel()
         self._map = inverse[: len(keys)]
         self._diag = inverse[len(keys): len(keys) + self.n_dofs]
+        # summing element entries into the pattern is a sparse mat-vec (faster than
+        # np.bincount with weights)
+        self._scatter = sp.csr_matrix(
+            (np.ones(len(keys)), (self._map, np.arange(len(keys)))), shape=(len(unique), len(keys)))
         self.nnz = len(unique)
         self._keys = unique
         self.indices = (unique % self.n_dofs).astype(np.int32)
@@ -80,7 +84,7 @@ class SparseAssembler:
         if Ke is None:
             data = np.zeros(self.nnz)
         else:
-            data = np.bincount(self._map, weights=np.asarray(Ke).ravel(), minlength=self.nnz)
+            data = self._scatter @ np.asarray(Ke, dtype=np.float64).ravel()
         if diagonal is not None:
             data[self._diag] += diagonal
         for pos, vals in add:
@@ -115,7 +119,26 @@ def tet_element_forces(P: np.ndarray, G: np.ndarray, vol: np.ndarray) -> np.ndar
     return (f * vol[:, None, None]).reshape(len(P), 12)
 
 
-def tet_element_hessians(H: np.ndarray, G: np.ndarray, vol: np.ndarray) -> np.ndarray:
+def tet_gradient_blocks(G: np.ndarray, vol: np.ndarray | None = None) -> np.ndarray:
+    """(t, 9, 12) per-element maps ``D_e`` from element dofs to row-major ``vec(F_e)``.
+
+    ``D[e, 3i + j, 3a + k] = G[e, a, j] * delta_ik``; scaled by ``sqrt(vol)`` when given,
+    so that ``D^T H D`` is directly the element Hessian.
+    """
+    t = len(G)
+    D = np.einsum("taj,ik->tijak", G, np.eye(3)).reshape(t, 9, 12)
+    if vol is not None:
+        D *= np.sqrt(vol)[:, None, None]
+    return np.ascontiguousarray(D)
+
+
+#: elements per block in batched small-matrix products (keeps the temporaries in cache:
+#: 2.5x faster than one pass over 20k elements here)
+CHUNK = 2048
+
+
+def tet_element_hessians(H: np.ndarray, G: np.ndarray, vol: np.ndarray,
+                         D: np.ndarray | None = None) -> np.ndarray:
     """Element Hessians ``d2E_e/dx_e^2`` from ``d2psi/dvec(F)^2``.
 
     Parameters
@@ -126,16 +149,20 @@ def tet_element_hessians(H: np.ndarray, G: np.ndarray, vol: np.ndarray) -> np.nd
         Shape-function gradients.
     vol : (t,) float
         Rest volumes.
+    D : (t, 9, 12) float, optional
+        ``tet_gradient_blocks(G, vol)``, precomputed.
 
     Returns
     -------
     (t, 12, 12) float
         ``K[(a, i), (b, k)] = vol * sum_jl G[a, j] H[(i, j), (k, l)] G[b, l]``.
     """
+    if D is None:
+        D = tet_gradient_blocks(G, vol)
     t = len(H)
-    tmp = np.matmul(H.reshape(t, 27, 3), np.transpose(G, (0, 2, 1)))  # (t, ijk, b)
-    tmp = tmp.reshape(t, 3, 3, 3, 4).transpose(0, 2, 1, 3, 4).reshape(t, 3, 36)  # j, ikb
-    K = np.matmul(G, tmp).reshape(t, 4, 3, 3, 4)  # a, i, k, b
-    K = K.transpose(0, 1, 2, 4, 3).reshape(t, 12, 12)
-    K *= vol[:, None, None]
+    K = np.empty((t, 12, 12))
+    for s in range(0, t, CHUNK):
+        e = slice(s, s + CHUNK)
+        De = D[e]
+        np.matmul(np.transpose(De, (0, 2, 1)), np.matmul(H[e], De), out=K[e])
     return K

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .assembly import SparseAssembler, tet_element_forces, tet_element_hessians
+from .assembly import (SparseAssembler, tet_element_forces, tet_element_hessians,
+                       tet_gradient_blocks)
 from .tetmesh import TetMesh
 
 __all__ = ["ElasticEnergy"]
@@ -37,6 +38,7 @@ class ElasticEnergy:
         self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
         self._G = mesh.shape_gradients
         self._vol = mesh.volumes
+        self._D = tet_gradient_blocks(self._G, self._vol)
 
     @property
     def n_dofs(self) -> int:
@@ -62,7 +64,7 @@ class ElasticEnergy:
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
         """(t, 12, 12) element Hessians, per-element PSD when ``project``."""
         H = self.material.hessian(self.deformation_gradients(x), project=project)
-        return tet_element_hessians(H, self._G, self._vol)
+        return tet_element_hessians(H, self._G, self._vol, self._D)
 
     def hessian(self, x: np.ndarray, project: bool = True, diagonal=None) -> sp.csr_matrix:
         """(3n, 3n) Hessian (N/m); ``diagonal`` (3n,) is added in place (a lumped mass)."""
