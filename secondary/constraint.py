@@ -99,9 +99,11 @@ class KKTSolver:
         self.constraint = constraint
         self.linear_solver = linear_solver
         self._S = None
+        self.ready = False
 
     def factor(self, H) -> None:
         """Factorise the SPD matrix ``H`` (raises ``NotPositiveDefinite``)."""
+        self.ready = False
         self.linear_solver.factor(H)
         Q = self.constraint.Q
         if Q.shape[1]:
@@ -113,6 +115,7 @@ class KKTSolver:
                 S = Q.T @ np.asarray(self.linear_solver.solve(Q))
                 S = 0.5 * (S + S.T)
             self._S = sla.cho_factor(S, lower=True)
+        self.ready = True
 
     def solve(self, g: np.ndarray, r: np.ndarray | None = None) -> np.ndarray:
         """The step ``d`` minimising ``g.d + d.H.d/2`` subject to ``Q^T d = -r``."""

@@ -58,6 +58,17 @@ class NewtonSettings:
         convergence, where projection (which clamps every compressed element's
         negative modes) makes it linear: on the elephant scene 4 to 5 iterations a
         frame instead of 8 to 13.
+    reuse_factorization : bool
+        Keep using the last factorised Hessian (from an earlier iteration, substep or
+        frame) while the steps it gives shrink fast enough, and refactorise when they
+        do not. A stale Hessian still gives feasible descent steps (the constraint's
+        Schur complement comes from the same matrix), so the minimiser and the energy
+        decrease are unchanged; only the number of factorisations drops.
+    reuse_rate : float
+        Refactorise when a step with a stale Hessian is more than this fraction of the
+        step before it. With a stale Hessian the convergence test asks for
+        ``step <= tolerance * (1 - rate)`` (the distance left to the minimiser of a
+        contraction with that rate is at most ``step * rate / (1 - rate)``).
     """
 
     tolerance: float = 1e-6
@@ -66,6 +77,8 @@ class NewtonSettings:
     min_step: float = 1e-10
     inversion_aware: bool = False
     projection: str = "auto"
+    reuse_factorization: bool = True
+    reuse_rate: float = 0.25
 
     def __post_init__(self):
         if not self.tolerance > 0:
@@ -98,6 +111,8 @@ class NewtonResult:
         Line-search step length of every accepted step.
     projected : int
         Iterations that used the per-element PSD-projected Hessian.
+    factorizations : int
+        Hessians factorised (iterations minus those that reused a factorisation).
     """
 
     x: np.ndarray
@@ -108,6 +123,7 @@ class NewtonResult:
     step_norms: list = field(default_factory=list)
     alphas: list = field(default_factory=list)
     projected: int = 0
+    factorizations: int = 0
 
 
 def newton(problem, x0: np.ndarray, kkt, length_scale: float,
@@ -129,36 +145,35 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     Q = kkt.constraint.Q
     result = NewtonResult(x=x, iterations=0, converged=False, reason="max_iterations")
     tol = settings.tolerance * length_scale
+    stale = settings.reuse_factorization and kkt.ready
+    prev_step = None
     for it in range(settings.max_iterations):
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
-        modes = [m for m in HESSIANS[settings.projection]
-                 if m != "mass" or getattr(problem, "mass_projection", False)]
-        for k, mode in enumerate(modes):
-            try:
-                H = problem.hessian(x, project=mode)
-                if not np.all(np.isfinite(H.data)):  # exactly degenerate elements
-                    raise NotPositiveDefinite("the Hessian has non-finite entries")
-                kkt.factor(H)
+        if not stale:
+            mode = _factor(problem, x, kkt, settings)
+            if mode is None:
+                result.reason = "not_positive_definite"
                 break
-            except NotPositiveDefinite:
-                if k == len(modes) - 1:
-                    mode = None
-        if mode is None:
-            result.reason = "not_positive_definite"
-            break
-        if mode != "none":
-            result.projected += 1
+            result.factorizations += 1
+            if mode != "none":
+                result.projected += 1
         result.iterations = it + 1
         r = Q.T @ x if Q.shape[1] else None
         d = kkt.solve(g, r)
         if not np.all(np.isfinite(d)):
+            if stale:  # try again with a fresh Hessian
+                stale = False
+                continue
             result.reason = "not_finite"
             break
         step = float(np.max(np.abs(d))) if len(d) else 0.0
         result.step_norms.append(step / length_scale)
+        # convergence rate of a stale Hessian (unknown on its first step)
+        rate = 0.0 if not stale else (step / prev_step if prev_step else 1.0)
+        done = step <= tol * (1.0 - min(rate, 0.9)) if rate < 1.0 else False
         slope = float(g @ d)
         a = 1.0
         if settings.inversion_aware:
@@ -168,10 +183,10 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             a_safe = problem.max_step(x, d)
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
         accepted = False
-        if step <= tol:  # converged: take the full step only if it does not go uphill
+        if done:  # converged: take the full step only if it does not go uphill
             dE = problem.difference(x, d, a)
             accepted = bool(np.isfinite(dE) and dE <= 0.0)
-        while not accepted and step > tol and a >= settings.min_step:
+        while not accepted and not done and a >= settings.min_step:
             dE = problem.difference(x, d, a)
             if np.isfinite(dE) and dE <= settings.armijo * a * min(slope, 0.0):
                 accepted = True
@@ -179,14 +194,44 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             a *= 0.5
         if accepted:
             x = x + a * d
-            result.alphas.append(a)
             result.decreases.append(dE)
-        if step <= tol:
+            result.alphas.append(a)
+        if done:
             result.converged = True
             result.reason = "converged"
             break
         if not accepted:
+            if stale:  # a stale Hessian that cannot descend: refactorise and go on
+                stale = False
+                prev_step = None
+                continue
             result.reason = "line_search"
             break
+        # keep the factorisation while it contracts fast enough (after a fresh one, and
+        # for the first stale step of a solve, which has no rate yet)
+        if settings.reuse_factorization:
+            if not stale:
+                stale, prev_step = True, step
+            elif prev_step is None or rate <= settings.reuse_rate:
+                prev_step = step
+            else:
+                stale, prev_step = False, None
     result.x = x
     return result
+
+
+def _factor(problem, x, kkt, settings):
+    """Factorise the first Hessian of the settings' sequence that is positive definite;
+    returns its projection mode, or None when none is."""
+    modes = [m for m in HESSIANS[settings.projection]
+             if m != "mass" or getattr(problem, "mass_projection", False)]
+    for mode in modes:
+        try:
+            H = problem.hessian(x, project=mode)
+            if not np.all(np.isfinite(H.data)):  # exactly degenerate elements
+                raise NotPositiveDefinite("the Hessian has non-finite entries")
+            kkt.factor(H)
+            return mode
+        except NotPositiveDefinite:
+            continue
+    return None
