@@ -133,7 +133,7 @@ class _Reader:
         p = Path(v).expanduser()
         if not p.is_absolute() and self.path is not None:
             p = Path(self.path).resolve().parent / p
-        return p
+        return p.resolve()
 
     def sub(self, name):
         return _Reader(self.data.get(name), self.path, self.key(name))

@@ -6,7 +6,9 @@ here never needs an inside test on the surface itself: it marks the lattice cell
 surface touches (exact triangle / box overlap), floods the outside from the lattice
 boundary, and keeps every cell the flood did not reach. A hole in the surface only lets the
 flood in and makes fewer inside cells; the surface cells are always kept, so every render
-vertex lies in a kept cell.
+vertex lies in a kept cell. The render vertices are then embedded in the tets
+(barycentric coordinates, one sparse matrix), and per-vertex skinning weights are carried
+onto the sim vertices.
 
 Conventions
 -----------
@@ -30,7 +32,6 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import factorized
 from scipy.spatial import cKDTree
 
 from pipeline.errors import InputError
@@ -269,8 +270,8 @@ def _lattice(vertices: np.ndarray, resolution: int):
 def _surface_cells(vertices, faces, origin, h, shape) -> np.ndarray:
     """(nx, ny, nz) bool: the cells the closed triangles touch, plus each vertex's cell."""
     occ = np.zeros(tuple(shape), dtype=bool)
-    # every vertex's own cell (vertices on a cell face go to the lower cell at the top
-    # boundary only, through the clip)
+    # every vertex's own cell: the triangle test finds these too, this guards round-off
+    # (and keeps isolated vertices)
     vc = np.clip(np.floor((vertices - origin) / h).astype(np.int64), 0, shape - 1)
     occ[vc[:, 0], vc[:, 1], vc[:, 2]] = True
     if len(faces) == 0:
@@ -336,7 +337,8 @@ def voxel_tet_mesh(vertices, faces, resolution: int, *, return_cells: bool = Fal
     faces = _as_cells(faces, len(vertices), 3, "surface faces")
     if len(vertices) == 0:
         raise InputError("the surface has no vertices")
-    if isinstance(resolution, bool) or int(resolution) != resolution or resolution < 1:
+    if not isinstance(resolution, (int, np.integer)) or isinstance(resolution, bool) \
+            or resolution < 1:
         raise InputError(f"voxel resolution must be a positive integer, got {resolution!r}")
     resolution = int(resolution)
 
@@ -831,9 +833,12 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     its ``k`` nearest render vertices (a coincident render vertex wins outright). With
     ``T``: that average is kept only on the vertices of the tets that hold render points
     (the shell around the surface), and the weights of the other sim vertices are the
-    harmonic extension (graph Laplacian of the tet edges) of the shell's; components with
-    no shell vertex fall back to the average. Either way rows are nonnegative and sum to 1
-    (negative input weights are clipped to 0 first).
+    harmonic extension of the shell's (graph Laplacian of the tet edges, each weighted by
+    the number of tets around it; solved by CG); components with no shell vertex keep
+    the average. The extension obeys the maximum principle, so it needs no clipping and
+    is smooth through the inside, where the average of the nearest surface vertices is
+    lopsided. Either way rows are nonnegative and sum to 1 (negative input weights are
+    clipped to 0 first). Pass ``T`` for sim meshes with an inside (voxel lattices).
 
     Parameters
     ----------
@@ -903,10 +908,9 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     free = np.flatnonzero(used & ~shell)
     if free.size == 0:
         return W
-    # graph Laplacian of the tet edges
-    e = np.sort(T[:, [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]].reshape(-1, 2), axis=1)
-    e = np.unique(e, axis=0)
-    A = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    # graph Laplacian of the tet edges, each weighted by the number of tets around it
+    e = T[:, [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]].reshape(-1, 2)
+    A = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     A = (A + A.T).tocsr()
     L = sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A
     # components of free vertices that touch no shell vertex keep the average
@@ -917,13 +921,44 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     if free.size == 0:
         return W
     fixed = np.flatnonzero(~np.isin(np.arange(n), free))
-    Lff = L[free][:, free].tocsc()
-    rhs = -(L[free][:, fixed] @ W[fixed])
-    solve = factorized(Lff)
-    Wf = np.column_stack([solve(rhs[:, j]) for j in range(W.shape[1])])
+    Lf = L[free]
+    Lff = Lf[:, free].tocsr()
+    rhs = -(Lf[:, fixed] @ W[fixed])
+    Wf = _block_cg(Lff, rhs, W[free])
     Wf = np.clip(Wf, 0.0, None)
     W[free] = Wf / Wf.sum(axis=1, keepdims=True)
     return W
+
+
+def _block_cg(A, B, X0, rtol: float = 1e-9, maxiter: int = 5000) -> np.ndarray:
+    """Jacobi-preconditioned conjugate gradients on all columns of ``A X = B`` at once.
+
+    A : (n, n) sparse SPD; B, X0 : (n, m). A direct factorisation of a 3D Laplacian fills
+    in badly (minutes at 100k vertices); CG on the lattice takes a few hundred iterations.
+    """
+    dinv = 1.0 / A.diagonal()
+    X = np.array(X0, dtype=np.float64, copy=True)
+    R = B - A @ X
+    Z = dinv[:, None] * R
+    P = Z.copy()
+    rz = np.einsum("ij,ij->j", R, Z)
+    bnorm = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+    for _ in range(maxiter):
+        if np.all(np.linalg.norm(R, axis=0) <= rtol * bnorm):
+            break
+        AP = A @ P
+        pap = np.einsum("ij,ij->j", P, AP)
+        alpha = np.divide(rz, pap, out=np.zeros_like(rz), where=pap > 0)
+        X += alpha * P
+        R -= alpha * AP
+        Z = dinv[:, None] * R
+        rz_new = np.einsum("ij,ij->j", R, Z)
+        beta = np.divide(rz_new, rz, out=np.zeros_like(rz), where=rz > 0)
+        P = Z + beta * P
+        rz = rz_new
+    else:
+        log.warning("weight extension: CG stopped after %d iterations", maxiter)
+    return X
 
 
 # --------------------------------------------------------------------------------------
