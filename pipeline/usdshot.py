@@ -32,7 +32,8 @@ from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig
 from .errors import InputError
 from .report import CharacterReport, tool_version
 from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
-from .simmesh import embed, tet_mesh_from_file, transfer_weights, voxel_tet_mesh
+from .simmesh import (embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
+                      voxel_tet_mesh)
 
 __all__ = ["run_usd_shot", "usd_characters", "interpolation_matrix"]
 
@@ -72,9 +73,12 @@ def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float):
         X, T = usd_io.read_tet_mesh_prim(shot.input, sm.prim)
         X = X * to_m
     else:
-        raise InputError("sim_mesh type 'tetrahedralize' needs an optional tetrahedraliser "
-                         "that is not installed here: use type 'voxel' or give a tet mesh "
-                         "file", shot.path, key)
+        try:
+            X, T = tetrahedralize(ch.rest_points * to_m, ch.faces)
+        except ImportError:
+            raise InputError("sim_mesh type 'tetrahedralize' needs the optional package "
+                             "wildmeshing (pip install 'secondary[tetra]'); or use type "
+                             "'voxel' or a tet mesh file", shot.path, key) from None
     try:
         return TetMesh(X, T)
     except ValueError as err:

@@ -154,8 +154,7 @@ class SurfaceMesh:
     @cached_property
     def interior_edges(self) -> np.ndarray:
         """(b,) int indices into :attr:`edges` of the edges shared by exactly two triangles."""
-        counts = self._edge_topology[2]
-        _, _, _, order, start, opposite, _ = self._edge_topology
+        _, _, counts, order, start, opposite, _ = self._edge_topology
         idx = np.flatnonzero(counts == 2)
         # two copies of one triangle (either orientation) share an edge but have the same
         # opposite vertex: no bending spring there
