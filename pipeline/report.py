@@ -77,6 +77,7 @@ class CharacterReport:
         self.ms_per_frame, self.newton_iterations = [], []
         self.constraint_residual, self.secondary_displacement = [], []
         self.substeps, self.converged, self.inverted_elements = [], [], []
+        self.factorizations = []
         self.warnings = []
 
     def add(self, frame, result, secondary_displacement: float) -> None:
@@ -88,6 +89,7 @@ class CharacterReport:
         self.substeps.append(int(result.substeps))
         self.converged.append(bool(result.converged))
         self.inverted_elements.append(int(result.inverted))
+        self.factorizations.append(int(result.factorizations))
         self.warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
     def as_dict(self) -> dict:
@@ -99,6 +101,7 @@ class CharacterReport:
              "warnings": self.warnings,
              "substeps": self.substeps,
              "converged": self.converged,
-             "inverted_elements": self.inverted_elements}
+             "inverted_elements": self.inverted_elements,
+             "factorizations": self.factorizations}
         d.update(self.info)
         return d

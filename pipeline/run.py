@@ -23,7 +23,7 @@ from secondary.newton import NewtonSettings
 from secondary.solver import SimulationError, Solver, SolverSettings
 from secondary.tetmesh import TetMesh
 
-from .config import DEFAULT_MATERIAL, CharacterConfig, MaterialConfig, ShotConfig
+from .config import CharacterConfig, MaterialConfig, ShotConfig
 from .errors import InputError, NumericalError
 from .report import CharacterReport, report_path, versions, write_json_atomic
 
@@ -96,12 +96,13 @@ class SimCharacter:
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
-                    density: float, leaking: bool, up=(0.0, 1.0, 0.0)) -> SolverSettings:
-    """SolverSettings from a character's config."""
+                    material: MaterialConfig, leaking: bool, up=(0.0, 1.0, 0.0)) -> SolverSettings:
+    """SolverSettings from a character's config and its resolved material."""
     gravity = char.gravity
     if gravity == "down":
         gravity = tuple(-STANDARD_GRAVITY * np.asarray(up, dtype=float))
-    model = (char.material.model or DEFAULT_MATERIAL.model)
+    model = material.model
+    density = material.density
     return SolverSettings(
         time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
         newton=NewtonSettings(tolerance=shot.solver.tolerance,

@@ -174,7 +174,7 @@ def usd_characters(shot: ShotConfig):
             raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
         dt = (steps[0] if len(steps) else 1.0) / fps
         leaking = bool(cfg.momentum_leaking)
-        settings = solver_settings(cfg, shot, dt, material_cfg.density, leaking, up=up)
+        settings = solver_settings(cfg, shot, dt, material_cfg, leaking, up=up)
         size = ch.extent_diagonal * to_m
         sim = SimCharacter(
             prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,

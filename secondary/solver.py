@@ -130,6 +130,8 @@ class StepResult:
         Elements with ``det F <= 0`` at the end of the frame.
     max_energy_change : float
         The largest energy change of an accepted Newton step (<= 0).
+    factorizations : int
+        Hessians factorised (Newton iterations that reused one are cheaper).
     seconds : float
         Wall time of the frame.
     warnings : list of str
@@ -144,6 +146,7 @@ class StepResult:
     inverted: int
     max_energy_change: float
     seconds: float
+    factorizations: int = 0
     warnings: list = field(default_factory=list)
 
 
@@ -224,10 +227,13 @@ class Solver:
         self.u, self.v, self.u_c, self.u_r = (a.copy() for a in state)
 
     def _advance(self, u_r: np.ndarray, substeps: int):
-        """Advance one frame in ``substeps`` steps; returns (iterations, failure, max dE)."""
+        """Advance one frame in ``substeps`` steps.
+
+        Returns (Newton iterations, factorisations, failure reason or None, largest
+        energy change of an accepted step)."""
         h = self.settings.time_step / substeps
         u_r0 = self.u_r
-        iterations, max_dE = 0, -np.inf
+        iterations, factorizations, max_dE = 0, 0, -np.inf
         failure = None
         for s in range(1, substeps + 1):
             ur = u_r0 + (s / substeps) * (u_r - u_r0)
@@ -235,14 +241,15 @@ class Solver:
             self.potential.begin_step(h, ur, u_pred, self.u_c)
             res = newton(self.potential, self.u_c, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations
+            factorizations += res.factorizations
             if res.decreases:
                 max_dE = max(max_dE, max(res.decreases))
             u_c = res.x
             if not np.all(np.isfinite(u_c)):
-                return iterations, "not_finite", max_dE
+                return iterations, factorizations, "not_finite", max_dE
             disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size
             if disp > self.settings.max_displacement:
-                return iterations, "blow_up", max_dE
+                return iterations, factorizations, "blow_up", max_dE
             if not res.converged and failure is None:
                 failure = res.reason
             u_new = ur + u_c
@@ -250,7 +257,7 @@ class Solver:
             self.u = u_new
             self.u_c = u_c
         self.u_r = u_r.copy()
-        return iterations, failure, max_dE
+        return iterations, factorizations, failure, max_dE
 
     def step(self, u_r: np.ndarray) -> StepResult:
         """Simulate one frame to the rig displacement ``u_r`` (N,) and return its result.
@@ -264,10 +271,11 @@ class Solver:
         u_r = self._check(u_r)
         start = self._state()
         substeps = self.settings.substeps
-        warnings, total_iterations = [], 0
+        warnings, total_iterations, factorizations = [], 0, 0
         while True:
-            iterations, failure, max_dE = self._advance(u_r, substeps)
+            iterations, n_factor, failure, max_dE = self._advance(u_r, substeps)
             total_iterations += iterations
+            factorizations += n_factor
             if failure is None:
                 break
             if 2 * substeps <= self.settings.max_substeps:
@@ -294,7 +302,7 @@ class Solver:
             substeps=substeps, constraint_residual=residual,
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
-            seconds=time.perf_counter() - t0, warnings=warnings)
+            seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations)
 
 
 def _describe(reason: str) -> str:

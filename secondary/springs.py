@@ -121,18 +121,18 @@ class SurfaceMesh:
 
     @cached_property
     def _edge_topology(self):
-        """Unique edges, each half-edge's edge, and the edge-to-half-edge grouping."""
+        """Unique edges, each half-edge's edge, edge valences, the half-edges grouped by
+        edge (``order[start[e]:start[e] + counts[e]]``) and each half-edge's opposite vertex."""
         F = self.F
         # half-edge k of triangle t joins F[t, k+1], F[t, k+2]; it is opposite F[t, k]
         half = np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]], axis=0)
         opposite = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
-        face = np.tile(np.arange(len(F)), 3)
         edges, inverse, counts = np.unique(np.sort(half, axis=1), axis=0,
                                            return_inverse=True, return_counts=True)
         inverse = inverse.ravel()
         order = np.argsort(inverse, kind="stable")
         start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        return edges, inverse, counts, order, start, opposite, face
+        return edges, inverse, counts, order, start, opposite
 
     @cached_property
     def edges(self) -> np.ndarray:
@@ -154,7 +154,7 @@ class SurfaceMesh:
     @cached_property
     def interior_edges(self) -> np.ndarray:
         """(b,) int indices into :attr:`edges` of the edges shared by exactly two triangles."""
-        _, _, counts, order, start, opposite, _ = self._edge_topology
+        _, _, counts, order, start, opposite = self._edge_topology
         idx = np.flatnonzero(counts == 2)
         # two copies of one triangle (either orientation) share an edge but have the same
         # opposite vertex: no bending spring there
@@ -169,7 +169,7 @@ class SurfaceMesh:
         Row ``k`` belongs to ``edges[interior_edges[k]]``. Different edges may give the
         same pair (an octahedron's equator); each is kept as its own spring.
         """
-        _, _, _, order, start, opposite, _ = self._edge_topology
+        _, _, _, order, start, opposite = self._edge_topology
         idx = self.interior_edges
         pairs = np.stack([opposite[order[start[idx]]], opposite[order[start[idx] + 1]]], axis=1)
         pairs = np.sort(pairs, axis=1).reshape(-1, 2)
@@ -311,7 +311,7 @@ class SpringEnergy:
         Vertex pairs: the ``e`` edges first, then the bending pairs.
     rest_lengths : (s,) float
         ``L_s`` (m).
-    areas : (s,) float
+    spring_areas : (s,) float
         ``A_s`` (m^2).
     stiffness : (s,) float
         ``k_s = modulus * A_s / L_s^2`` (N/m).
@@ -344,7 +344,7 @@ class SpringEnergy:
             moduli.append(_per_spring(b, len(mesh.bending_pairs), "bending_stiffness"))
         self.n_stretch = e
         self.springs = np.concatenate(springs, axis=0)
-        self.areas = np.concatenate(areas)
+        self.spring_areas = np.concatenate(areas)
         d = mesh.X[self.springs[:, 0]] - mesh.X[self.springs[:, 1]]
         self.rest_lengths = np.linalg.norm(d, axis=1)
         short = np.flatnonzero(self.rest_lengths <= 1e-12 * mesh.diameter)
@@ -354,7 +354,7 @@ class SpringEnergy:
                              "edges, the rest bending pairs): triangles folded onto each "
                              "other at rest; unfold them or disable bending")
         self.rest_directions = d / self.rest_lengths[:, None]
-        self.stiffness = np.concatenate(moduli) * self.areas / self.rest_lengths ** 2
+        self.stiffness = np.concatenate(moduli) * self.spring_areas / self.rest_lengths ** 2
         s = len(self.springs)
         self.element_dofs = (3 * self.springs[:, :, None] + np.arange(3)).reshape(s, 6)
         self.assembler = SparseAssembler(self.element_dofs, mesh.n_dofs)
