@@ -31,7 +31,10 @@ __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
            "MODELS", "DEFAULT_MATERIAL"]
 
-MODELS = ("linear", "arap", "corotated", "neohookean")
+MODELS = ("linear", "arap", "corotated", "neohookean", "mass_spring")
+
+#: areal density (kg/m^2) of a mass-spring surface when none is given: a light fabric
+DEFAULT_AREAL_DENSITY = 0.3
 
 
 def _nearest(key: str, valid) -> str:
@@ -141,10 +144,12 @@ class _Reader:
 
 @dataclass(frozen=True)
 class MaterialConfig:
-    """Elastic material: ``model`` one of linear, arap, corotated, neohookean.
+    """Elastic material: ``model`` one of linear, arap, corotated, neohookean (on a tet
+    mesh) or mass_spring (on the render surface itself: cloth, ears, capes).
 
-    ``youngs_modulus`` in Pa, ``poisson_ratio`` in (-1, 0.5), ``density`` in kg/m^3,
-    ``stiffness_primvar``: a per-vertex primvar on the mesh scaling the modulus.
+    ``youngs_modulus`` in Pa, ``poisson_ratio`` in (-1, 0.5), ``density`` in kg/m^3
+    (kg/m^2 for mass_spring, default :data:`DEFAULT_AREAL_DENSITY`);
+    ``stretch_stiffness`` and ``bending_stiffness`` (N/m) for mass_spring.
     A field left ``None`` takes the input's own value (a reference scene's JSON) or the
     default (:data:`DEFAULT_MATERIAL`) through :meth:`over`.
     """
@@ -153,9 +158,11 @@ class MaterialConfig:
     youngs_modulus: float | None = None
     poisson_ratio: float | None = None
     density: float | None = None
-    stiffness_primvar: str | None = None
+    stretch_stiffness: float | None = None
+    bending_stiffness: float | None = None
 
-    KEYS = ("model", "youngs_modulus", "poisson_ratio", "density", "stiffness_primvar")
+    KEYS = ("model", "youngs_modulus", "poisson_ratio", "density", "stretch_stiffness",
+            "bending_stiffness")
 
     @classmethod
     def read(cls, r: _Reader, base: "MaterialConfig") -> "MaterialConfig":
@@ -165,12 +172,20 @@ class MaterialConfig:
             youngs_modulus=r.number("youngs_modulus", base.youngs_modulus, positive=True),
             poisson_ratio=r.number("poisson_ratio", base.poisson_ratio, lo=-1.0, hi=0.5),
             density=r.number("density", base.density, positive=True),
-            stiffness_primvar=r.string("stiffness_primvar", base.stiffness_primvar))
+            stretch_stiffness=r.number("stretch_stiffness", base.stretch_stiffness, positive=True),
+            bending_stiffness=r.number("bending_stiffness", base.bending_stiffness,
+                                       nonnegative=True))
 
     def over(self, base: "MaterialConfig") -> "MaterialConfig":
         """These settings where given, ``base``'s elsewhere."""
-        return MaterialConfig(**{f.name: getattr(self, f.name) if getattr(self, f.name)
-                                 is not None else getattr(base, f.name) for f in fields(self)})
+        out = MaterialConfig(**{f.name: getattr(self, f.name) if getattr(self, f.name)
+                                is not None else getattr(base, f.name) for f in fields(self)})
+        if out.model == "mass_spring":
+            out = replace(out, youngs_modulus=None, poisson_ratio=None,
+                          density=self.density or DEFAULT_AREAL_DENSITY,
+                          stretch_stiffness=out.stretch_stiffness or 100.0,
+                          bending_stiffness=out.bending_stiffness or 0.0)
+        return out
 
 
 #: what a character is made of when neither the config nor the input says: a soft,
@@ -183,7 +198,8 @@ DEFAULT_MATERIAL = MaterialConfig(model="arap", youngs_modulus=1.0e5, poisson_ra
 class SimMeshConfig:
     """The sim mesh: ``voxel`` (a lattice ``resolution`` cells along the longest axis),
     ``file`` (a ``.mesh``/``.msh`` at ``path``), ``prim`` (a UsdGeom.TetMesh ``prim``),
-    or ``tetrahedralize`` (needs an optional package)."""
+    ``tetrahedralize`` (needs an optional package), or ``surface`` (the render surface
+    itself, for mass_spring; chosen automatically for that model)."""
 
     type: str = "voxel"
     resolution: int = 12
@@ -191,7 +207,7 @@ class SimMeshConfig:
     prim: str | None = None
 
     KEYS = ("type", "resolution", "path", "prim")
-    TYPES = ("voxel", "file", "prim", "tetrahedralize")
+    TYPES = ("voxel", "file", "prim", "tetrahedralize", "surface")
 
     @classmethod
     def read(cls, r: _Reader, base: "SimMeshConfig") -> "SimMeshConfig":

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from secondary import materials as mat
 from secondary.newton import NewtonSettings
 from secondary.solver import SimulationError, Solver, SolverSettings
+from secondary.springs import MassSpring
 from secondary.tetmesh import TetMesh
 
 from .config import CharacterConfig, MaterialConfig, ShotConfig
@@ -42,6 +43,9 @@ def make_material(cfg: MaterialConfig, arap_modulus: str = "2mu"):
     ``"2mu"`` (matches linear elasticity's shear response; used for USD shots) or
     ``"lambda"`` (the reference implementation's convention, used for its scenes).
     """
+    if cfg.model == "mass_spring":
+        return MassSpring(stretch_stiffness=cfg.stretch_stiffness,
+                          bending_stiffness=cfg.bending_stiffness)
     try:
         mu, lam = mat.lame(cfg.youngs_modulus, cfg.poisson_ratio)
     except ValueError as err:

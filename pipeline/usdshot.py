@@ -25,10 +25,11 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from rigs import harmonic_weights, lbs_jacobian, nearest_vertices
+from secondary.springs import SurfaceMesh
 from secondary.tetmesh import TetMesh
 
 from . import usd_io
-from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig
+from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
 from .report import CharacterReport, tool_version
 from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
@@ -61,9 +62,17 @@ def interpolation_matrix(source, targets, k: int = 8, power: float = 2.0) -> sp.
     return sp.csr_matrix((w.ravel(), (rows, idx.ravel())), shape=(len(targets), len(source)))
 
 
-def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float):
+def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: str):
     sm = cfg.sim_mesh
     key = f"{ch.prim}: sim_mesh"
+    if model == "mass_spring" or sm.type == "surface":
+        if model != "mass_spring" or sm.type not in ("surface", SimMeshConfig.type):
+            raise InputError("a 'surface' sim mesh goes with the 'mass_spring' material and "
+                             "mass_spring with a surface sim mesh", shot.path, key)
+        try:
+            return SurfaceMesh(ch.rest_points * to_m, ch.faces)
+        except ValueError as err:
+            raise InputError(str(err), shot.path, key) from None
     if sm.type == "voxel":
         X, T = voxel_tet_mesh(ch.rest_points * to_m, ch.faces, sm.resolution)
     elif sm.type == "file":
@@ -102,6 +111,8 @@ def _handle_weights(cfg: CharacterConfig, shot: ShotConfig, X: np.ndarray, T, to
             regions.append(nearest_vertices(X, np.asarray(h.position)[None] * to_m,
                                             r if r is not None else 0.0)[0])
     try:
+        if isinstance(T, sp.spmatrix):  # a surface: its Laplacian
+            return harmonic_weights(X, None, regions, laplacian=T)
         return harmonic_weights(X, T, regions)
     except ValueError as err:
         raise InputError(str(err), shot.path, f"{cfg.prim}: handles") from None
@@ -145,15 +156,17 @@ def usd_characters(shot: ShotConfig):
             continue
         material_cfg = cfg.material.over(DEFAULT_MATERIAL)
         material = make_material(material_cfg)
-        mesh = _sim_mesh(cfg, shot, ch, to_m)
+        mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model)
         rest_m = ch.rest_points * to_m
-        E = embed(mesh.X, mesh.T, rest_m).matrix
+        surface = isinstance(mesh, SurfaceMesh)
+        E = sp.identity(len(rest_m), format="csr") if surface else \
+            embed(mesh.X, mesh.T, rest_m).matrix
         rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
         if rig == "skel":
             if ch.kind != "skel":
                 raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
                                  shot.path, f"{ch.prim}: rig")
-            W = transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
+            W = ch.weights if surface else transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
             S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
             S[..., 3, :3] *= to_m
             # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
@@ -163,7 +176,7 @@ def usd_characters(shot: ShotConfig):
             A = A[sel]
             rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
         else:
-            W = _handle_weights(cfg, shot, mesh.X, mesh.T, to_m)
+            W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
             J = lbs_jacobian(mesh.X, W)
             I = interpolation_matrix(rest_m, mesh.X)
             U = ch.primary_points[sel] * to_m - rest_m[None]
@@ -179,8 +192,9 @@ def usd_characters(shot: ShotConfig):
         sim = SimCharacter(
             prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
             frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
-            info={"rig": rig, "sim_mesh": {"type": cfg.sim_mesh.type, "vertices": mesh.n_vertices,
-                                            "tets": mesh.n_tets},
+            info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
+                                            "vertices": mesh.n_vertices,
+                                            "elements": mesh.n_faces if surface else mesh.n_tets},
                   "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
                   "render_points": int(ch.n_points)})
         out.append((cfg, ch, sim, sel))

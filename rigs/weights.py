@@ -147,7 +147,7 @@ def _check_reachable(K, owner):
         )
 
 
-def harmonic_weights(X, T, handle_vertices) -> np.ndarray:
+def harmonic_weights(X, T, handle_vertices, laplacian=None) -> np.ndarray:
     """Harmonic skinning weights.
 
     Minimises the Dirichlet energy ``w_i^T K w_i`` (``K`` from :func:`tet_laplacian`)
@@ -162,6 +162,9 @@ def harmonic_weights(X, T, handle_vertices) -> np.ndarray:
         Tets.
     handle_vertices : list of int arrays
         One array of vertex indices per handle; the arrays must be disjoint.
+    laplacian : (n, n) sparse, optional
+        A PSD Laplacian to use instead of the tet one (e.g. a surface's cotangent
+        Laplacian); ``T`` is then ignored.
 
     Returns
     -------
@@ -169,11 +172,15 @@ def harmonic_weights(X, T, handle_vertices) -> np.ndarray:
         Rows sum to one (the constant is harmonic); values lie in [0, 1] up to the
         discrete maximum principle (exact on meshes without obtuse dihedral angles).
     """
-    X, T = _check_mesh(X, T)
+    if laplacian is None:
+        X, T = _check_mesh(X, T)
+        K = tet_laplacian(X, T)
+    else:
+        X = np.asarray(X, dtype=float)
+        K = scipy.sparse.csr_matrix(laplacian)
     n = X.shape[0]
     owner = _dirichlet_sets(n, handle_vertices)
     m = len(handle_vertices)
-    K = tet_laplacian(X, T)
     _check_reachable(K, owner)
     fixed = np.flatnonzero(owner >= 0)
     free = np.flatnonzero(owner < 0)
@@ -226,11 +233,15 @@ def bounded_biharmonic_weights(
     RuntimeError
         If neither method reaches the optimality tolerance.
     """
-    X, T = _check_mesh(X, T)
+    if laplacian is None:
+        X, T = _check_mesh(X, T)
+        K = tet_laplacian(X, T)
+    else:
+        X = np.asarray(X, dtype=float)
+        K = scipy.sparse.csr_matrix(laplacian)
     n = X.shape[0]
     owner = _dirichlet_sets(n, handle_vertices)
     m = len(handle_vertices)
-    K = tet_laplacian(X, T)
     _check_reachable(K, owner)
     mass = lumped_mass(X, T)
     Q = (K @ sp.diags(1.0 / mass) @ K).tocsr()

@@ -31,6 +31,7 @@ from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .mass import consistent_mass, lumped_mass
 from .newton import NewtonSettings, newton
+from .springs import MassSpring, SurfaceMesh, surface_element_mass, surface_lumped_mass
 from .tetmesh import TetMesh
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
@@ -155,21 +156,37 @@ class Solver:
 
     Parameters
     ----------
-    mesh : TetMesh
-        The sim mesh at rest (metres).
-    material : secondary.materials.Material
+    mesh : TetMesh or SurfaceMesh
+        The sim mesh at rest (metres): a tet mesh (FEM), or a triangle surface (cloth,
+        ears, capes) simulated as mass-springs.
+    material : secondary.materials.Material, or MassSpring for a SurfaceMesh
+        (``settings.density`` is then an areal density, kg/m^2)
     J : (3n, p) array or sparse matrix
         Rig Jacobian ``du_r/dp`` on the sim vertices (constant over the shot).
     settings : SolverSettings
     """
 
-    def __init__(self, mesh: TetMesh, material, J, settings: SolverSettings):
+    def __init__(self, mesh, material, J, settings: SolverSettings):
         self.mesh = mesh
         self.material = material
         self.settings = settings
-        self.elastic = ElasticEnergy(mesh, material)
-        make_mass = lumped_mass if settings.mass == "lumped" else consistent_mass
-        self.M = make_mass(mesh, settings.density)
+        if isinstance(mesh, SurfaceMesh):
+            if not isinstance(material, MassSpring):
+                raise ValueError("a surface sim mesh needs a MassSpring material")
+            if settings.mass != "lumped":
+                raise ValueError("surface meshes have a lumped mass only")
+            self.elastic = material.energy(mesh)
+            self.M = surface_lumped_mass(mesh, settings.density)
+            element_mass = surface_element_mass(mesh, settings.density,
+                                                springs=self.elastic.springs)
+        else:
+            if isinstance(material, MassSpring):
+                raise ValueError("a MassSpring material needs a surface sim mesh")
+            self.elastic = ElasticEnergy(mesh, material)
+            make_mass = lumped_mass if settings.mass == "lumped" else consistent_mass
+            self.M = make_mass(mesh, settings.density)
+            element_mass = (np.broadcast_to(np.asarray(settings.density, float), (mesh.n_tets,))
+                            * mesh.volumes / 4.0) if settings.mass == "lumped" else None
         J = sp.csr_matrix(J) if sp.issparse(J) else np.asarray(J, dtype=float)
         if J.shape[0] != mesh.n_dofs:
             raise ValueError(f"rig Jacobian has {J.shape[0]} rows, the sim mesh has "
@@ -192,8 +209,7 @@ class Solver:
         self.potential = IncrementalPotential(
             self.elastic, mesh.X.ravel(), self.M, external_force=f_ext,
             mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping,
-            element_mass=(np.broadcast_to(np.asarray(settings.density, float), (mesh.n_tets,))
-                          * mesh.volumes / 4.0) if settings.mass == "lumped" else None)
+            element_mass=element_mass)
         self.size = mesh.diameter
         self.reset()
 

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 
 from .assembly import SparseAssembler
 
-__all__ = ["SurfaceMesh", "SpringEnergy", "triangle_areas", "surface_vertex_masses",
+__all__ = ["SurfaceMesh", "SpringEnergy", "MassSpring", "triangle_areas", "surface_vertex_masses",
            "surface_lumped_mass", "surface_element_mass", "COLLAPSED_LENGTH"]
 
 #: a spring shorter than this fraction of its rest length is collapsed: its direction is
@@ -438,3 +438,27 @@ class SpringEnergy:
     def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:
         """Always 1: no step inverts a spring."""
         return 1.0
+
+
+@dataclass(frozen=True)
+class MassSpring:
+    """The material of a :class:`SurfaceMesh` body in :class:`secondary.Solver`.
+
+    Attributes
+    ----------
+    stretch_stiffness : float
+        Membrane modulus of the edge springs, N/m.
+    bending_stiffness : float
+        Modulus of the springs across interior edges, N/m (0: no bending springs).
+    """
+
+    stretch_stiffness: float
+    bending_stiffness: float = 0.0
+
+    def __post_init__(self):
+        if not self.stretch_stiffness > 0 or not self.bending_stiffness >= 0:
+            raise ValueError("mass-spring stiffnesses must be positive (bending may be 0), "
+                             f"got {self.stretch_stiffness}, {self.bending_stiffness}")
+
+    def energy(self, mesh: "SurfaceMesh") -> "SpringEnergy":
+        return SpringEnergy(mesh, self.stretch_stiffness, self.bending_stiffness)

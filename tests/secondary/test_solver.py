@@ -8,6 +8,7 @@ from rigs import lbs_jacobian
 from secondary import materials as mat
 from secondary.newton import NewtonSettings
 from secondary.solver import Solver, SolverSettings
+from secondary.springs import MassSpring, SurfaceMesh
 from secondary.tetmesh import TetMesh
 from tests.conftest import box_tets
 
@@ -171,3 +172,49 @@ def test_linear_material_converges_in_one_newton_step():
     s = Solver(mesh, MODELS["linear"], J, SolverSettings(time_step=1 / 24))
     its = [s.step(u).iterations for u in frames]
     assert max(its) <= 2
+
+
+def _cape(n=6):
+    """A 1 m x 1 m cloth grid hanging in the x-y plane; weights fade from the top edge."""
+    g = np.linspace(0.0, 1.0, n + 1)
+    X = np.array([[x, -y, 0.0] for y in g for x in g])
+    idx = np.arange(len(X)).reshape(n + 1, n + 1)
+    F = []
+    for i in range(n):
+        for j in range(n):
+            a, b, c, d = idx[i, j], idx[i, j + 1], idx[i + 1, j], idx[i + 1, j + 1]
+            F += [[a, c, b], [b, c, d]]
+    top = np.clip(1.0 + X[:, 1] * 3.0, 0.0, 1.0)  # 1 on the top edge, 0 below y = -1/3
+    W = np.column_stack([top, 1.0 - top])
+    return SurfaceMesh(X, np.array(F)), W
+
+
+def test_mass_spring_cape_follows_the_rig_and_keeps_the_constraint():
+    mesh, W = _cape()
+    J = lbs_jacobian(mesh.X, W)
+    cloth = MassSpring(stretch_stiffness=200.0, bending_stiffness=5.0)
+    settings = SolverSettings(time_step=1 / 24, density=0.3)  # kg/m^2
+    rigid = Solver(mesh, cloth, J, settings)
+    moving = Solver(mesh, cloth, J, settings)
+    moved = 0.0
+    for f in range(16):
+        A = _affine(_rotation([0, 1, 0], 0.2 * f), [0.1 * f, 0.0, 0.0])
+        p = np.stack([A, A]).reshape(-1)
+        res = rigid.step(J @ p - mesh.X.ravel())
+        assert res.converged and np.max(np.abs(res.u_c)) < 1e-9
+        B = _affine(np.eye(3), [0.3 * min(f / 4, 1.0), 0.0, 0.0])  # the top jerks sideways
+        q = np.stack([B, _affine(np.eye(3), [0, 0, 0])]).reshape(-1)
+        res = moving.step(J @ q - mesh.X.ravel())
+        assert res.converged and res.constraint_residual < RESIDUAL_TOL
+        assert res.max_energy_change <= 0.0
+        moved = max(moved, res.secondary_displacement)
+    assert 1e-3 < moved < 1.0
+
+
+def test_surface_and_volume_materials_do_not_mix():
+    mesh, W = _cape()
+    with pytest.raises(ValueError, match="MassSpring"):
+        Solver(mesh, MODELS["arap"], lbs_jacobian(mesh.X, W), SolverSettings(time_step=0.04))
+    tet, Wt = _bar()
+    with pytest.raises(ValueError, match="surface"):
+        Solver(tet, MassSpring(1.0), lbs_jacobian(tet.X, Wt), SolverSettings(time_step=0.04))
