@@ -233,15 +233,11 @@ def bounded_biharmonic_weights(
     RuntimeError
         If neither method reaches the optimality tolerance.
     """
-    if laplacian is None:
-        X, T = _check_mesh(X, T)
-        K = tet_laplacian(X, T)
-    else:
-        X = np.asarray(X, dtype=float)
-        K = scipy.sparse.csr_matrix(laplacian)
+    X, T = _check_mesh(X, T)
     n = X.shape[0]
     owner = _dirichlet_sets(n, handle_vertices)
     m = len(handle_vertices)
+    K = tet_laplacian(X, T)
     _check_reachable(K, owner)
     mass = lumped_mass(X, T)
     Q = (K @ sp.diags(1.0 / mass) @ K).tocsr()
