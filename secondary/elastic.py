@@ -36,17 +36,44 @@ class ElasticEnergy:
         self.mesh = mesh
         self.material = material
         self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
-        self._G = mesh.shape_gradients
         self._vol = mesh.volumes
-        self._D = tet_gradient_blocks(self._G, self._vol)
+        self.set_reference(None)
 
     @property
     def n_dofs(self) -> int:
         return self.mesh.n_dofs
 
+    def set_reference(self, x_ref: np.ndarray | None) -> int:
+        """Measure strain from the shape ``x_ref`` (3n,) instead of the rest shape.
+
+        With the rig's deformed shape as the reference, the energy is zero wherever the
+        secondary motion is: the elastic forces then act on the secondary motion only
+        and never on the rig's own deformation. Energies stay per unit *rest* volume.
+        Elements that ``x_ref`` flattens or inverts (det below ``1e-3`` of the rest
+        volume) keep their rest shape. ``None``: the rest shape everywhere.
+
+        Returns the number of elements that kept their rest shape.
+        """
+        G = self.mesh.shape_gradients
+        kept = 0
+        if x_ref is not None:
+            P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[self.mesh.T]
+            Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
+            ok = np.linalg.det(Dr) > 1e-3 * 6.0 * self._vol
+            G = G.copy()
+            if np.any(ok):
+                Dinv = np.linalg.inv(Dr[ok])
+                G[ok, 1:, :] = Dinv
+                G[ok, 0, :] = -Dinv.sum(axis=1)
+            kept = int(np.sum(~ok))
+        self._G = G
+        self._D = tet_gradient_blocks(G, self._vol)
+        return kept
+
     def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
-        """(t, 3, 3) deformation gradients at positions ``x``."""
-        return self.mesh.deformation_gradients(x)
+        """(t, 3, 3) deformation gradients at positions ``x`` (from the reference shape)."""
+        x = np.asarray(x).reshape(-1, 3)
+        return np.einsum("tai,taj->tij", x[self.mesh.T], self._G, optimize=True)
 
     def element_energies(self, x: np.ndarray) -> np.ndarray:
         """(t,) energies ``vol_e * psi(F_e)`` in joules."""
@@ -71,8 +98,8 @@ class ElasticEnergy:
         return self.assembler.assemble(self.element_hessians(x, project), diagonal=diagonal)
 
     def inverted(self, x: np.ndarray) -> np.ndarray:
-        """Indices of the elements with ``det F <= 0`` at positions ``x``."""
-        return np.flatnonzero(np.linalg.det(self.deformation_gradients(x)) <= 0)
+        """Indices of the elements inverted (``det F <= 0`` from the rest shape) at ``x``."""
+        return np.flatnonzero(np.linalg.det(self.mesh.deformation_gradients(x)) <= 0)
 
     def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:
         """Largest ``alpha`` in (0, 1] keeping every non-inverted element non-inverted.
@@ -81,8 +108,8 @@ class ElasticEnergy:
         ``det(F + alpha dF) = eta * det F`` (a cubic in alpha) and returns the minimum
         over elements, capped at 1. Elements already inverted are not constrained.
         """
-        F = self.deformation_gradients(x)
-        dF = self.deformation_gradients(dx)
+        F = self.mesh.deformation_gradients(x)
+        dF = self.mesh.deformation_gradients(dx)
         det0 = np.linalg.det(F)
         ok = det0 > 0
         if not np.any(ok):

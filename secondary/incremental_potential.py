@@ -44,10 +44,15 @@ class IncrementalPotential:
     element_mass : (t,) float, optional
         Each element's share of the lumped mass per dof (``rho vol / 4``), for the
         ``"mass"`` projection of :meth:`hessian`.
+    rest_shape : str
+        ``"rest"``: strain from the rest shape, ``Psi(X + u_r + u_c)`` (the paper's and
+        the reference implementation's choice: the physics also relaxes the rig's own
+        deformation); ``"rig"``: strain from each step's rig shape ``X + u_r``, so that
+        only the secondary motion is elastic (a stiff material follows the rig exactly).
     """
 
     def __init__(self, elastic, X, mass, external_force=None, mass_damping=0.0,
-                 stiffness_damping=0.0, element_mass=None):
+                 stiffness_damping=0.0, element_mass=None, rest_shape="rest"):
         self.elastic = elastic
         self.X = np.asarray(X, dtype=float).ravel()
         self.M = sp.csr_matrix(mass)
@@ -65,12 +70,24 @@ class IncrementalPotential:
             self.K0 = elastic.hessian(self.X, project=True)
             self._K0_pos = asm.positions(self.K0)
         self.element_mass = None if element_mass is None else np.asarray(element_mass, float)
+        if rest_shape not in ("rest", "rig"):
+            raise ValueError(f"rest_shape must be 'rest' or 'rig', got {rest_shape!r}")
+        if rest_shape == "rig" and not hasattr(elastic, "set_reference"):
+            raise ValueError("rest_shape 'rig' needs an energy with a reference shape")
+        self.rest_shape = rest_shape
+        self.kept_rest = 0
         self.h = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
-        """Fix the step's time step ``h`` (s), rig displacement, prediction and previous ``u_c``."""
+        """Fix the step's time step ``h`` (s), rig displacement, prediction and previous ``u_c``.
+
+        With ``rest_shape == "rig"`` the elastic energy is measured from the rig's
+        deformed shape ``X + u_r`` of this step (see ``ElasticEnergy.set_reference``).
+        """
         self.h = float(h)
         self.u_r = np.asarray(u_r, dtype=float)
+        if self.rest_shape == "rig":
+            self.kept_rest = self.elastic.set_reference(self.X + self.u_r)
         self.u_pred = np.asarray(u_pred, dtype=float)
         self.u_c_prev = np.asarray(u_c_prev, dtype=float)
         self._E_elem = None

@@ -72,6 +72,10 @@ class SolverSettings:
         Rayleigh damping of the secondary motion: ``alpha`` (1/s), ``beta`` (s).
     max_displacement : float
         A secondary displacement above this fraction of the body's size is a blow-up.
+    rest_shape : str
+        ``"rest"`` (default: the paper's) measures strain from the rest shape, so the
+        physics also relaxes the rig's own deformation; ``"rig"`` measures it from the
+        rig's shape of each step, so only the secondary motion is elastic.
     """
 
     time_step: float
@@ -86,6 +90,7 @@ class SolverSettings:
     mass_damping: float = 0.0
     stiffness_damping: float = 0.0
     max_displacement: float = 1.0
+    rest_shape: str = "rest"
 
     def __post_init__(self):
         if not self.time_step > 0:
@@ -209,7 +214,7 @@ class Solver:
         self.potential = IncrementalPotential(
             self.elastic, mesh.X.ravel(), self.M, external_force=f_ext,
             mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping,
-            element_mass=element_mass)
+            element_mass=element_mass, rest_shape=settings.rest_shape)
         self.size = mesh.diameter
         self.reset()
 

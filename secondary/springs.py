@@ -359,6 +359,26 @@ class SpringEnergy:
         self.element_dofs = (3 * self.springs[:, :, None] + np.arange(3)).reshape(s, 6)
         self.assembler = SparseAssembler(self.element_dofs, mesh.n_dofs)
 
+        self._rest = (self.rest_lengths, self.rest_directions)
+
+    def set_reference(self, x_ref) -> int:
+        """Rest lengths from the shape ``x_ref`` (3n,) instead of the rest shape (None).
+
+        The spring constants stay those of the rest shape. Springs that ``x_ref``
+        collapses keep their rest length. Returns how many did.
+        """
+        L0, n0 = self._rest
+        if x_ref is None:
+            self.rest_lengths, self.rest_directions = L0, n0
+            return 0
+        x = np.asarray(x_ref, dtype=float).reshape(-1, 3)
+        d = x[self.springs[:, 0]] - x[self.springs[:, 1]]
+        L = np.linalg.norm(d, axis=1)
+        ok = L > 1e-3 * L0
+        self.rest_lengths = np.where(ok, L, L0)
+        self.rest_directions = np.where(ok[:, None], d / np.where(ok, L, 1.0)[:, None], n0)
+        return int(np.sum(~ok))
+
     @property
     def n_dofs(self) -> int:
         return self.mesh.n_dofs

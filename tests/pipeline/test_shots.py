@@ -174,6 +174,12 @@ def test_reference_scene_end_to_end(tmp_path, name, frames, n_frames):
     size = np.linalg.norm(P[0].max(0) - P[0].min(0))
     assert np.abs(P - P[0]).max() > 1e-3 * size
     assert np.abs(P).max() < 10 * (np.abs(P[0]).max() + size)
+    # written in the scene's own units: the first frame (the rest pose, u_c = 0) is the
+    # render surface of the scene's .obj
+    obj = scene.with_suffix(".obj")
+    V = np.array([ln.split()[1:4] for ln in obj.read_text().splitlines()
+                  if ln.startswith("v ")], dtype=float)
+    np.testing.assert_allclose(P[0], V, rtol=0, atol=1e-6 * size)
 
 
 # ------------------------------------------------------------------------------------------
@@ -450,26 +456,30 @@ def test_bad_config_values_are_named(tmp_path, capsys):
 
 
 def _point_cache_stage(path: Path, motion, n_frames=12, mesh=None, prim="/World/Blob",
-                       edit=None) -> np.ndarray:
+                       edit=None, meters_per_unit=1.0, scale=1.0, parent_xform=None,
+                       up_axis="Y") -> np.ndarray:
     """A point-cached mesh (no skeleton) at ``prim``: ``motion(V, frame) -> points`` for
-    frames 1..n; ``edit(frame, points) -> points`` may corrupt a frame. Returns the rest
-    points."""
+    frames 1..n, times ``scale``; ``edit(frame, points) -> points`` may corrupt a frame;
+    ``parent_xform(xformable)`` may author a transform on the mesh's parent. Returns the
+    rest points (before ``scale``)."""
     m = mesh if mesh is not None else trimesh.creation.icosphere(subdivisions=2, radius=0.5)
     V, F = np.asarray(m.vertices, dtype=float), np.asarray(m.faces)
     stage = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    UsdGeom.SetStageUpAxis(stage, up_axis)
     stage.SetStartTimeCode(1)
     stage.SetEndTimeCode(n_frames)
     stage.SetTimeCodesPerSecond(24)
     root = UsdGeom.Xform.Define(stage, Sdf.Path(prim).GetParentPath())
+    if parent_xform is not None:
+        parent_xform(root)
     stage.SetDefaultPrim(root.GetPrim())
     mesh_prim = UsdGeom.Mesh.Define(stage, prim)
     mesh_prim.CreateFaceVertexCountsAttr([3] * len(F))
     mesh_prim.CreateFaceVertexIndicesAttr(F.ravel().tolist())
     attr = mesh_prim.CreatePointsAttr()
     for f in range(1, n_frames + 1):
-        P = motion(V, f)
+        P = motion(V, f) * scale
         if edit is not None:
             P = edit(f, P)
         attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(P, dtype=np.float32)), f)
@@ -527,7 +537,8 @@ def test_reference_weights_with_the_wrong_row_count(tmp_path, capsys):
     tokens = (d / "sphere.dmat").read_text().split()
     cols, rows = int(tokens[0]), int(tokens[1])
     W = np.array(tokens[2:], dtype=float).reshape(cols, rows)[:, :-1]  # one vertex short
-    (d / "sphere.dmat").write_text(f"{cols} {rows - 1}\n" + "\n".join("%.17g" % w for w in W.ravel()) + "\n")
+    values = "\n".join("%.17g" % w for w in W.ravel())
+    (d / "sphere.dmat").write_text(f"{cols} {rows - 1}\n{values}\n")
     shot = write_shot(tmp_path / "shot.yaml", input=d / "sphere.json",
                       output=tmp_path / "out" / "o.usdc")
     err = _run_cli_expecting(tmp_path, capsys, shot, 2, "sphere.dmat")
@@ -595,10 +606,10 @@ def _squash(V, f):
     return V * np.array([1 / np.sqrt(s), s, 1 / np.sqrt(s)]) + np.array([2.0 * t * t, 0, 0])
 
 
-def _point_cache_shot(tmp_path, motion, handles=HANDLES, **char):
+def _point_cache_shot(tmp_path, motion, handles=HANDLES, stage_args=None, **char):
     cache = tmp_path / "caches" / "blob.usda"
     cache.parent.mkdir(parents=True)
-    rest = _point_cache_stage(cache, motion)
+    rest = _point_cache_stage(cache, motion, **(stage_args or {}))
     digest = sha256(cache)
     out = tmp_path / "out" / "blob_secondary.usdc"
     character = {"prim": "/World/Blob", "handles": handles,
@@ -648,4 +659,79 @@ def test_point_cache_translated_from_rest_has_no_secondary_motion(tmp_path):
     "off the rigid one) and 3% secondary motion"))
 def test_point_cache_moved_rigidly_from_rest_has_no_secondary_motion(tmp_path):
     _, _, _, c = _point_cache_shot(tmp_path, _rigid)
+    assert max(c["secondary_displacement"]) < 1e-6
+
+
+def _jittered_icosphere(seed=7, amount=0.01):
+    """An icosphere with its vertices moved a little at random (no symmetric ties)."""
+    m = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    V = m.vertices + amount * np.random.default_rng(seed).standard_normal(m.vertices.shape)
+    return trimesh.Trimesh(V, m.faces, process=False)
+
+
+def _metres_and_centimetres(tmp_path, mesh):
+    _, _, _, m = _point_cache_shot(tmp_path / "m", _squash, stage_args={"mesh": mesh})
+    cm_handles = [{"position": [100 * x for x in h["position"]], "radius": 100 * h["radius"]}
+                  for h in HANDLES]
+    _, out, _, cm = _point_cache_shot(tmp_path / "cm", _squash, handles=cm_handles,
+                                      stage_args={"mesh": mesh, "meters_per_unit": 0.01,
+                                                  "scale": 100.0})
+    assert UsdGeom.GetStageMetersPerUnit(Usd.Stage.Open(str(out))) == 0.01
+    assert max(m["secondary_displacement"]) > 1e-3
+    return m, cm
+
+
+def test_point_cache_in_centimetres_gives_the_same_motion(tmp_path):
+    """The same blob in metres and in centimetres (metersPerUnit 0.01, handles in cm):
+    the simulation is done in metres, so the relative secondary motion is the same."""
+    m, cm = _metres_and_centimetres(tmp_path, _jittered_icosphere())
+    np.testing.assert_allclose(cm["secondary_displacement"], m["secondary_displacement"],
+                               rtol=1e-3, atol=1e-6)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "pipeline/usdshot.py interpolation_matrix takes the k=8 nearest surface points by "
+    "inverse distance: on a symmetric surface (an icosphere on a voxel lattice) the "
+    "neighbours tie, and the float32 rounding of a cache written in cm instead of m "
+    "picks other neighbours (weights change by up to 0.125), which changes the secondary "
+    "motion by 1-2%"))
+def test_point_cache_result_does_not_depend_on_float_rounding_of_the_input(tmp_path):
+    m, cm = _metres_and_centimetres(tmp_path, trimesh.creation.icosphere(subdivisions=2,
+                                                                          radius=0.5))
+    np.testing.assert_allclose(cm["secondary_displacement"], m["secondary_displacement"],
+                               rtol=1e-3, atol=1e-6)
+
+
+def _tilted_parent(xf):
+    xf.AddTranslateOp().Set((1.0, 2.0, -3.0))
+    xf.AddRotateXYZOp().Set((30.0, 45.0, 10.0))
+    xf.AddScaleOp().Set((2.0, 1.0, 0.5))
+
+
+def _tilted_handles():
+    """HANDLES (on the blob's poles in its local space) in world space under the parent."""
+    stage = Usd.Stage.CreateInMemory()
+    xf = UsdGeom.Xform.Define(stage, "/P")
+    _tilted_parent(xf)
+    M = np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+    return [{"position": (np.r_[h["position"], 1.0] @ M)[:3].tolist(), "radius": h["radius"]}
+            for h in HANDLES]
+
+
+def test_point_cache_under_a_transform(tmp_path):
+    """A cache below a translated, rotated and non-uniformly scaled parent (handles in
+    world space): the written local points are the cache's plus the reported secondary
+    motion in world space."""
+    cache, out, _, c = _point_cache_shot(tmp_path, _squash, handles=_tilted_handles(),
+                                         stage_args={"parent_xform": _tilted_parent})
+    assert max(c["secondary_displacement"]) > 1e-3
+    (ch,), _ = usd_io.read_characters(cache, prims=["/World/Blob"])
+    world = to_world(usd_io.read_points(out, "/World/Blob", ch.frames), ch.mesh_to_world)
+    d = np.linalg.norm(world - ch.primary_points, axis=2).max(axis=1) / ch.extent_diagonal
+    np.testing.assert_allclose(d, c["secondary_displacement"], rtol=1e-3, atol=1e-6)
+
+
+def test_point_cache_translated_under_a_transform_has_no_secondary_motion(tmp_path):
+    _, _, _, c = _point_cache_shot(tmp_path, _translate, handles=_tilted_handles(),
+                                   stage_args={"parent_xform": _tilted_parent})
     assert max(c["secondary_displacement"]) < 1e-6

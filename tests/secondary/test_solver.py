@@ -30,7 +30,8 @@ def _bar(n=6):
 
 
 def _thick_bar():
-    X, T = box_tets(6, 2, 2, size=(3.0, 0.5, 0.5), origin=(0.0, -0.25, -0.25))
+    """A bar thick enough to have interior vertices (for momentum leaking)."""
+    X, T = box_tets(6, 3, 3, size=(3.0, 0.6, 0.6), origin=(0.0, -0.3, -0.3))
     w = np.clip(1.0 - X[:, 0] / 3.0, 0, 1)
     return TetMesh(X, T), np.column_stack([w, 1 - w])
 
@@ -218,3 +219,30 @@ def test_surface_and_volume_materials_do_not_mix():
     tet, Wt = _bar()
     with pytest.raises(ValueError, match="surface"):
         Solver(tet, MassSpring(1.0), lbs_jacobian(tet.X, Wt), SolverSettings(time_step=0.04))
+
+
+@pytest.mark.parametrize("body", ["tets", "surface"])
+def test_rig_rest_shape_makes_a_stiff_body_follow_the_rig(body):
+    if body == "tets":
+        mesh, W = _thick_bar()
+        stiff, soft = mat.ARAP(k=1e12), mat.ARAP(k=4e4)
+    else:
+        mesh, W = _cape()
+        stiff, soft = MassSpring(1e9), MassSpring(200.0)
+    J, frames = _wave(mesh, W)
+    out = {}
+    for shape, name in (("rig", "stiff"), ("rig", "soft"), ("rest", "soft")):
+        s = Solver(mesh, stiff if name == "stiff" else soft, J, SolverSettings(
+            time_step=1 / 24, rest_shape=shape, momentum_leaking=body == "tets",
+            density=1000.0 if body == "tets" else 0.3))
+        res = [s.step(u) for u in frames]
+        assert all(r.converged and r.constraint_residual < RESIDUAL_TOL for r in res)
+        out[shape, name] = max(r.secondary_displacement for r in res)
+    # from the rig's shape, a stiff body has no secondary motion and a soft one (with
+    # momentum leaking: a linear rig's inertia is otherwise all in the constraint's
+    # span) has some
+    assert out["rig", "stiff"] < 1e-6
+    if body == "tets":
+        assert out["rig", "soft"] > 1e-3
+    # from the rest shape a soft body relaxes the rig's strain, and with it jiggles
+    assert out["rest", "soft"] > 1e-3
