@@ -279,10 +279,11 @@ class CharacterConfig:
     substeps: int = 1
     max_substeps: int = 16
     momentum_leaking: bool | None = None   # None: the input's convention
+    rest_shape: str | None = None          # "rig" or "rest"; None: the input's convention
     subspace: SubspaceConfig | None = None
 
     KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
-            "substeps", "max_substeps", "momentum_leaking", "subspace")
+            "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace")
 
     @classmethod
     def read(cls, r: _Reader, base: "CharacterConfig") -> "CharacterConfig":
@@ -328,6 +329,7 @@ class CharacterConfig:
             if "sim_mesh" in r.data else base.sim_mesh,
             damping=damping, gravity=gravity, substeps=substeps, max_substeps=max_sub,
             momentum_leaking=leaking,
+            rest_shape=r.string("rest_shape", base.rest_shape, ("rig", "rest")),
             subspace=SubspaceConfig.read(r.sub("subspace")) if r.get("subspace") is not None
             else base.subspace)
 

@@ -52,7 +52,8 @@ def reference_character(shot: ShotConfig, scene=None):
     except ValueError as err:
         raise InputError(str(err), shot.input) from None
     leaking = True if char.momentum_leaking is None else char.momentum_leaking
-    settings = solver_settings(char, shot, scene.dt, material_cfg, leaking)
+    rest_shape = char.rest_shape or "rest"
+    settings = solver_settings(char, shot, scene.dt, material_cfg, leaking, rest_shape)
     if len(scene.render_vertices):
         E = embed(scene.X, scene.T, scene.render_vertices).matrix
         render = scene.render_vertices

@@ -85,6 +85,8 @@ class SimCharacter:
     settings : SolverSettings
     info : dict
         Extra facts for the report (sim mesh size, material).
+    warnings : list of str
+        Said in the report before the frames' warnings (defaults that were changed).
     """
 
     prim: str
@@ -97,10 +99,12 @@ class SimCharacter:
     render_size: float
     settings: SolverSettings
     info: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
-                    material: MaterialConfig, leaking: bool, up=(0.0, 1.0, 0.0)) -> SolverSettings:
+                    material: MaterialConfig, leaking: bool, rest_shape: str,
+                    up=(0.0, 1.0, 0.0)) -> SolverSettings:
     """SolverSettings from a character's config and its resolved material."""
     gravity = char.gravity
     if gravity == "down":
@@ -113,7 +117,7 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
                               max_iterations=shot.solver.max_iterations,
                               inversion_aware=model == "neohookean"),
         linear_solver=shot.solver.linear_solver, density=density,
-        momentum_leaking=leaking, gravity=gravity,
+        momentum_leaking=leaking, rest_shape=rest_shape, gravity=gravity,
         mass_damping=char.damping[0], stiffness_damping=char.damping[1])
 
 
@@ -139,6 +143,7 @@ def simulate(ch: SimCharacter, progress: Callable | None = None):
     rep = CharacterReport(ch.prim, linear_solver=solver.backend,
                           constraint_rows=int(solver.constraint.Q.shape[1]),
                           constraint_rows_dropped=int(solver.constraint.dropped), **ch.info)
+    rep.warnings.extend(ch.warnings)
     if solver.constraint.dropped:
         rep.warnings.append(
             f"{solver.constraint.dropped} of {solver.constraint.dropped + solver.constraint.n_rows}"

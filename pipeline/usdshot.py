@@ -8,8 +8,8 @@ render vertices in it. The rig on the sim mesh:
   skinning to the sim vertices, with the joint weights carried onto them; J is the LBS
   matrix (constant over the shot). The render surface's primary motion stays UsdSkel's
   own skinning (blend shapes and dual-quaternion skinning included).
-- ``handles``: a point cache's primary motion is the cache itself, interpolated onto the
-  sim vertices; J is the LBS matrix of the config's handles with harmonic weights
+- ``handles``: a point cache's primary motion is the cache itself, carried onto the sim
+  vertices exactly for affine motions (:class:`simmesh.DisplacementTransfer`); J is the LBS matrix of the config's handles with harmonic weights
   computed on the sim mesh (no per-frame rig fitting: the constraint only uses J).
 
 The render points written are ``primary + embedding @ u_c``, back in stage units and
@@ -22,7 +22,6 @@ import logging
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from rigs import harmonic_weights, lbs_jacobian, nearest_vertices
 from secondary.springs import SurfaceMesh
@@ -33,33 +32,12 @@ from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
 from .report import CharacterReport, tool_version
 from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
-from .simmesh import (embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
+from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
                       voxel_tet_mesh)
 
-__all__ = ["run_usd_shot", "usd_characters", "interpolation_matrix"]
+__all__ = ["run_usd_shot", "usd_characters"]
 
 log = logging.getLogger(__name__)
-
-
-def interpolation_matrix(source, targets, k: int = 8, power: float = 2.0) -> sp.csr_matrix:
-    """(len(targets), len(source)) inverse-distance interpolation, rows summing to one.
-
-    A target that coincides with a source point takes that point's value.
-    """
-    source = np.asarray(source, float)
-    targets = np.asarray(targets, float)
-    k = min(k, len(source))
-    d, idx = cKDTree(source).query(targets, k=k)
-    d = d.reshape(len(targets), k)
-    idx = idx.reshape(len(targets), k)
-    scale = max(float(np.max(d)), 1e-300)
-    w = 1.0 / np.maximum(d / scale, 1e-12) ** power
-    exact = d[:, 0] <= 1e-12 * scale
-    w[exact] = 0.0
-    w[exact, 0] = 1.0
-    w /= w.sum(axis=1, keepdims=True)
-    rows = np.repeat(np.arange(len(targets)), k)
-    return sp.csr_matrix((w.ravel(), (rows, idx.ravel())), shape=(len(targets), len(source)))
 
 
 def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: str):
@@ -178,20 +156,37 @@ def usd_characters(shot: ShotConfig):
         else:
             W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
             J = lbs_jacobian(mesh.X, W)
-            I = interpolation_matrix(rest_m, mesh.X)
             U = ch.primary_points[sel] * to_m - rest_m[None]
-            rig_u = (lambda I, U: (lambda i: (I @ U[i]).ravel()))(I, U)
+            if surface:
+                rig_u = (lambda U: (lambda i: U[i].ravel()))(U)
+            else:
+                transfer = DisplacementTransfer(mesh.X, mesh.T, E, rest_m)
+                rig_u = (lambda f, U: (lambda i: f(U[i]).ravel()))(transfer, U)
         fps = info.time_codes_per_second
         steps = np.diff(ch.frames[sel])
         if len(steps) and not np.allclose(steps, steps[0]):
             raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
         dt = (steps[0] if len(steps) else 1.0) / fps
-        leaking = bool(cfg.momentum_leaking)
-        settings = solver_settings(cfg, shot, dt, material_cfg, leaking, up=up)
+        # a tet-mesh character: strain from the rig's shape (the physics never undoes the
+        # rig's deformation; a stiff material follows the rig exactly) and momentum
+        # leaking (which, with it, is where a linear rig's inertia shows); a surface:
+        # strain from rest, and no interior to leak from
+        default_leak, default_rest = (False, "rest") if surface else (True, "rig")
+        leaking = default_leak if cfg.momentum_leaking is None else cfg.momentum_leaking
+        warnings = []
+        if leaking and cfg.momentum_leaking is None and \
+                len(mesh.surface_vertices) == mesh.n_vertices:
+            leaking = False
+            warnings.append(f"momentum leaking is off: the sim mesh ({mesh.n_vertices} "
+                            "vertices) has no interior vertex; a finer sim_mesh resolution "
+                            "turns it on")
+        rest_shape = cfg.rest_shape or default_rest
+        settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
         size = ch.extent_diagonal * to_m
         sim = SimCharacter(
             prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
             frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
+            warnings=warnings,
             info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
                                             "vertices": mesh.n_vertices,
                                             "elements": mesh.n_faces if surface else mesh.n_tets},

@@ -265,7 +265,11 @@ class Solver:
             factorizations += res.factorizations
             if res.decreases:
                 max_dE = max(max_dE, max(res.decreases))
-            u_c = res.x
+            # Newton keeps Q^T u_c = 0 to the accuracy of its solves, which a stiff
+            # material (an ill-conditioned Hessian) can leave at 1e-6; the orthogonal
+            # projection onto the constraint restores it to round-off and moves u_c by
+            # no more than that residual
+            u_c = self.constraint.project(res.x) if self.constraint.n_rows else res.x
             if not np.all(np.isfinite(u_c)):
                 return iterations, factorizations, "not_finite", max_dE
             disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size

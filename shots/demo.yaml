@@ -8,4 +8,3 @@ characters:
   - prim: /Demo/blob
     material: {model: arap, youngs_modulus: 2.0e4, poisson_ratio: 0.45, density: 1000}
     sim_mesh: {type: voxel, resolution: 14}
-    momentum_leaking: true

@@ -320,11 +320,12 @@ def test_secondary_off_reproduces_the_baked_baseline(tmp_path, how):
 MATERIAL_SHOTS = {
     "sphere": ("complementary-dynamics-cpp/sphere/sphere.json", None),
     "RiggedSimple": ("usd-wg/RiggedSimple/RiggedSimple.usdz", None),
+    "skinnedArm": ("openusd/skinnedArm.usda", [1, 5]),
 }
 
 
 def _material_shot(tmp_path, which, youngs_modulus, frames=None):
-    rel, default_frames = MATERIAL_SHOTS.get(which, (which, None))
+    rel, default_frames = MATERIAL_SHOTS[which]
     src = require_asset(*rel.split("/"))
     material = {"youngs_modulus": youngs_modulus}
     cfg = ({"characters": [{"material": material}]} if src.suffix == ".json"
@@ -337,28 +338,30 @@ def _material_shot(tmp_path, which, youngs_modulus, frames=None):
     return c
 
 
-@pytest.mark.parametrize("which", list(MATERIAL_SHOTS))
-@pytest.mark.xfail(strict=True, reason=(
-    "the elastic energy is taken on the total displacement u_r + u_c, so for a stiff "
-    "material u_c tends to the quasi-static relaxation of the rig's own (LBS) strain, "
-    "not to zero: max secondary_displacement at E=1e12 is 0.11 on the sphere and 0.020 "
-    "on RiggedSimple (0.020 at E=1e4)"))
+# (RiggedSimple is left out here: it is a 9.6 m tall cylinder, and at E=1e12 its inertia
+# alone still gives 3e-6 of its size, scaling as 1/E: physics, not a fault.)
+@pytest.mark.parametrize("which", [
+    pytest.param("sphere", marks=pytest.mark.xfail(strict=True, reason=(
+        "reference scenes keep the reference's convention, strain measured from the rest "
+        "shape on u_r + u_c: for a stiff material u_c tends to the quasi-static relaxation "
+        "of the rig's own LBS strain, not to zero (0.11 of the size at E=1e8..1e12, the "
+        "same at every stiffness while the rig moves)"))),
+    "skinnedArm",
+])
 def test_stiff_material_makes_the_secondary_motion_vanish(tmp_path, which):
     c = _material_shot(tmp_path, which, 1.0e12)
-    check_simulated(c)
+    assert all(c["converged"])
     assert max(c["secondary_displacement"]) < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "with E=1e12 on skinnedArm (cm units) Newton reports convergence while the constraint "
-    "residual is ~5e-6 on frames 2-5; the KKT/Schur solve loses the constraint when the "
-    "Hessian is that stiff against the mass"))
 def test_stiff_material_keeps_the_constraint(tmp_path):
-    c = _material_shot(tmp_path, "openusd/skinnedArm.usda", 1.0e12, frames=[1, 5])
+    """E=1e12 on skinnedArm (cm units): every frame converged with the constraint kept
+    (it once reported convergence with a residual of 5e-6 to 3e-5)."""
+    c = _material_shot(tmp_path, "skinnedArm", 1.0e12)
     check_simulated(c)
 
 
-@pytest.mark.parametrize("which", list(MATERIAL_SHOTS))
+@pytest.mark.parametrize("which", ["sphere", "RiggedSimple"])
 @pytest.mark.parametrize("youngs_modulus", [1.0e3, 1.0e4])
 def test_soft_material_gives_visible_motion(tmp_path, which, youngs_modulus):
     c = _material_shot(tmp_path, which, youngs_modulus)
@@ -647,18 +650,22 @@ def test_point_cache_handles_by_vertex_indices(tmp_path):
     assert max(c["secondary_displacement"]) > 1e-4
 
 
+# A rigid motion of the cache lies in the span of the handle rig (affine handles with
+# weights summing to one), so without momentum leaking the complementary motion is zero.
+# (With leaking the constraint is J^T M Phi u_c = 0, and a rigid acceleration does make
+# the inside jiggle: that is what leaking is for.)
+NO_LEAK = {"momentum_leaking": False}
+
+
 def test_point_cache_translated_from_rest_has_no_secondary_motion(tmp_path):
-    _, _, _, c = _point_cache_shot(tmp_path, _translate)
+    _, _, _, c = _point_cache_shot(tmp_path, _translate, **NO_LEAK)
     assert max(c["secondary_displacement"]) < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pipeline/usdshot.py interpolates the cache's displacement onto the sim vertices by "
-    "inverse-distance weighting, which reproduces translations but not rotations: a "
-    "rigidly rotating cache gives a strained rig displacement (up to 19% of the size "
-    "off the rigid one) and 3% secondary motion"))
 def test_point_cache_moved_rigidly_from_rest_has_no_secondary_motion(tmp_path):
-    _, _, _, c = _point_cache_shot(tmp_path, _rigid)
+    """(An inverse-distance interpolation of the cache onto the sim vertices once gave 3%
+    secondary motion here: it reproduces translations, not rotations.)"""
+    _, _, _, c = _point_cache_shot(tmp_path, _rigid, **NO_LEAK)
     assert max(c["secondary_displacement"]) < 1e-6
 
 
@@ -689,13 +696,9 @@ def test_point_cache_in_centimetres_gives_the_same_motion(tmp_path):
                                rtol=1e-3, atol=1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pipeline/usdshot.py interpolation_matrix takes the k=8 nearest surface points by "
-    "inverse distance: on a symmetric surface (an icosphere on a voxel lattice) the "
-    "neighbours tie, and the float32 rounding of a cache written in cm instead of m "
-    "picks other neighbours (weights change by up to 0.125), which changes the secondary "
-    "motion by 1-2%"))
 def test_point_cache_result_does_not_depend_on_float_rounding_of_the_input(tmp_path):
+    """The symmetric icosphere in m and in cm: the float32 rounding of the cache must not
+    change the result (nearest-neighbour interpolation with ties once changed it by 1-2%)."""
     m, cm = _metres_and_centimetres(tmp_path, trimesh.creation.icosphere(subdivisions=2,
                                                                           radius=0.5))
     np.testing.assert_allclose(cm["secondary_displacement"], m["secondary_displacement"],
@@ -733,5 +736,5 @@ def test_point_cache_under_a_transform(tmp_path):
 
 def test_point_cache_translated_under_a_transform_has_no_secondary_motion(tmp_path):
     _, _, _, c = _point_cache_shot(tmp_path, _translate, handles=_tilted_handles(),
-                                   stage_args={"parent_xform": _tilted_parent})
+                                   stage_args={"parent_xform": _tilted_parent}, **NO_LEAK)
     assert max(c["secondary_displacement"]) < 1e-6
