@@ -70,6 +70,10 @@ def _summarise(report: dict) -> str:
             f"max residual {max(c['constraint_residual'], default=0):.2e}, "
             f"max secondary {max(c['secondary_displacement'], default=0):.3%} of size, "
             f"{len(c['warnings'])} warning(s)")
+        unconverged = sum(1 for ok in c.get("converged", []) if not ok)
+        if unconverged:
+            lines.append(f"    {unconverged} frame(s) did not converge: their last iterate "
+                         "was kept (see the warnings)")
         for w in c["warnings"][:10]:
             lines.append(f"    warning: {w}")
         if len(c["warnings"]) > 10:

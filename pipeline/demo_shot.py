@@ -7,6 +7,7 @@ config ``shots/demo.yaml``, then the shot runs like any other.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from . import usd_io
@@ -34,10 +35,14 @@ def build_demo_cache(path) -> str:
 
 
 def run_demo(out_dir: Path, progress_factory=None, shot_path: Path = DEMO_SHOT) -> dict:
-    """Build the demo cache (if missing) and run the demo shot into ``out_dir``."""
+    """Build the demo's animated cache under ``out_dir`` and run the demo shot there.
+
+    The cache is rebuilt every time (it takes a fraction of a second), so it always
+    matches the code; nothing is written into the source tree.
+    """
+    out_dir = Path(out_dir).resolve()
     shot = load_shot(shot_path)
-    if not shot.input.exists():
-        build_demo_cache(shot.input)
-    out_dir = Path(out_dir)
-    shot = shot.with_overrides(output=out_dir / shot.output.name)
+    cache = out_dir / shot.input.name
+    build_demo_cache(cache)
+    shot = replace(shot, input=cache, output=out_dir / shot.output.name)
     return run_shot(shot, progress_factory=progress_factory)

@@ -33,6 +33,7 @@ def _fps(dt: float) -> float:
 def reference_character(shot: ShotConfig, scene=None):
     """The scene and its :class:`SimCharacter` for a reference-scene shot."""
     scene = scene or read_reference_scene(shot.input)
+    usd_io.check_output_path(shot.output, shot.input)
     char = shot.characters[0] if shot.characters else shot.defaults
     base = MaterialConfig(model=scene.model, youngs_modulus=scene.youngs_modulus,
                           poisson_ratio=scene.poisson_ratio, density=1000.0)

@@ -92,6 +92,17 @@ class CharacterReport:
         self.factorizations.append(int(result.factorizations))
         self.warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
+    def add_idle(self, frame) -> None:
+        """Record a frame of a character whose secondary motion is switched off."""
+        self.ms_per_frame.append(0.0)
+        self.newton_iterations.append(0)
+        self.constraint_residual.append(0.0)
+        self.secondary_displacement.append(0.0)
+        self.substeps.append(0)
+        self.converged.append(True)
+        self.inverted_elements.append(0)
+        self.factorizations.append(0)
+
     def as_dict(self) -> dict:
         d = {"prim": self.prim,
              "ms_per_frame": self.ms_per_frame,

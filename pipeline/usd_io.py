@@ -912,6 +912,24 @@ def _file_format(out: Path) -> str:
     )
 
 
+def check_output_path(out_path, input_path=None) -> None:
+    """Raise InputError now, before any simulating, for an output that cannot be written:
+    an unsupported extension, the input itself, or a folder that cannot be made."""
+    out = Path(out_path)
+    _file_format(out)
+    if input_path is not None:
+        inp = Path(input_path)
+        if out.resolve() == inp.resolve() or (out.exists() and inp.exists()
+                                              and os.path.samefile(out, inp)):
+            raise InputError("the output would overwrite the input; choose another output "
+                             "path", path=out)
+    parent = out.resolve().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"cannot write the output: {parent} is not writable", path=out)
+
+
 def _relative_asset_path(target: Path, anchor_dir: Path) -> str:
     """`target` relative to `anchor_dir` ("./x.usd", "../in/x.usd"), or absolute when the
     two share nothing but the filesystem root (a path up through "/" breaks on any move)."""

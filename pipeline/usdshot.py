@@ -103,6 +103,7 @@ def usd_characters(shot: ShotConfig):
     indices of the simulated frames in the Character's frames), notes).
     """
     info = usd_io.stage_info(shot.input)
+    usd_io.check_output_path(shot.output, shot.input)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
     # every frame of the stage is read and written (once skinning is off for a mesh,
@@ -210,11 +211,8 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
         primary = ch.primary_points
         if sim is None:
             rep = CharacterReport(ch.prim, enabled=False)
-            for _ in sel:
-                rep.ms_per_frame.append(0.0)
-                rep.newton_iterations.append(0)
-                rep.constraint_residual.append(0.0)
-                rep.secondary_displacement.append(0.0)
+            for t in ch.frames[sel]:
+                rep.add_idle(t)
             world = primary
         else:
             progress = progress_factory(ch.prim) if progress_factory else None

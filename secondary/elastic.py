@@ -36,7 +36,6 @@ class ElasticEnergy:
         self.mesh = mesh
         self.material = material
         self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
-        self._vol = mesh.volumes
         self.set_reference(None)
 
     @property
@@ -49,26 +48,32 @@ class ElasticEnergy:
         With the rig's deformed shape as the reference, the energy is zero wherever the
         secondary motion is: the elastic forces then act on the secondary motion only
         and never on the rig's own deformation. Energies stay per unit *rest* volume.
-        Elements that ``x_ref`` flattens or inverts (det below ``1e-3`` of the rest
-        volume) keep their rest shape. ``None``: the rest shape everywhere.
+        Elements that the reference inverts keep it (strain is measured from the
+        inverted shape, still zero at the rig); elements it flattens (|det| below
+        ``1e-3`` of the rest volume) have no reference shape and carry no elastic
+        energy for that step (they keep their mass). ``None``: the rest shape.
 
-        Returns the number of elements that kept their rest shape.
+        Returns the number of flattened elements.
         """
         G = self.mesh.shape_gradients
-        kept = 0
+        weight = self.mesh.volumes
+        flat = 0
         if x_ref is not None:
             P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[self.mesh.T]
             Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
-            ok = np.linalg.det(Dr) > 1e-3 * 6.0 * self._vol
+            ok = np.abs(np.linalg.det(Dr)) > 1e-3 * 6.0 * self.mesh.volumes
             G = G.copy()
             if np.any(ok):
                 Dinv = np.linalg.inv(Dr[ok])
                 G[ok, 1:, :] = Dinv
                 G[ok, 0, :] = -Dinv.sum(axis=1)
-            kept = int(np.sum(~ok))
+            flat = int(np.sum(~ok))
+            if flat:
+                weight = np.where(ok, weight, 0.0)
         self._G = G
-        self._D = tet_gradient_blocks(G, self._vol)
-        return kept
+        self._vol = weight
+        self._D = tet_gradient_blocks(G, weight)
+        return flat
 
     def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
         """(t, 3, 3) deformation gradients at positions ``x`` (from the reference shape)."""

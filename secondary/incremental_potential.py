@@ -75,7 +75,7 @@ class IncrementalPotential:
         if rest_shape == "rig" and not hasattr(elastic, "set_reference"):
             raise ValueError("rest_shape 'rig' needs an energy with a reference shape")
         self.rest_shape = rest_shape
-        self.kept_rest = 0
+        self.flattened = 0  # elements the rig flattens (no elastic energy this step)
         self.h = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
@@ -87,7 +87,7 @@ class IncrementalPotential:
         self.h = float(h)
         self.u_r = np.asarray(u_r, dtype=float)
         if self.rest_shape == "rig":
-            self.kept_rest = self.elastic.set_reference(self.X + self.u_r)
+            self.flattened = self.elastic.set_reference(self.X + self.u_r)
         self.u_pred = np.asarray(u_pred, dtype=float)
         self.u_c_prev = np.asarray(u_c_prev, dtype=float)
         self._E_elem = None

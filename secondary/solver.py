@@ -319,6 +319,9 @@ class Solver:
         inverted = len(self.elastic.inverted(self.mesh.X.ravel() + self.u))
         if inverted:
             warnings.append(f"{inverted} inverted element(s) at the end of the frame")
+        if self.potential.flattened:
+            warnings.append(f"{self.potential.flattened} element(s) flattened by the rig "
+                            "carry no elastic energy (no shape to measure strain from)")
         disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size)
         # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
         residual = self.constraint.residual(u_c) if disp > ROUND_OFF else 0.0

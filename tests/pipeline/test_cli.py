@@ -155,10 +155,6 @@ def test_check_bad_config_exits_2(tmp_path, capsys, case):
     assert not (tmp_path / "o.usdc").exists()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "check_shot (pipeline/check.py) never looks at the output: an unsupported extension "
-    "or an output equal to the input passes 'check' (exit 0) and 'run' only fails after "
-    "simulating the whole shot"))
 @pytest.mark.parametrize("output", ["o.abc", "INPUT"])
 def test_check_rejects_an_output_that_run_cannot_write(tmp_path, capsys, output):
     cache = tmp_path / "in.usda"
@@ -169,9 +165,6 @@ def test_check_rejects_an_output_that_run_cannot_write(tmp_path, capsys, output)
     assert "output" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "run_usd_shot / run_reference_shot validate the output path (usd_io._file_format, "
-    "the output-equals-input test) only when writing, after the whole simulation"))
 @pytest.mark.parametrize("which", ["usd", "reference"])
 def test_run_rejects_an_unwritable_output_before_simulating(tmp_path, capsys, monkeypatch,
                                                             which):
@@ -324,10 +317,9 @@ def test_run_over_a_previous_output_replaces_it(tmp_path, capsys):
 
 
 def test_demo(tmp_path, capsys, monkeypatch):
-    """``secondary demo --out DIR`` builds the demo cache and runs the demo shot into DIR.
-
-    The demo writes its generated input beside ``shots/demo.yaml`` when it is missing;
-    to write nothing outside tmp_path the test runs a copy of that config from tmp_path."""
+    """``secondary demo --out DIR`` builds the demo cache and runs the demo shot into DIR,
+    writing nothing anywhere else (the test runs a copy of ``shots/demo.yaml`` from
+    tmp_path to be sure of it)."""
     import pipeline.demo_shot as demo_shot
 
     shots = tmp_path / "shots"
@@ -339,8 +331,9 @@ def test_demo(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(out), "-q"]) == 0
     captured = capsys.readouterr()
     assert "wrote" in captured.out and str(out) in captured.out
-    assert (shots / "demo_anim.usdc").exists(), "the demo cache was built"
-    assert files_under(out) == ["demo_secondary.usdc", "demo_secondary.usdc.report.json"]
+    assert files_under(out) == ["demo_anim.usdc", "demo_secondary.usdc",
+                                "demo_secondary.usdc.report.json"]
+    assert files_under(shots) == ["demo.yaml"]
 
     rep = json.loads(report_file(out / "demo_secondary.usdc").read_text())
     assert rep["frames"] == [1.0, 48.0]

@@ -321,6 +321,7 @@ MATERIAL_SHOTS = {
     "sphere": ("complementary-dynamics-cpp/sphere/sphere.json", None),
     "RiggedSimple": ("usd-wg/RiggedSimple/RiggedSimple.usdz", None),
     "skinnedArm": ("openusd/skinnedArm.usda", [1, 5]),
+    "CesiumMan": ("usd-wg/CesiumMan/CesiumMan.usdz", [1, 3]),
 }
 
 
@@ -339,19 +340,42 @@ def _material_shot(tmp_path, which, youngs_modulus, frames=None):
 
 
 # (RiggedSimple is left out here: it is a 9.6 m tall cylinder, and at E=1e12 its inertia
-# alone still gives 3e-6 of its size, scaling as 1/E: physics, not a fault.)
+# alone still gives 3e-6 of its size, scaling as 1/E: physics, not a fault. The sphere is
+# below, with ``rest_shape: rig``.)
 @pytest.mark.parametrize("which", [
-    pytest.param("sphere", marks=pytest.mark.xfail(strict=True, reason=(
-        "reference scenes keep the reference's convention, strain measured from the rest "
-        "shape on u_r + u_c: for a stiff material u_c tends to the quasi-static relaxation "
-        "of the rig's own LBS strain, not to zero (0.11 of the size at E=1e8..1e12, the "
-        "same at every stiffness while the rig moves)"))),
     "skinnedArm",
+    "CesiumMan",  # the rig inverts some of its voxel tets: strain from the inverted shape
 ])
 def test_stiff_material_makes_the_secondary_motion_vanish(tmp_path, which):
     c = _material_shot(tmp_path, which, 1.0e12)
     assert all(c["converged"])
     assert max(c["secondary_displacement"]) < 1e-6
+
+
+def test_stiff_reference_scene_with_strain_from_the_rig_follows_the_rig(tmp_path):
+    """``rest_shape: rig`` (strain measured from the rig's deformed shape) makes a stiff
+    reference scene follow its rig, as a stiff USD character does by default."""
+    src = require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")
+    out = tmp_path / "out" / "stiff.usdc"
+    rep = run(write_shot(tmp_path / "shot.yaml", input=src, output=out,
+                         characters=[{"material": {"youngs_modulus": 1.0e12},
+                                      "rest_shape": "rig"}]))
+    (c,) = rep["characters"]
+    assert all(c["converged"])
+    assert max(c["secondary_displacement"]) < 1e-6
+
+
+def test_stiff_reference_scene_keeps_the_reference_convention(tmp_path):
+    """By default a reference scene keeps the reference's convention, strain measured from
+    the rest shape on u_r + u_c: a stiff u_c is then the quasi-static relaxation of the
+    rig's own LBS strain, the same at every large stiffness, and not zero while the rig
+    moves (so criterion "stiff makes the motion vanish" needs ``rest_shape: rig`` there)."""
+    a = _material_shot(tmp_path / "a", "sphere", 1.0e10)
+    b = _material_shot(tmp_path / "b", "sphere", 1.0e12)
+    moving = slice(1, 18)
+    assert max(b["secondary_displacement"][moving]) > 1e-2
+    np.testing.assert_allclose(a["secondary_displacement"][moving],
+                               b["secondary_displacement"][moving], rtol=1e-3)
 
 
 def test_stiff_material_keeps_the_constraint(tmp_path):
