@@ -36,6 +36,7 @@ from scipy.sparse.linalg import factorized
 from scipy.spatial import cKDTree
 
 from pipeline.errors import InputError
+from secondary.tetmesh import signed_volumes  # noqa: F401  (re-exported)
 
 __all__ = [
     "Embedding",
@@ -116,25 +117,6 @@ def _as_cells(a, n: int, width: int, name: str, path=None) -> np.ndarray:
             path=path,
         )
     return a
-
-
-def signed_volumes(X: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Signed tet volumes ``det([x1 - x0, x2 - x0, x3 - x0]) / 6``.
-
-    Parameters
-    ----------
-    X : (n, 3) float
-    T : (t, 4) int
-
-    Returns
-    -------
-    vol : (t,) float
-    """
-    X = np.asarray(X, dtype=np.float64)
-    T = np.asarray(T)
-    x0 = X[T[:, 0]]
-    a, b, c = X[T[:, 1]] - x0, X[T[:, 2]] - x0, X[T[:, 3]] - x0
-    return np.einsum("ij,ij->i", np.cross(a, b), c) / 6.0
 
 
 def orient_tets(X: np.ndarray, T: np.ndarray) -> np.ndarray:

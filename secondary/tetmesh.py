@@ -88,8 +88,8 @@ class TetMesh:
     T: np.ndarray
 
     def __post_init__(self):
-        X = np.ascontiguousarray(self.X, dtype=np.float64)
-        T = np.ascontiguousarray(self.T, dtype=np.int64)
+        X = np.array(self.X, dtype=np.float64, order="C")  # copies: the mesh freezes its own
+        T = np.array(self.T, dtype=np.int64, order="C")
         if X.ndim != 2 or X.shape[1] != 3:
             raise ValueError(f"tet mesh vertices must have shape (n, 3), got {X.shape}")
         if T.ndim != 2 or T.shape[1] != 4 or len(T) == 0:
