@@ -31,12 +31,15 @@ __all__ = ["run_bench", "bench_case"]
 TOLERANCES = (1e-2, 1e-3, 1e-4, 1e-6)
 
 
-def _shot(scene: str, model: str, frames: int, tolerance: float) -> ShotConfig:
+def _shot(scene: str, model: str, frames: int, tolerance: float,
+          reference: bool = False) -> ShotConfig:
     path = reference_scene_path(scene)
+    # the reference: exact Newton (no reused factorisations) with room to converge
+    solver = {"tolerance": tolerance, "max_iterations": 200 if reference else 50,
+              "reuse_factorization": not reference}
     return shot_from_dict({
         "input": str(path), "output": "unused.usdc", "frames": [0, frames - 1],
-        "defaults": {"material": {"model": model}},
-        "solver": {"tolerance": tolerance, "max_iterations": 100}}, None)
+        "defaults": {"material": {"model": model}}, "solver": solver}, None)
 
 
 def bench_case(scene: str, model: str, frames: int, reference_tolerance: float,
@@ -47,7 +50,8 @@ def bench_case(scene: str, model: str, frames: int, reference_tolerance: float,
     runs = []
     ref = None
     for tol in (reference_tolerance,) + tuple(tolerances):
-        _, ch, _ = reference_character(_shot(scene, model, frames, tol), sc)
+        _, ch, _ = reference_character(
+            _shot(scene, model, frames, tol, reference=ref is None), sc)
         t0 = time.perf_counter()
         u_c, rep, solver = simulate(ch)
         wall = time.perf_counter() - t0
@@ -63,6 +67,7 @@ def bench_case(scene: str, model: str, frames: int, reference_tolerance: float,
                "max_newton_iterations": int(max(d["newton_iterations"])),
                "converged_frames": int(sum(d["converged"])), "frames": frames,
                "error": err, "max_constraint_residual": float(max(d["constraint_residual"])),
+               "substeps_added": int(sum(s - 1 for s in d["substeps"])),
                "max_secondary_displacement": float(max(d["secondary_displacement"])),
                "backend": solver.backend}
         runs.append(row)
@@ -76,7 +81,7 @@ def bench_case(scene: str, model: str, frames: int, reference_tolerance: float,
 
 
 def run_bench(scenes=None, models=None, frames: int = 30, out: Path = Path("bench/results"),
-              reference_tolerance: float = 1e-10, echo=print) -> dict:
+              reference_tolerance: float = 1e-9, echo=print) -> dict:
     """Run the benchmark and write ``bench.json`` (and ``bench.png``) under ``out``."""
     scenes = scenes or ["elephant", "fish"]
     models = models or ["arap", "neohookean"]

@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["linear", "arap", "corotated", "neohookean"],
                    help="material model (repeatable; default: arap and neohookean)")
     b.add_argument("--frames", type=int, default=30, help="frames per scene (default 30)")
-    b.add_argument("--reference-tolerance", type=float, default=1e-10,
+    b.add_argument("--reference-tolerance", type=float, default=1e-9,
                    help="Newton tolerance of the converged reference solve")
     b.add_argument("--out", default="bench/results", help="folder for the JSON and the plot")
     b.set_defaults(func=cmd_bench)

@@ -341,8 +341,9 @@ class SolverConfig:
     tolerance: float = 1e-6
     max_iterations: int = 50
     linear_solver: str = "auto"
+    reuse_factorization: bool = True
 
-    KEYS = ("tolerance", "max_iterations", "linear_solver")
+    KEYS = ("tolerance", "max_iterations", "linear_solver", "reuse_factorization")
 
     @classmethod
     def read(cls, r: _Reader) -> "SolverConfig":
@@ -350,7 +351,8 @@ class SolverConfig:
         return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", 50, minimum=1),
                    linear_solver=r.string("linear_solver", "auto",
-                                          ("auto", "cholmod", "superlu")))
+                                          ("auto", "cholmod", "superlu")),
+                   reuse_factorization=r.boolean("reuse_factorization", True))
 
 
 @dataclass(frozen=True)

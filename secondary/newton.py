@@ -8,7 +8,8 @@ difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when
     max_i |d_i| <= tolerance * length_scale
 
 (the Newton step, which estimates the distance to the minimiser, is below a fraction
-of the body's size: scale-free and unit-free), or at the iteration cap. Every accepted
+of the body's size: scale-free and unit-free), or when the decrease the step predicts
+is below the round-off of the energy itself, or at the iteration cap. Every accepted
 step lowers the energy.
 """
 
@@ -21,6 +22,9 @@ import numpy as np
 from .linsolve import NotPositiveDefinite
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
+
+#: a Newton decrease below this fraction of the energy is lost in round-off
+ROUND_OFF = 1e-13
 
 #: an inversion-free first step shorter than this is not taken (it would stall Newton)
 MIN_SAFE_STEP = 1e-2
@@ -205,6 +209,12 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 stale = False
                 prev_step = None
                 continue
+            if -slope <= ROUND_OFF * max(abs(problem.energy(x)), np.finfo(float).tiny):
+                # the predicted decrease is below what the energy can resolve: as
+                # converged as double precision allows
+                result.converged = True
+                result.reason = "converged"
+                break
             result.reason = "line_search"
             break
         # keep the factorisation while it contracts fast enough (after a fresh one, and
