@@ -82,7 +82,7 @@ class NewtonSettings:
     inversion_aware: bool = False
     projection: str = "auto"
     reuse_factorization: bool = True
-    reuse_rate: float = 0.25
+    reuse_rate: float = 0.5
 
     def __post_init__(self):
         if not self.tolerance > 0:
