@@ -230,7 +230,11 @@ def test_voxel_speed():
 
 @pytest.mark.skipif(not SPOT_OBJ.exists(), reason=f"shared assets absent: {SPOT_OBJ}")
 def test_spot_every_vertex_embedded():
-    spot = trimesh.load(SPOT_OBJ, process=False, force="mesh")
+    from pipeline.refscene import read_obj
+
+    # the project's own OBJ reader: trimesh would load spot's texture (and need Pillow)
+    V, F = read_obj(SPOT_OBJ)
+    spot = trimesh.Trimesh(V, F, process=False)
     for res in (20, 40):
         X, T, cells, lat = voxel_tet_mesh(spot.vertices, spot.faces, res, return_cells=True)
         assert_good_lattice(X, T, cells)
