@@ -69,7 +69,7 @@ def reference_character(shot: ShotConfig, scene=None):
     ch = SimCharacter(
         prim=f"/{scene.name}", mesh=mesh, material=material, J=scene.J,
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
-        embedding=E, render_size=size, settings=settings,
+        embedding=E, render_size=size, settings=settings, subspace=char.subspace,
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
               "material": {k: v for k, v in vars(material_cfg).items() if v is not None}
               | {"arap_modulus": "lambda"},

@@ -87,6 +87,8 @@ class SimCharacter:
         Extra facts for the report (sim mesh size, material).
     warnings : list of str
         Said in the report before the frames' warnings (defaults that were changed).
+    subspace : SubspaceConfig or None
+        The modal reduction asked for (not built yet: the solve is full space).
     """
 
     prim: str
@@ -100,6 +102,7 @@ class SimCharacter:
     settings: SolverSettings
     info: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    subspace: object = None
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
@@ -145,6 +148,9 @@ def simulate(ch: SimCharacter, progress: Callable | None = None):
                           constraint_rows=int(solver.constraint.Q.shape[1]),
                           constraint_rows_dropped=int(solver.constraint.dropped), **ch.info)
     rep.warnings.extend(ch.warnings)
+    if ch.subspace is not None:
+        rep.warnings.append("a subspace was asked for, but modal reduction is not built yet: "
+                            "simulated in the full space (the same answer, more slowly)")
     if solver.constraint.dropped:
         rep.warnings.append(
             f"{solver.constraint.dropped} of {solver.constraint.dropped + solver.constraint.n_rows}"

@@ -187,7 +187,7 @@ def usd_characters(shot: ShotConfig):
         sim = SimCharacter(
             prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
             frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
-            warnings=warnings,
+            warnings=warnings, subspace=cfg.subspace,
             info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
                                             "vertices": mesh.n_vertices,
                                             "elements": mesh.n_faces if surface else mesh.n_tets},

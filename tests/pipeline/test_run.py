@@ -1,0 +1,41 @@
+"""Small run-level behaviours: what a shot says about settings it cannot honour."""
+
+import json
+
+import yaml
+
+from pipeline.config import load_shot
+from pipeline.report import report_path
+from pipeline.run import run_shot
+from tests.conftest import require_asset
+
+
+def _sphere_shot(tmp_path, **extra):
+    data = {"input": str(require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")),
+            "output": str(tmp_path / "out.usdc"), "frames": [0, 2]}
+    data.update(extra)
+    p = tmp_path / "shot.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return load_shot(p)
+
+
+def test_a_subspace_that_is_not_built_is_reported_not_silently_ignored(tmp_path):
+    rep = run_shot(_sphere_shot(tmp_path, defaults={"subspace": {"modes": 8}}))
+    (c,) = rep["characters"]
+    assert any("subspace" in w and "full space" in w for w in c["warnings"])
+    (tmp_path / "full").mkdir()
+    full = run_shot(_sphere_shot(tmp_path / "full"))
+    assert full["characters"][0]["secondary_displacement"] == c["secondary_displacement"]
+    assert not any("subspace" in w for w in full["characters"][0]["warnings"])
+
+
+def test_report_on_disk_has_one_entry_per_frame_for_every_list(tmp_path):
+    shot = _sphere_shot(tmp_path)
+    run_shot(shot)
+    data = json.loads(report_path(shot.output).read_text())
+    (c,) = data["characters"]
+    for key in ("ms_per_frame", "newton_iterations", "constraint_residual",
+                "secondary_displacement", "substeps", "converged", "inverted_elements",
+                "factorizations"):
+        assert len(c[key]) == 3, key
+    assert data["solver"]["linear_solver_backend"] in ("cholmod", "superlu")
