@@ -78,6 +78,7 @@ class CharacterReport:
         self.constraint_residual, self.secondary_displacement = [], []
         self.substeps, self.converged, self.inverted_elements = [], [], []
         self.factorizations = []
+        self.flattened = []
         self.warnings = []
 
     def add(self, frame, result, secondary_displacement: float) -> None:
@@ -90,6 +91,7 @@ class CharacterReport:
         self.converged.append(bool(result.converged))
         self.inverted_elements.append(int(result.inverted))
         self.factorizations.append(int(result.factorizations))
+        self.flattened.append(int(result.flattened))
         self.warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
     def add_idle(self, frame) -> None:
@@ -102,6 +104,20 @@ class CharacterReport:
         self.converged.append(True)
         self.inverted_elements.append(0)
         self.factorizations.append(0)
+        self.flattened.append(0)
+
+    def summary_warnings(self) -> list:
+        """Per-frame conditions that are not failures, said once for the shot."""
+        out = []
+        for name, counts, what in (
+                ("inverted_elements", self.inverted_elements, "end with inverted elements"),
+                ("flattened_elements", self.flattened,
+                 "have elements that the rig flattens, which carry no elastic energy")):
+            frames = [c for c in counts if c]
+            if frames:
+                out.append(f"{len(frames)} of {len(counts)} frames {what} (up to "
+                           f"{max(frames)} a frame; per frame: '{name}')")
+        return out
 
     def as_dict(self) -> dict:
         d = {"prim": self.prim,
@@ -109,10 +125,11 @@ class CharacterReport:
              "newton_iterations": self.newton_iterations,
              "constraint_residual": self.constraint_residual,
              "secondary_displacement": self.secondary_displacement,
-             "warnings": self.warnings,
+             "warnings": self.warnings + self.summary_warnings(),
              "substeps": self.substeps,
              "converged": self.converged,
              "inverted_elements": self.inverted_elements,
-             "factorizations": self.factorizations}
+             "factorizations": self.factorizations,
+             "flattened_elements": self.flattened}
         d.update(self.info)
         return d

@@ -138,6 +138,9 @@ class StepResult:
         The largest energy change of an accepted Newton step (<= 0).
     factorizations : int
         Hessians factorised (Newton iterations that reused one are cheaper).
+    flattened : int
+        Elements the rig flattens, which carry no elastic energy in the frame (with
+        ``rest_shape="rig"``: there is no shape to measure their strain from).
     seconds : float
         Wall time of the frame.
     warnings : list of str
@@ -153,6 +156,7 @@ class StepResult:
     max_energy_change: float
     seconds: float
     factorizations: int = 0
+    flattened: int = 0
     warnings: list = field(default_factory=list)
 
 
@@ -317,11 +321,6 @@ class Solver:
             break
         u_c = self.u_c.copy()
         inverted = len(self.elastic.inverted(self.mesh.X.ravel() + self.u))
-        if inverted:
-            warnings.append(f"{inverted} inverted element(s) at the end of the frame")
-        if self.potential.flattened:
-            warnings.append(f"{self.potential.flattened} element(s) flattened by the rig "
-                            "carry no elastic energy (no shape to measure strain from)")
         disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size)
         # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
         residual = self.constraint.residual(u_c) if disp > ROUND_OFF else 0.0
@@ -330,7 +329,8 @@ class Solver:
             substeps=substeps, constraint_residual=residual,
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
-            seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations)
+            seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations,
+            flattened=int(self.potential.flattened))
 
 
 def _describe(reason: str) -> str:
