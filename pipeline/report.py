@@ -110,7 +110,8 @@ class CharacterReport:
         """Per-frame conditions that are not failures, said once for the shot."""
         out = []
         for name, counts, what in (
-                ("inverted_elements", self.inverted_elements, "end with inverted elements"),
+                ("inverted_elements", self.inverted_elements,
+                 "end with elements inverted from their rest shape (by the rig or the physics)"),
                 ("flattened_elements", self.flattened,
                  "have elements that the rig flattens, which carry no elastic energy")):
             frames = [c for c in counts if c]
