@@ -13,9 +13,7 @@ installed, a plot of ms per frame against error to ``<out>/bench.png``.
 
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import CheckFailed, InputError, SecondaryError
+from .errors import CheckFailed, SecondaryError
 
 __all__ = ["main"]
 

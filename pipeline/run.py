@@ -10,9 +10,7 @@ displacements of the sim vertices, the embedding of the render vertices), then
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np

@@ -19,7 +19,7 @@ warning, one that is not finite or blows up raises :class:`SimulationError`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,7 +32,6 @@ from .linsolve import make_spd_solver
 from .mass import consistent_mass, lumped_mass
 from .newton import NewtonSettings, newton
 from .springs import MassSpring, SurfaceMesh, surface_element_mass, surface_lumped_mass
-from .tetmesh import TetMesh
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
 

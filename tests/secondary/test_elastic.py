@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
 from secondary import materials as mat
 from secondary.elastic import ElasticEnergy
