@@ -31,6 +31,23 @@ def require_asset(*parts) -> Path:
     return p
 
 
+def sha256(path) -> str:
+    """Hex digest of a file's bytes (to check that inputs are never modified)."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def write_shot(path: Path, **data) -> Path:
+    """A shot YAML file (``None`` values left out; paths made strings)."""
+    import yaml
+
+    clean = {k: (str(v) if isinstance(v, Path) else v) for k, v in data.items() if v is not None}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(clean, sort_keys=False))
+    return path
+
+
 def box_tets(nx: int, ny: int, nz: int, size=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0)):
     """A box of ``nx * ny * nz`` cubes, each split into six positively oriented tets.
 

@@ -9,38 +9,26 @@ are hashed before and after.
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from pxr import Sdf, Usd, UsdGeom
 
 from pipeline import usd_io
 from pipeline.cli import main
-from tests.conftest import require_asset
+from pipeline.report import report_path
+from tests.conftest import require_asset, sha256, write_shot
 
 REPO = Path(__file__).resolve().parents[2]
 #: the commands built so far (DESIGN.md also plans batch and preview)
 COMMANDS = ["run", "check", "demo", "compare", "bench"]
 
 
-def sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def write_shot(path: Path, **data) -> Path:
-    clean = {k: (str(v) if isinstance(v, Path) else v) for k, v in data.items() if v is not None}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(clean, sort_keys=False))
-    return path
-
-
-def report_file(output: Path) -> Path:
-    return output.with_name(output.name + ".report.json")
 
 
 def files_under(d: Path) -> list:
@@ -201,7 +189,7 @@ def test_run_honours_frames_and_out(tmp_path, capsys):
     assert files_under(out.parent) == ["custom.usda", "custom.usda.report.json"]
     assert out.read_bytes().startswith(b"#usda")
 
-    rep = json.loads(report_file(out).read_text())
+    rep = json.loads(report_path(out).read_text())
     assert rep["frames"] == [5.0, 9.0]
     assert Path(rep["output"]) == out
     (c,) = rep["characters"]
@@ -229,7 +217,7 @@ def test_run_frames_on_a_reference_scene(tmp_path, capsys):
     shot = write_shot(tmp_path / "shot.yaml", input=sphere(), output=tmp_path / "a.usdc")
     out = tmp_path / "b.usdc"
     assert main(["run", str(shot), "--frames", "3:7", "--out", str(out), "-q"]) == 0
-    rep = json.loads(report_file(out).read_text())
+    rep = json.loads(report_path(out).read_text())
     assert rep["frames"] == [3.0, 7.0]
     assert len(rep["characters"][0]["secondary_displacement"]) == 5
     stage = Usd.Stage.Open(str(out))
@@ -301,7 +289,7 @@ def test_run_over_a_previous_output_replaces_it(tmp_path, capsys):
     shot = write_shot(tmp_path / "shot.yaml", input=sphere(), output=tmp_path / "o.usdc")
     assert main(["run", str(shot), "--frames", "0:3", "-q"]) == 0
     assert main(["run", str(shot), "--frames", "0:5", "-q"]) == 0
-    rep = json.loads(report_file(tmp_path / "o.usdc").read_text())
+    rep = json.loads(report_path(tmp_path / "o.usdc").read_text())
     assert rep["frames"] == [0.0, 5.0]
     layer = Sdf.Layer.FindOrOpen(str(tmp_path / "o.usdc"))
     stage = Usd.Stage.Open(layer)
@@ -335,7 +323,7 @@ def test_demo(tmp_path, capsys, monkeypatch):
                                 "demo_secondary.usdc.report.json"]
     assert files_under(shots) == ["demo.yaml"]
 
-    rep = json.loads(report_file(out / "demo_secondary.usdc").read_text())
+    rep = json.loads(report_path(out / "demo_secondary.usdc").read_text())
     assert rep["frames"] == [1.0, 48.0]
     (c,) = rep["characters"]
     assert c["prim"] == "/Demo/blob"

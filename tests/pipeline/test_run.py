@@ -2,21 +2,17 @@
 
 import json
 
-import yaml
-
 from pipeline.config import load_shot
 from pipeline.report import report_path
 from pipeline.run import run_shot
-from tests.conftest import require_asset
+from tests.conftest import require_asset, write_shot
 
 
 def _sphere_shot(tmp_path, **extra):
     data = {"input": str(require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")),
             "output": str(tmp_path / "out.usdc"), "frames": [0, 2]}
     data.update(extra)
-    p = tmp_path / "shot.yaml"
-    p.write_text(yaml.safe_dump(data))
-    return load_shot(p)
+    return load_shot(write_shot(tmp_path / "shot.yaml", **data))
 
 
 def test_a_subspace_that_is_not_built_is_reported_not_silently_ignored(tmp_path):

@@ -19,7 +19,6 @@ These are the acceptance criteria of the project's issues:
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import shutil
@@ -28,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-import yaml
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 from scipy.spatial.transform import Rotation
 
@@ -36,7 +34,8 @@ from pipeline import usd_io
 from pipeline.cli import main as cli_main
 from pipeline.config import load_shot
 from pipeline.run import run_shot
-from tests.conftest import require_asset
+from pipeline.report import report_path
+from tests.conftest import require_asset, sha256, write_shot
 
 #: the constraint residual every frame must stay below (DESIGN.md, "Numbers")
 RESIDUAL = 1e-8
@@ -54,20 +53,8 @@ PER_FRAME_KEYS = ("ms_per_frame", "newton_iterations", "constraint_residual",
 # ------------------------------------------------------------------------------------------
 
 
-def sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def write_shot(path: Path, **data) -> Path:
-    """A shot YAML file (``None`` values left out; paths made strings)."""
-    clean = {k: (str(v) if isinstance(v, Path) else v) for k, v in data.items() if v is not None}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(clean, sort_keys=False))
-    return path
-
-
-def report_file(output: Path) -> Path:
-    return output.with_name(output.name + ".report.json")
 
 
 def run(shot_yaml: Path) -> dict:
@@ -90,7 +77,7 @@ def check_report(rep: dict, output: Path, n_frames: int, frames=None) -> None:
             assert len(c[key]) == n_frames, f"{c['prim']}: {key} has {len(c[key])} entries"
             assert all(math.isfinite(v) for v in c[key]), f"{c['prim']}: {key} not finite"
         assert isinstance(c["warnings"], list)
-    on_disk = json.loads(report_file(output).read_text())
+    on_disk = json.loads(report_path(output).read_text())
     assert on_disk == json.loads(json.dumps(rep))
 
 

@@ -7,7 +7,6 @@ for bad-input cases are made with pxr in tmp_path.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from pipeline.errors import InputError
+from tests.conftest import sha256
 from pipeline.usd_io import (
     Character,
     StageInfo,
@@ -45,8 +45,6 @@ def asset(rel: str) -> Path:
     return p
 
 
-def sha256(p: Path) -> str:
-    return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
 def by_prim(chars):
