@@ -19,12 +19,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .factor_reuse import FactorizationReuse
+from .line_search import accepts_full_step, backtracking
 from .linsolve import NotPositiveDefinite
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
 
 #: a Newton decrease below this fraction of the energy is lost in round-off
 ROUND_OFF = 1e-13
+
+#: the largest contraction rate of a stale Hessian that the convergence test corrects for
+STALE_RATE_CAP = 0.9
 
 #: an inversion-free first step shorter than this is not taken (it would stall Newton)
 MIN_SAFE_STEP = 1e-2
@@ -149,14 +154,13 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     Q = kkt.constraint.Q
     result = NewtonResult(x=x, iterations=0, converged=False, reason="max_iterations")
     tol = settings.tolerance * length_scale
-    stale = settings.reuse_factorization and kkt.ready
-    prev_step = None
+    reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
     for it in range(settings.max_iterations):
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
-        if not stale:
+        if not reuse.stale:
             mode = _factor(problem, x, kkt, settings)
             if mode is None:
                 result.reason = "not_positive_definite"
@@ -168,16 +172,17 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         r = Q.T @ x if Q.shape[1] else None
         d = kkt.solve(g, r)
         if not np.all(np.isfinite(d)):
-            if stale:  # try again with a fresh Hessian
-                stale = False
+            if reuse.stale:  # try again with a fresh Hessian
+                reuse.refresh()
                 continue
             result.reason = "not_finite"
             break
         step = float(np.max(np.abs(d))) if len(d) else 0.0
         result.step_norms.append(step / length_scale)
-        # convergence rate of a stale Hessian (unknown on its first step)
-        rate = 0.0 if not stale else (step / prev_step if prev_step else 1.0)
-        done = step <= tol * (1.0 - min(rate, 0.9)) if rate < 1.0 else False
+        rate = reuse.rate(step)
+        # with a stale Hessian contracting at ``rate`` the distance left to the
+        # minimiser is at most step * rate / (1 - rate): ask for a smaller step
+        done = step <= tol * (1.0 - min(rate, STALE_RATE_CAP)) if rate < 1.0 else False
         slope = float(g @ d)
         a = 1.0
         if settings.inversion_aware:
@@ -186,16 +191,11 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             # defined for inverted elements (stable neo-Hookean) can take the full step
             a_safe = problem.max_step(x, d)
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
-        accepted = False
         if done:  # converged: take the full step only if it does not go uphill
-            dE = problem.difference(x, d, a)
-            accepted = bool(np.isfinite(dE) and dE <= 0.0)
-        while not accepted and not done and a >= settings.min_step:
-            dE = problem.difference(x, d, a)
-            if np.isfinite(dE) and dE <= settings.armijo * a * min(slope, 0.0):
-                accepted = True
-                break
-            a *= 0.5
+            dE = accepts_full_step(problem, x, d, a)
+        else:
+            a, dE = backtracking(problem, x, d, slope, a, settings.armijo, settings.min_step)
+        accepted = dE is not None
         if accepted:
             x = x + a * d
             result.decreases.append(dE)
@@ -205,9 +205,8 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             result.reason = "converged"
             break
         if not accepted:
-            if stale:  # a stale Hessian that cannot descend: refactorise and go on
-                stale = False
-                prev_step = None
+            if reuse.stale:  # a stale Hessian that cannot descend: refactorise and go on
+                reuse.refresh()
                 continue
             if -slope <= ROUND_OFF * max(abs(problem.energy(x)), np.finfo(float).tiny):
                 # the predicted decrease is below what the energy can resolve: as
@@ -217,15 +216,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 break
             result.reason = "line_search"
             break
-        # keep the factorisation while it contracts fast enough (after a fresh one, and
-        # for the first stale step of a solve, which has no rate yet)
-        if settings.reuse_factorization:
-            if not stale:
-                stale, prev_step = True, step
-            elif prev_step is None or rate <= settings.reuse_rate:
-                prev_step = step
-            else:
-                stale, prev_step = False, None
+        reuse.accepted(step, rate)
     result.x = x
     return result
 

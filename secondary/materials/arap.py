@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Material, _as_parameter, _check_F, _eigensystem_hessian, _per_element, svd_rv
+from .base import Material
+from .eigensystem import eigensystem_hessian
+from .parameters import as_parameter, check_F, per_element
+from .svd import svd_rv
 
 __all__ = ["ARAP"]
 
@@ -33,27 +36,27 @@ class ARAP(Material):
     k: float | np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "k", _as_parameter(self.k, "k", nonnegative=True))
+        object.__setattr__(self, "k", as_parameter(self.k, "k", nonnegative=True))
 
     def energy(self, F):
         """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
-        F = _check_F(F)
-        k = _per_element(self.k, F.shape[0], "k")
+        F = check_F(F)
+        k = per_element(self.k, F.shape[0], "k")
         _, S, _ = svd_rv(F)
         return 0.5 * k * ((S - 1.0) ** 2).sum(axis=1)
 
     def gradient(self, F):
         """First Piola-Kirchhoff stress k (F - R) : (t, 3, 3) in Pa."""
-        F = _check_F(F)
-        k = _per_element(self.k, F.shape[0], "k")
+        F = check_F(F)
+        k = per_element(self.k, F.shape[0], "k")
         U, _, Vt = svd_rv(F)
         return k[:, None, None] * (F - U @ Vt)
 
     def hessian(self, F, project=True):
         """Hessian : (t, 9, 9) in Pa, row-major vec(F), from the analytic eigensystem."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        k = _per_element(self.k, t, "k")
+        k = per_element(self.k, t, "k")
         U, S, Vt = svd_rv(F)
         A = k[:, None, None] * np.eye(3)
         flip = np.repeat(k[:, None], 3, axis=1)
@@ -64,4 +67,4 @@ class ARAP(Material):
             twist = k[:, None] * (1.0 - 2.0 / safe)
         else:
             twist = k[:, None] * (1.0 - 2.0 / pair_sum)
-        return _eigensystem_hessian(U, Vt, A, twist, flip, project)
+        return eigensystem_hessian(U, Vt, A, twist, flip, project)

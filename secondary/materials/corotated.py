@@ -6,16 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import (
-    Material,
-    _as_parameter,
-    _check_F,
-    _cofactor,
-    _det3,
-    _eigensystem_hessian,
-    _per_element,
-    svd_rv,
-)
+from .base import Material
+from .determinant import cofactor, det3
+from .eigensystem import eigensystem_hessian
+from .parameters import as_parameter, check_F, per_element
+from .svd import svd_rv
 
 __all__ = ["FixedCorotated"]
 
@@ -50,32 +45,32 @@ class FixedCorotated(Material):
     lam: float | np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "mu", _as_parameter(self.mu, "mu", nonnegative=True))
-        object.__setattr__(self, "lam", _as_parameter(self.lam, "lam", nonnegative=False))
+        object.__setattr__(self, "mu", as_parameter(self.mu, "mu", nonnegative=True))
+        object.__setattr__(self, "lam", as_parameter(self.lam, "lam", nonnegative=False))
 
     def energy(self, F):
         """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         _, S, _ = svd_rv(F)
-        Jm1 = _det3(F) - 1.0
+        Jm1 = det3(F) - 1.0
         return mu * ((S - 1.0) ** 2).sum(axis=1) + 0.5 * lam * Jm1 * Jm1
 
     def gradient(self, F):
         """First Piola-Kirchhoff stress : (t, 3, 3) in Pa."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         U, _, Vt = svd_rv(F)
-        Jm1 = _det3(F) - 1.0
-        return 2.0 * mu[:, None, None] * (F - U @ Vt) + (lam * Jm1)[:, None, None] * _cofactor(F)
+        Jm1 = det3(F) - 1.0
+        return 2.0 * mu[:, None, None] * (F - U @ Vt) + (lam * Jm1)[:, None, None] * cofactor(F)
 
     def hessian(self, F, project=True):
         """Hessian : (t, 9, 9) in Pa, row-major vec(F), from the analytic eigensystem."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         U, S, Vt = svd_rv(F)
         s0, s1, s2 = S[:, 0], S[:, 1], S[:, 2]
         p = np.stack([s1 * s2, s2 * s0, s0 * s1], axis=1)  # p_k = J / sigma_k
@@ -97,5 +92,5 @@ class FixedCorotated(Material):
             pair_sum = np.maximum(pair_sum, _TINY_PAIR)
         twist = mu2 * (1.0 - 2.0 / pair_sum) + volume
         flip = mu2 - volume
-        return _eigensystem_hessian(U, Vt, A, twist, flip, project)
+        return eigensystem_hessian(U, Vt, A, twist, flip, project)
 

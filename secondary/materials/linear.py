@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Material, _as_parameter, _check_F, _chunked, _per_element
+from .base import Material
+from .parameters import as_parameter, check_F, chunked, per_element
 
 __all__ = ["Linear"]
 
@@ -46,41 +47,41 @@ class Linear(Material):
     lam: float | np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "mu", _as_parameter(self.mu, "mu", nonnegative=True))
-        object.__setattr__(self, "lam", _as_parameter(self.lam, "lam", nonnegative=False))
+        object.__setattr__(self, "mu", as_parameter(self.mu, "mu", nonnegative=True))
+        object.__setattr__(self, "lam", as_parameter(self.lam, "lam", nonnegative=False))
 
     def _strain(self, F):
         return 0.5 * (F + np.swapaxes(F, 1, 2)) - np.eye(3)
 
     def energy(self, F):
         """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         eps = self._strain(F)
         tr = np.trace(eps, axis1=1, axis2=2)
         return mu * np.einsum("tij,tij->t", eps, eps) + 0.5 * lam * tr * tr
 
     def gradient(self, F):
         """First Piola-Kirchhoff stress 2 mu eps + lam tr(eps) I : (t, 3, 3) in Pa."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         eps = self._strain(F)
         tr = np.trace(eps, axis1=1, axis2=2)
         return 2.0 * mu[:, None, None] * eps + (lam * tr)[:, None, None] * np.eye(3)
 
     def hessian(self, F, project=True):
         """Constant Hessian : (t, 9, 9) in Pa, row-major vec(F); PSD-clamped if project."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         dev = 2.0 * mu
         vol = 2.0 * mu + 3.0 * lam
         if project:
             dev = np.maximum(dev, 0.0)
             vol = np.maximum(vol, 0.0)
-        return _chunked(_combine, np.empty((t, 9, 9)), dev, vol)
+        return chunked(_combine, np.empty((t, 9, 9)), dev, vol)
 
 
 def _combine(dev, vol):

@@ -9,18 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import (
-    Material,
-    _as_parameter,
-    _check_F,
-    _cofactor,
-    _det3,
-    _eigensystem_hessian,
-    _hessian_of_det,
-    _chunked,
-    _per_element,
-    svd_rv,
-)
+from .base import Material
+from .determinant import cofactor, det3, hessian_of_det
+from .eigensystem import eigensystem_hessian
+from .parameters import as_parameter, check_F, chunked, per_element
+from .svd import svd_rv
 
 __all__ = ["StableNeoHookean"]
 
@@ -58,8 +51,8 @@ class StableNeoHookean(Material):
     lam: float | np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "mu", _as_parameter(self.mu, "mu", nonnegative=True))
-        object.__setattr__(self, "lam", _as_parameter(self.lam, "lam", nonnegative=False))
+        object.__setattr__(self, "mu", as_parameter(self.mu, "mu", nonnegative=True))
+        object.__setattr__(self, "lam", as_parameter(self.lam, "lam", nonnegative=False))
 
     @classmethod
     def from_lame(cls, mu, lam) -> "StableNeoHookean":
@@ -74,28 +67,28 @@ class StableNeoHookean(Material):
 
     def energy(self, F):
         """Energy density psi : (t,) in Pa for F : (t, 3, 3)."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
-        Jm1 = _det3(F) - 1.0
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
+        Jm1 = det3(F) - 1.0
         Ic = np.einsum("tij,tij->t", F, F)
         return 0.5 * mu * (Ic - 3.0) - mu * Jm1 + 0.5 * lam * Jm1 * Jm1
 
     def gradient(self, F):
         """First Piola-Kirchhoff stress : (t, 3, 3) in Pa."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
-        c = lam * (_det3(F) - 1.0) - mu
-        return mu[:, None, None] * F + c[:, None, None] * _cofactor(F)
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
+        c = lam * (det3(F) - 1.0) - mu
+        return mu[:, None, None] * F + c[:, None, None] * cofactor(F)
 
     def hessian(self, F, project=True):
         """Hessian : (t, 9, 9) in Pa, row-major vec(F); PSD projection if project."""
-        F = _check_F(F)
+        F = check_F(F)
         t = F.shape[0]
-        mu, lam = _per_element(self.mu, t, "mu"), _per_element(self.lam, t, "lam")
+        mu, lam = per_element(self.mu, t, "mu"), per_element(self.lam, t, "lam")
         if not project:
-            return _chunked(_exact_hessian, np.empty((t, 9, 9)), F, mu, lam)
+            return chunked(_exact_hessian, np.empty((t, 9, 9)), F, mu, lam)
         U, S, Vt = svd_rv(F)
         s0, s1, s2 = S[:, 0], S[:, 1], S[:, 2]
         p = np.stack([s1 * s2, s2 * s0, s0 * s1], axis=1)  # p_k = J / sigma_k
@@ -111,14 +104,14 @@ class StableNeoHookean(Material):
         cs = c[:, None] * S  # c sigma_k for pair k
         twist = mu[:, None] + cs
         flip = mu[:, None] - cs
-        return _eigensystem_hessian(U, Vt, A, twist, flip, project)
+        return eigensystem_hessian(U, Vt, A, twist, flip, project)
 
 
 def _exact_hessian(F, mu, lam):
     """mu I + lam vec(cof) vec(cof)^T + (lam (J - 1) - mu) d2J/dF2 : (b, 9, 9)."""
-    c = lam * (_det3(F) - 1.0) - mu
-    g = _cofactor(F).reshape(-1, 9)
-    H = _hessian_of_det(F * c[:, None, None])  # d2J/dF2 is linear in F
+    c = lam * (det3(F) - 1.0) - mu
+    g = cofactor(F).reshape(-1, 9)
+    H = hessian_of_det(F * c[:, None, None])  # d2J/dF2 is linear in F
     H += (lam[:, None] * g)[:, :, None] * g[:, None, :]
     H[:, _DIAG9, _DIAG9] += mu[:, None]
     return H

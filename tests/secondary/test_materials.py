@@ -14,7 +14,7 @@ from secondary.materials import (
     project_psd,
     svd_rv,
 )
-from secondary.materials.base import _svd_rv, _svd_rv_lapack
+from secondary.materials.svd import _svd_rv, _svd_rv_lapack
 
 # Named tolerances
 GRAD_RTOL = 1e-6  # analytic gradient vs central differences of the energy
@@ -230,7 +230,7 @@ def test_svd_rv_inverted_has_negative_smallest_value():
 
 def test_svd_rv_lapack_fallback_path(monkeypatch):
     """Elements the Jacobi iteration leaves unconverged go through np.linalg.svd."""
-    from secondary.materials import base
+    from secondary.materials import svd as svd_module
 
     fallback_sizes = []
 
@@ -238,7 +238,7 @@ def test_svd_rv_lapack_fallback_path(monkeypatch):
         fallback_sizes.append(F.shape[0])
         return _svd_rv_lapack(F)
 
-    monkeypatch.setattr(base, "_svd_rv_lapack", counting)
+    monkeypatch.setattr(svd_module, "_svd_rv_lapack", counting)
     F = svd_cases()["random"]
     U, S, Vt = _svd_rv(F, max_sweeps=0)  # Gram sweeps only: some elements fall back
     assert len(fallback_sizes) == 1 and 0 < fallback_sizes[0] < F.shape[0]
