@@ -22,7 +22,7 @@ from .config import ShotConfig, shot_from_dict
 from .refscene import reference_scene_path, read_reference_scene
 from .refshot import reference_character
 from .report import versions, write_json_atomic
-from .run import simulate
+from .simulate import simulate
 
 __all__ = ["run_bench", "bench_case"]
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import time
 from pathlib import Path
@@ -175,11 +174,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    # numpy's OpenBLAS and the system OpenBLAS under CHOLMOD each start a thread pool;
-    # on a 2-core machine the two pools fight: measured on the elephant scene, 136 ms a
-    # frame with one BLAS thread, 180 ms with two, 450 ms with the defaults. Must be set
-    # before numpy is first imported.
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

@@ -15,12 +15,12 @@ import numpy as np
 
 from secondary.tetmesh import TetMesh
 
-from . import usd_io
+from . import usd
 from .config import MaterialConfig, ShotConfig
 from .errors import InputError
 from .refscene import read_reference_scene
-from .report import tool_version
-from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
+from .report import finish_report, tool_version
+from .simulate import SimCharacter, make_material, simulate, solver_settings
 from .simmesh import embed
 
 __all__ = ["run_reference_shot", "reference_character"]
@@ -33,7 +33,7 @@ def _fps(dt: float) -> float:
 def reference_character(shot: ShotConfig, scene=None):
     """The scene and its :class:`SimCharacter` for a reference-scene shot."""
     scene = scene or read_reference_scene(shot.input)
-    usd_io.check_output_path(shot.output, shot.input)
+    usd.check_output_path(shot.output, shot.input)
     char = shot.characters[0] if shot.characters else shot.defaults
     base = MaterialConfig(model=scene.model, youngs_modulus=scene.youngs_modulus,
                           poisson_ratio=scene.poisson_ratio, density=1000.0)
@@ -87,7 +87,7 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None) -> dict:
         x = scene.X + ch.rig_displacement(i).reshape(n, 3) + u_c[i]
         points[i] = scene.to_original_units(ch.embedding @ x)
     fps = _fps(scene.dt)
-    usd_io.write_mesh_cache(
+    usd.write_mesh_cache(
         shot.output, f"/{scene.name}/render", points, faces, ch.frames,
         time_codes_per_second=fps,
         custom_data={"secondary:input": str(shot.input), "secondary:config_sha256": shot.digest(),

@@ -8,7 +8,8 @@ import platform
 import tempfile
 from pathlib import Path
 
-__all__ = ["versions", "tool_version", "publish", "report_path", "write_json_atomic", "CharacterReport"]
+__all__ = ["versions", "tool_version", "publish", "report_path", "write_json_atomic", "CharacterReport",
+           "finish_report"]
 
 
 def versions() -> dict:
@@ -134,3 +135,15 @@ class CharacterReport:
              "flattened_elements": self.flattened}
         d.update(self.info)
         return d
+
+
+def finish_report(shot, frames, reports, solver_info: dict, extra=None) -> dict:
+    """Assemble and write the report beside the output."""
+    data = {"shot": shot.name, "input": str(shot.input), "output": str(shot.output),
+            "frames": [float(frames[0]), float(frames[-1])],
+            "characters": [r.as_dict() for r in reports],
+            "solver": solver_info, "versions": versions()}
+    if extra:
+        data.update(extra)
+    write_json_atomic(report_path(shot.output), data)
+    return data

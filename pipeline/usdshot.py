@@ -27,11 +27,11 @@ from rigs import harmonic_weights, lbs_jacobian, nearest_vertices
 from secondary.springs import SurfaceMesh
 from secondary.tetmesh import TetMesh
 
-from . import usd_io
+from . import usd
 from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
-from .report import CharacterReport, tool_version
-from .run import SimCharacter, finish_report, make_material, simulate, solver_settings
+from .report import CharacterReport, finish_report, tool_version
+from .simulate import SimCharacter, make_material, simulate, solver_settings
 from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
                       voxel_tet_mesh)
 
@@ -57,7 +57,7 @@ def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: st
         X, T = tet_mesh_from_file(sm.path)
         X = X * to_m
     elif sm.type == "prim":
-        X, T = usd_io.read_tet_mesh_prim(shot.input, sm.prim)
+        X, T = usd.read_tet_mesh_prim(shot.input, sm.prim)
         X = X * to_m
     else:
         try:
@@ -102,14 +102,14 @@ def usd_characters(shot: ShotConfig):
     Returns (info, list of (character config, usd Character, SimCharacter or None,
     indices of the simulated frames in the Character's frames), notes).
     """
-    info = usd_io.stage_info(shot.input)
-    usd_io.check_output_path(shot.output, shot.input)
+    info = usd.stage_info(shot.input)
+    usd.check_output_path(shot.output, shot.input)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
     # every frame of the stage is read and written (once skinning is off for a mesh,
     # frames outside the layer's samples would hold its first or last sample); only
     # the shot's range is simulated, the rest keeps the primary motion
-    chars, notes = usd_io.read_characters(shot.input, prims=prims)
+    chars, notes = usd.read_characters(shot.input, prims=prims)
     if chars and shot.frames is not None:
         all_frames = chars[0].frames
         if shot.frames[0] < all_frames[0] or shot.frames[1] > all_frames[-1]:
@@ -220,11 +220,11 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
             world = np.array(primary, dtype=float)
             world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
-        overrides[ch.prim] = usd_io.world_to_local(world, ch.mesh_to_world)
+        overrides[ch.prim] = usd.world_to_local(world, ch.mesh_to_world)
         reports.append(rep)
     frames = chars[0][1].frames
     report_frames = frames[chars[0][3]]
-    usd_io.write_augmented_layer(
+    usd.write_augmented_layer(
         shot.output, shot.input, overrides, frames,
         time_codes_per_second=info.time_codes_per_second,
         custom_data={"secondary:input": str(shot.input),

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import os
 
-# one BLAS thread (see pipeline.cli.main): set before numpy is imported
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import pipeline  # noqa: F401  (first: sets the BLAS threads before numpy is imported)
 
 import itertools  # noqa: E402
 from pathlib import Path

@@ -11,8 +11,14 @@ import numpy as np
 import pytest
 
 from pipeline.errors import InputError
-from pipeline.refscene import read_reference_scene, reference_scene_path
+from pipeline.refscene import read_reference_scene
 from rigs import euler_to_matrix, lbs_deform
+from tests.conftest import require_asset
+
+
+def scene_json(name):
+    """A shipped reference scene's .json (skips the test where the assets are absent)."""
+    return require_asset("complementary-dynamics-cpp", name, f"{name}.json")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -379,10 +385,7 @@ EXPECTED = {
 
 @pytest.fixture(scope="module")
 def scenes():
-    path = reference_scene_path("sphere")
-    if not path.parent.parent.is_dir():
-        pytest.skip("../shared/assets not present (set SECONDARY_ASSETS to its folder)")
-    return {name: read_reference_scene(reference_scene_path(name)) for name in EXPECTED}
+    return {name: read_reference_scene(scene_json(name)) for name in EXPECTED}
 
 
 @pytest.mark.parametrize("name", list(EXPECTED))
@@ -426,7 +429,7 @@ def test_rotations_are_orthonormal(scenes, name):
 def test_handles_follow_their_animation(scenes):
     # a point handle's own position moves by its animated translation
     s = scenes["sphere"]
-    tokens = (reference_scene_path("sphere").parent / "sphere_anim.txt").read_text().split()
+    tokens = (scene_json("sphere").parent / "sphere_anim.txt").read_text().split()
     a = np.array(tokens[2:], dtype=float)
     rest = a[:12].reshape(2, 6)
     anim = a[12:].reshape(30, 2, 6)

@@ -1,0 +1,173 @@
+"""The simulation step every shot shares: a character ready to simulate, and its solve.
+
+Both kinds of input go through the same path: each character becomes a
+:class:`SimCharacter` (a tet mesh in metres, a rig Jacobian, per-frame rig
+displacements of the sim vertices, the embedding of the render vertices), then
+:func:`simulate` steps a :class:`secondary.Solver` over the frames. The shot runners
+(:mod:`pipeline.usdshot`, :mod:`pipeline.refshot`) build the characters and write the
+render points ``primary + embedding @ u_c``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from secondary import materials as mat
+from secondary.newton import NewtonSettings
+from secondary.solver import SimulationError, Solver, SolverSettings
+from secondary.springs import MassSpring
+from secondary.tetmesh import TetMesh
+
+from .config import CharacterConfig, MaterialConfig, ShotConfig
+from .errors import InputError, NumericalError
+from .report import CharacterReport
+
+__all__ = ["SimCharacter", "make_material", "solver_settings", "simulate", "STANDARD_GRAVITY"]
+
+log = logging.getLogger(__name__)
+
+#: standard gravity, m/s^2, for ``gravity: true`` (along -up)
+STANDARD_GRAVITY = 9.80665
+
+
+def make_material(cfg: MaterialConfig, arap_modulus: str = "2mu"):
+    """The :mod:`secondary.materials` object for a material config.
+
+    ``arap_modulus`` picks the ARAP stiffness ``k`` in ``psi = k/2 sum (sigma_i - 1)^2``:
+    ``"2mu"`` (matches linear elasticity's shear response; used for USD shots) or
+    ``"lambda"`` (the reference implementation's convention, used for its scenes).
+    """
+    if cfg.model == "mass_spring":
+        return MassSpring(stretch_stiffness=cfg.stretch_stiffness,
+                          bending_stiffness=cfg.bending_stiffness)
+    try:
+        mu, lam = mat.lame(cfg.youngs_modulus, cfg.poisson_ratio)
+    except ValueError as err:
+        raise InputError(str(err), key="material") from None
+    if cfg.model == "linear":
+        return mat.Linear(mu=mu, lam=lam)
+    if cfg.model == "arap":
+        return mat.ARAP(k=lam if arap_modulus == "lambda" else 2.0 * mu)
+    if cfg.model == "corotated":
+        return mat.FixedCorotated(mu=mu, lam=lam)
+    if cfg.model == "neohookean":
+        return mat.StableNeoHookean.from_lame(mu, lam)
+    raise InputError(f"unknown material model {cfg.model!r}", key="material.model")
+
+
+@dataclass
+class SimCharacter:
+    """One character, ready to simulate.
+
+    Attributes
+    ----------
+    prim : str
+        Its name in the report (the mesh prim path).
+    mesh : TetMesh
+        Sim mesh at rest, metres.
+    material : Material
+    J : (3n, p) sparse
+        Rig Jacobian on the sim vertices.
+    rig_displacement : callable
+        ``rig_displacement(i) -> (3n,)`` for frame index ``i`` of ``frames``.
+    frames : (F,) float
+        Time codes simulated.
+    embedding : (r, n) sparse
+        Render vertices from sim vertices.
+    render_size : float
+        Bounding-box diagonal of the render surface at rest (metres).
+    settings : SolverSettings
+    info : dict
+        Extra facts for the report (sim mesh size, material).
+    warnings : list of str
+        Said in the report before the frames' warnings (defaults that were changed).
+    subspace : SubspaceConfig or None
+        The modal reduction asked for (not built yet: the solve is full space).
+    """
+
+    prim: str
+    mesh: TetMesh
+    material: object
+    J: object
+    rig_displacement: Callable[[int], np.ndarray]
+    frames: np.ndarray
+    embedding: sp.csr_matrix
+    render_size: float
+    settings: SolverSettings
+    info: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    subspace: object = None
+
+
+def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
+                    material: MaterialConfig, leaking: bool, rest_shape: str,
+                    up=(0.0, 1.0, 0.0)) -> SolverSettings:
+    """SolverSettings from a character's config and its resolved material."""
+    gravity = char.gravity
+    if gravity == "down":
+        gravity = tuple(-STANDARD_GRAVITY * np.asarray(up, dtype=float))
+    model = material.model
+    density = material.density
+    return SolverSettings(
+        time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
+        newton=NewtonSettings(tolerance=shot.solver.tolerance,
+                              max_iterations=shot.solver.max_iterations,
+                              reuse_factorization=shot.solver.reuse_factorization,
+                              inversion_aware=model == "neohookean"),
+        linear_solver=shot.solver.linear_solver, density=density,
+        momentum_leaking=leaking, rest_shape=rest_shape, gravity=gravity,
+        mass_damping=char.damping[0], stiffness_damping=char.damping[1])
+
+
+def simulate(ch: SimCharacter, progress: Callable | None = None):
+    """Step a solver over every frame of ``ch``.
+
+    Returns
+    -------
+    u_c : (F, n, 3) float
+        Secondary displacement of the sim vertices per frame (metres).
+    report : CharacterReport
+    solver : Solver
+
+    Raises
+    ------
+    NumericalError
+        When a frame cannot be simulated even with the most substeps.
+    """
+    try:
+        solver = Solver(ch.mesh, ch.material, ch.J, ch.settings)
+    except ValueError as err:
+        raise InputError(str(err), key=ch.prim) from None
+    rep = CharacterReport(ch.prim, linear_solver=solver.backend,
+                          constraint_rows=int(solver.constraint.Q.shape[1]),
+                          constraint_rows_dropped=int(solver.constraint.dropped), **ch.info)
+    rep.warnings.extend(ch.warnings)
+    if ch.subspace is not None:
+        rep.warnings.append("a subspace was asked for, but modal reduction is not built yet: "
+                            "simulated in the full space (the same answer, more slowly)")
+    if solver.constraint.dropped:
+        rep.warnings.append(
+            f"{solver.constraint.dropped} of {solver.constraint.dropped + solver.constraint.n_rows}"
+            " constraint rows depend on the others (handles that move too few sim vertices)"
+            " and were dropped")
+    n = ch.mesh.n_vertices
+    out = np.empty((len(ch.frames), n, 3))
+    solver.reset(ch.rig_displacement(0))
+    for i, t in enumerate(ch.frames):
+        try:
+            res = solver.step(ch.rig_displacement(i))
+        except SimulationError as err:
+            raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
+        u = res.u_c.reshape(n, 3)
+        render_u = ch.embedding @ u
+        disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size if len(render_u) else 0.0
+        rep.add(t, res, disp)
+        out[i] = u
+        if progress is not None:
+            progress(i + 1, len(ch.frames))
+    return out, rep, solver
