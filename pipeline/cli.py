@@ -13,7 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+from .config import TET_MODELS
 from .errors import CheckFailed, SecondaryError
+from .refscene import REFERENCE_SCENES
 
 __all__ = ["main"]
 
@@ -160,10 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="speed against error on the reference scenes: a table, "
                                      "a JSON file and a plot")
-    b.add_argument("--scene", action="append", choices=["sphere", "elephant", "fish"],
+    b.add_argument("--scene", action="append", choices=list(REFERENCE_SCENES),
                    help="scene (repeatable; default: elephant and fish)")
     b.add_argument("--model", action="append",
-                   choices=["linear", "arap", "corotated", "neohookean"],
+                   choices=list(TET_MODELS),
                    help="material model (repeatable; default: arap and neohookean)")
     b.add_argument("--frames", type=int, default=30, help="frames per scene (default 30)")
     b.add_argument("--reference-tolerance", type=float, default=1e-9,

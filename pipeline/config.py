@@ -25,16 +25,29 @@ from pathlib import Path
 
 import yaml
 
+from secondary.linsolve import SOLVER_NAMES
+
 from .errors import InputError
 
 __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
-           "MODELS", "DEFAULT_MATERIAL"]
+           "MODELS", "TET_MODELS", "LINEAR_SOLVERS", "DEFAULT_MATERIAL"]
 
-MODELS = ("linear", "arap", "corotated", "neohookean", "mass_spring")
+#: material models of a tet mesh, and all models (mass_spring simulates the surface)
+TET_MODELS = ("linear", "arap", "corotated", "neohookean")
+MODELS = TET_MODELS + ("mass_spring",)
+#: sparse linear solver backends a config may name (``auto`` picks CHOLMOD if installed)
+LINEAR_SOLVERS = SOLVER_NAMES
 
 #: areal density (kg/m^2) of a mass-spring surface when none is given: a light fabric
 DEFAULT_AREAL_DENSITY = 0.3
+#: stretch stiffness of a mass_spring surface (N/m) when the config gives none
+DEFAULT_STRETCH_STIFFNESS = 100.0
+
+
+def _given(value, default):
+    """``value`` unless it is absent (None): an explicit 0 is a value."""
+    return default if value is None else value
 
 
 def _nearest(key: str, valid) -> str:
@@ -182,9 +195,10 @@ class MaterialConfig:
                                 is not None else getattr(base, f.name) for f in fields(self)})
         if out.model == "mass_spring":
             out = replace(out, youngs_modulus=None, poisson_ratio=None,
-                          density=self.density or DEFAULT_AREAL_DENSITY,
-                          stretch_stiffness=out.stretch_stiffness or 100.0,
-                          bending_stiffness=out.bending_stiffness or 0.0)
+                          density=_given(self.density, DEFAULT_AREAL_DENSITY),
+                          stretch_stiffness=_given(out.stretch_stiffness,
+                                                   DEFAULT_STRETCH_STIFFNESS),
+                          bending_stiffness=_given(out.bending_stiffness, 0.0))
         return out
 
 
@@ -350,8 +364,7 @@ class SolverConfig:
         r.check_keys(cls.KEYS)
         return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", 50, minimum=1),
-                   linear_solver=r.string("linear_solver", "auto",
-                                          ("auto", "cholmod", "superlu")),
+                   linear_solver=r.string("linear_solver", "auto", LINEAR_SOLVERS),
                    reuse_factorization=r.boolean("reuse_factorization", True))
 
 

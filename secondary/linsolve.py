@@ -96,6 +96,8 @@ class SuperLUSolver:
 
 
 _BACKENDS = {"cholmod": CholmodSolver, "superlu": SuperLUSolver}
+#: the names ``make_spd_solver`` takes (``auto`` picks the best available)
+SOLVER_NAMES = ("auto",) + tuple(_BACKENDS)
 
 
 def available_backends() -> list[str]:
