@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .tolerances import ELEMENT_BLOCK
+
 __all__ = ["SparseAssembler", "tet_element_hessians", "tet_element_forces", "tet_gradient_blocks"]
 
 
@@ -132,9 +134,6 @@ def tet_gradient_blocks(G: np.ndarray, vol: np.ndarray | None = None) -> np.ndar
     return np.ascontiguousarray(D)
 
 
-#: elements per block in batched small-matrix products (keeps the temporaries in cache:
-#: 2.5x faster than one pass over 20k elements here)
-CHUNK = 2048
 
 
 def tet_element_hessians(H: np.ndarray, G: np.ndarray, vol: np.ndarray,
@@ -161,8 +160,8 @@ def tet_element_hessians(H: np.ndarray, G: np.ndarray, vol: np.ndarray,
         D = tet_gradient_blocks(G, vol)
     t = len(H)
     K = np.empty((t, 12, 12))
-    for s in range(0, t, CHUNK):
-        e = slice(s, s + CHUNK)
+    for s in range(0, t, ELEMENT_BLOCK):
+        e = slice(s, s + ELEMENT_BLOCK)
         De = D[e]
         np.matmul(np.transpose(De, (0, 2, 1)), np.matmul(H[e], De), out=K[e])
     return K

@@ -16,11 +16,10 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from .tolerances import RANK_TOLERANCE
+
 __all__ = ["OrthonormalConstraint", "KKTSolver", "relative_residual"]
 
-#: pivots of the row-normalised QR below this fraction of the largest are exact
-#: dependencies (a handle that moves too few vertices to use all 12 of its parameters)
-RANK_TOLERANCE = 1e-13
 
 
 def relative_residual(C, u: np.ndarray, C_norm: float) -> float:

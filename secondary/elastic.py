@@ -12,6 +12,7 @@ import scipy.sparse as sp
 from .assembly import (SparseAssembler, tet_element_forces, tet_element_hessians,
                        tet_gradient_blocks)
 from .tetmesh import TetMesh
+from .tolerances import CUBIC_LEADING_TOL, FLATTENED_VOLUME_FRACTION, REAL_ROOT_TOL
 
 __all__ = ["ElasticEnergy"]
 
@@ -50,7 +51,7 @@ class ElasticEnergy:
         and never on the rig's own deformation. Energies stay per unit *rest* volume.
         Elements that the reference inverts keep it (strain is measured from the
         inverted shape, still zero at the rig); elements it flattens (|det| below
-        ``1e-3`` of the rest volume) have no reference shape and carry no elastic
+        ``FLATTENED_VOLUME_FRACTION`` of the rest volume) have no reference shape and carry no elastic
         energy for that step (they keep their mass). ``None``: the rest shape.
 
         Returns the number of flattened elements.
@@ -61,7 +62,7 @@ class ElasticEnergy:
         if x_ref is not None:
             P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[self.mesh.T]
             Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
-            ok = np.abs(np.linalg.det(Dr)) > 1e-3 * 6.0 * self.mesh.volumes
+            ok = np.abs(np.linalg.det(Dr)) > FLATTENED_VOLUME_FRACTION * 6.0 * self.mesh.volumes
             G = G.copy()
             if np.any(ok):
                 Dinv = np.linalg.inv(Dr[ok])
@@ -144,8 +145,8 @@ def _smallest_positive_cubic_root(a, b, c, d) -> np.ndarray:
     scale = np.max(np.abs(coeffs), axis=1, keepdims=True)
     coeffs = coeffs / scale
     for k, (ca, cb, cc, cd) in zip(idx, coeffs):
-        r = np.roots([ca, cb, cc, cd]) if abs(ca) > 1e-14 else np.roots([cb, cc, cd])
-        r = r[np.abs(r.imag) < 1e-12].real
+        r = np.roots([ca, cb, cc, cd]) if abs(ca) > CUBIC_LEADING_TOL else np.roots([cb, cc, cd])
+        r = r[np.abs(r.imag) < REAL_ROOT_TOL].real
         r = r[(r > 0) & (r <= 1)]
         if len(r):
             out[k] = r.min()

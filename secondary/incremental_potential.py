@@ -19,11 +19,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .tolerances import MASS_FLOOR_MARGIN
+
 __all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
 
-#: the "mass" projection keeps each element's stiffness plus mass at least this fraction
-#: of its mass (positive definite with room for round-off)
-MASS_FLOOR_MARGIN = 0.05
 
 
 class IncrementalPotential:

@@ -22,17 +22,10 @@ import numpy as np
 from .factor_reuse import FactorizationReuse
 from .line_search import accepts_full_step, backtracking
 from .linsolve import NotPositiveDefinite
+from .tolerances import ENERGY_ROUND_OFF, MIN_SAFE_STEP, STALE_RATE_CAP
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
 
-#: a Newton decrease below this fraction of the energy is lost in round-off
-ROUND_OFF = 1e-13
-
-#: the largest contraction rate of a stale Hessian that the convergence test corrects for
-STALE_RATE_CAP = 0.9
-
-#: an inversion-free first step shorter than this is not taken (it would stall Newton)
-MIN_SAFE_STEP = 1e-2
 
 #: the Hessians tried in turn, for each ``NewtonSettings.projection``
 HESSIANS = {"auto": ("none", "mass", "psd"), "always": ("psd",)}
@@ -208,7 +201,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             if reuse.stale:  # a stale Hessian that cannot descend: refactorise and go on
                 reuse.refresh()
                 continue
-            if -slope <= ROUND_OFF * max(abs(problem.energy(x)), np.finfo(float).tiny):
+            if -slope <= ENERGY_ROUND_OFF * max(abs(problem.energy(x)), np.finfo(float).tiny):
                 # the predicted decrease is below what the energy can resolve: as
                 # converged as double precision allows
                 result.converged = True

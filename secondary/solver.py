@@ -32,12 +32,11 @@ from .linsolve import make_spd_solver
 from .mass import consistent_mass, lumped_mass
 from .newton import NewtonSettings, newton
 from .springs import MassSpring, SurfaceMesh, surface_element_mass, surface_lumped_mass
+from .tolerances import ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
 
 
-#: secondary displacements below this fraction of the body's size are round-off of zero
-ROUND_OFF = 1e-13
 
 
 class SimulationError(RuntimeError):
@@ -322,7 +321,7 @@ class Solver:
         inverted = len(self.elastic.inverted(self.mesh.X.ravel() + self.u))
         disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size)
         # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
-        residual = self.constraint.residual(u_c) if disp > ROUND_OFF else 0.0
+        residual = self.constraint.residual(u_c) if disp > ZERO_DISPLACEMENT else 0.0
         return StepResult(
             u_c=u_c, iterations=total_iterations, converged=failure is None,
             substeps=substeps, constraint_residual=residual,

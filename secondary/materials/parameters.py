@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_parameter", "per_element", "check_F", "chunked", "CHUNK"]
+from ..tolerances import ELEMENT_BLOCK
+
+__all__ = ["as_parameter", "per_element", "check_F", "chunked"]
 
 
 def as_parameter(value, name: str, nonnegative: bool):
@@ -41,15 +43,12 @@ def check_F(F) -> np.ndarray:
     return F
 
 
-# Elements per block in _chunked: small enough that the (block, 9, 9) temporaries stay in
-# cache and are recycled by the allocator instead of page-faulting fresh memory each call.
-CHUNK = 2048
 
 
 def chunked(func, out, *arrays):
     """Evaluate ``func`` on consecutive blocks of elements, writing into ``out``.
 
-    A loop over blocks of ``CHUNK`` elements, not over elements: ``func`` is vectorised.
+    A loop over blocks of ``ELEMENT_BLOCK`` elements, not over elements: ``func`` is vectorised.
 
     Parameters
     ----------
@@ -61,7 +60,7 @@ def chunked(func, out, *arrays):
         Per-element inputs, sliced along their first axis.
     """
     t = out.shape[0]
-    for s in range(0, t, CHUNK):
-        e = min(s + CHUNK, t)
+    for s in range(0, t, ELEMENT_BLOCK):
+        e = min(s + ELEMENT_BLOCK, t)
         out[s:e] = func(*(a[s:e] for a in arrays))
     return out
