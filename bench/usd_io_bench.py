@@ -3,7 +3,7 @@
     python bench/usd_io_bench.py [--frames 200] [--points 20000]
 
 Writes a generated point cache to a temporary folder, then times
-``usd_io.read_characters`` on it and ``usd_io.write_augmented_layer`` of an override of
+``usd.read_characters`` on it and ``usd.write_augmented_layer`` of an override of
 every frame (best of five runs each).
 """
 
@@ -19,9 +19,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
-from pxr import Sdf, Usd, UsdGeom, Vt  # noqa: E402
 
-from pipeline import usd_io  # noqa: E402
+from pipeline import usd  # noqa: E402
 
 
 def make_cache(path: Path, frames: int, points: int) -> str:
@@ -29,19 +28,10 @@ def make_cache(path: Path, frames: int, points: int) -> str:
     sub = int(np.ceil(np.log(max(points - 2, 10) / 10) / np.log(4)))
     mesh = trimesh.creation.icosphere(subdivisions=sub)
     X = mesh.vertices[:points] if len(mesh.vertices) > points else mesh.vertices
-    stage = Usd.Stage.CreateNew(str(path))
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(frames)
-    m = UsdGeom.Mesh.Define(stage, "/Cache/Body")
     faces = mesh.faces[np.all(mesh.faces < len(X), axis=1)]
-    m.GetFaceVertexCountsAttr().Set(Vt.IntArray([3] * len(faces)))
-    m.GetFaceVertexIndicesAttr().Set(Vt.IntArray(faces.ravel().tolist()))
-    attr = m.GetPointsAttr()
-    with Sdf.ChangeBlock():
-        for f in range(1, frames + 1):
-            P = X * (1.0 + 0.05 * np.sin(0.3 * f + X[:, :1]))
-            attr.Set(Vt.Vec3fArray.FromNumpy(P.astype(np.float32)), f)
-    stage.Save()
+    f = np.arange(1, frames + 1)
+    P = X[None] * (1.0 + 0.05 * np.sin(0.3 * f[:, None, None] + X[None, :, :1]))
+    usd.write_mesh_cache(path, "/Cache/Body", P, faces, f)
     return "/Cache/Body"
 
 
@@ -62,11 +52,11 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         src = Path(d) / "cache.usdc"
         prim = make_cache(src, args.frames, args.points)
-        t_read, (chars, _) = best(lambda: usd_io.read_characters(src, prims=[prim]))
+        t_read, (chars, _) = best(lambda: usd.read_characters(src, prims=[prim]))
         ch = chars[0]
-        local = usd_io.world_to_local(ch.primary_points, ch.mesh_to_world)
+        local = usd.world_to_local(ch.primary_points, ch.mesh_to_world)
         out = Path(d) / "out.usdc"
-        t_write, _ = best(lambda: usd_io.write_augmented_layer(out, src, {prim: local}, ch.frames))
+        t_write, _ = best(lambda: usd.write_augmented_layer(out, src, {prim: local}, ch.frames))
         print(f"{ch.n_frames} frames x {ch.n_points} points: read {1000 * t_read:.0f} ms, "
               f"write {1000 * t_write:.0f} ms, together {1000 * (t_read + t_write):.0f} ms "
               "(best of 5)")

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import usd_io
+from . import usd
 from .errors import InputError
 
 __all__ = ["CacheComparison", "compare_caches"]
@@ -45,8 +45,8 @@ class CacheComparison:
 
 def compare_caches(a, b, prims=None, frames=None) -> CacheComparison:
     """Compare the meshes two caches have in common (or ``prims``) over common frames."""
-    fa, pa = usd_io.rendered_points(a, frames)
-    fb, pb = usd_io.rendered_points(b, frames if frames is not None else fa)
+    fa, pa = usd.rendered_points(a, frames)
+    fb, pb = usd.rendered_points(b, frames if frames is not None else fa)
     common = [p for p in pa if p in pb] if prims is None else list(prims)
     for p in common:
         for name, pts in ((a, pa), (b, pb)):

@@ -1,7 +1,7 @@
 """The demo shot's character: a jelly bean with two soft ears, hopping and turning.
 
 Everything here is plain numpy data, built by the project's own code (no pxr, no files):
-``pipeline.usd_io`` writes it out as a UsdSkel character. The creature is a bean-shaped
+``pipeline.usd`` writes it out as a UsdSkel character. The creature is a bean-shaped
 body with two long drooping ears, about 0.43 m tall, on a three-joint skeleton ``root``
 (on the ground), ``root/body`` (hips) and ``root/body/head``. There are no ear joints:
 the ears are flesh skinned to the head, so under Complementary Dynamics they lag,

@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from . import usd_io
 from .config import load_shot
 from .demo import build_demo_character
 from .run import run_shot
+from .usd import JointAnimation, SkelAsset, write_skel_asset
 
 __all__ = ["DEMO_SHOT", "build_demo_cache", "run_demo"]
 
@@ -24,14 +24,16 @@ DEMO_SHOT = Path(__file__).resolve().parents[1] / "shots" / "demo.yaml"
 def build_demo_cache(path) -> str:
     """Write the demo character's animated UsdSkel cache to ``path``; returns the mesh prim."""
     c = build_demo_character()
-    return usd_io.write_skel_asset(
-        path, joints=c.joint_names, bind_transforms=c.bind_transforms, points=c.points,
-        face_vertex_counts=c.face_vertex_counts, face_vertex_indices=c.face_vertex_indices,
-        joint_indices=c.joint_indices, joint_weights=c.joint_weights,
-        local_transforms=c.local_transforms, rest_transforms=c.rest_transforms,
-        frames=list(range(c.frames[0], c.frames[1] + 1)), time_codes_per_second=c.fps,
-        meters_per_unit=c.meters_per_unit, up_axis=c.up_axis, root_path="/Demo",
-        mesh_name=c.name)
+    animation = JointAnimation(local_transforms=c.local_transforms,
+                               frames=list(range(c.frames[0], c.frames[1] + 1)))
+    asset = SkelAsset(
+        points=c.points, face_vertex_counts=c.face_vertex_counts,
+        face_vertex_indices=c.face_vertex_indices, joints=c.joint_names,
+        bind_transforms=c.bind_transforms, rest_transforms=c.rest_transforms,
+        joint_indices=c.joint_indices, joint_weights=c.joint_weights, animation=animation,
+        time_codes_per_second=c.fps, meters_per_unit=c.meters_per_unit, up_axis=c.up_axis,
+        root_path="/Demo", mesh_name=c.name)
+    return write_skel_asset(path, asset)
 
 
 def run_demo(out_dir: Path, progress_factory=None, shot_path: Path = DEMO_SHOT) -> dict:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom
 
-from pipeline import usd_io
+from pipeline import usd
 from pipeline.cli import main
 from pipeline.report import report_path
 from tests.conftest import require_asset, sha256, write_shot
@@ -204,9 +204,9 @@ def test_run_honours_frames_and_out(tmp_path, capsys):
     samples = UsdGeom.Mesh(stage.GetPrimAtPath(prim)).GetPointsAttr().GetTimeSamples()
     assert {5.0, 6.0, 7.0, 8.0, 9.0} <= set(samples)
     # only frames 5..9 carry secondary motion: the others are the primary motion
-    (ch,), _ = usd_io.read_characters(src, prims=[prim])
-    local = usd_io.read_points(out, prim, ch.frames)
-    primary = usd_io.world_to_local(ch.primary_points, ch.mesh_to_world)
+    (ch,), _ = usd.read_characters(src, prims=[prim])
+    local = usd.read_points(out, prim, ch.frames)
+    primary = usd.world_to_local(ch.primary_points, ch.mesh_to_world)
     dev = np.abs(local - primary).max(axis=(1, 2)) / ch.extent_diagonal
     inside = (ch.frames >= 5) & (ch.frames <= 9)
     assert (dev[~inside] < 1e-6).all()

@@ -30,7 +30,7 @@ import trimesh
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 from scipy.spatial.transform import Rotation
 
-from pipeline import usd_io
+from pipeline import usd
 from pipeline.cli import main as cli_main
 from pipeline.config import load_shot
 from pipeline.run import run_shot
@@ -224,7 +224,7 @@ def test_usd_shot_end_to_end(tmp_path, rel):
     # skinning is off for the overridden meshes, and they have a sample at every frame
     targets = skinned_targets(stage)
     before = skinned_targets(in_stage)
-    chars = {c.prim: c for c in usd_io.read_characters(src)[0]}
+    chars = {c.prim: c for c in usd.read_characters(src)[0]}
     for prim in prims:
         assert prim in before
         assert prim not in targets, f"{prim} is still skinned by UsdSkel in the output"
@@ -233,7 +233,7 @@ def test_usd_shot_end_to_end(tmp_path, rel):
         # the written points are the primary motion plus the secondary motion the
         # report states, and nothing else
         ch = chars[prim]
-        local = usd_io.read_points(out, prim, ch.frames)
+        local = usd.read_points(out, prim, ch.frames)
         assert np.isfinite(local).all()
         world = to_world(local, ch.mesh_to_world)
         d = np.linalg.norm(world - ch.primary_points, axis=2).max(axis=1) / ch.extent_diagonal
@@ -648,8 +648,8 @@ def test_point_cache_with_handles_runs_and_composes(tmp_path):
     assert [(out.parent / s).resolve() for s in layer.subLayerPaths] == [cache.resolve()]
     assert points_samples(stage, "/World/Blob") == [float(f) for f in range(1, 13)]
     # the points are the cache's plus the reported secondary motion
-    got = usd_io.read_points(out, "/World/Blob", range(1, 13))
-    want = usd_io.read_points(cache, "/World/Blob", range(1, 13))
+    got = usd.read_points(out, "/World/Blob", range(1, 13))
+    want = usd.read_points(cache, "/World/Blob", range(1, 13))
     size = np.linalg.norm(rest.max(0) - rest.min(0))
     d = np.linalg.norm(got - want, axis=2).max(axis=1) / size
     np.testing.assert_allclose(d, c["secondary_displacement"], rtol=1e-3, atol=1e-6)
@@ -739,8 +739,8 @@ def test_point_cache_under_a_transform(tmp_path):
     cache, out, _, c = _point_cache_shot(tmp_path, _squash, handles=_tilted_handles(),
                                          stage_args={"parent_xform": _tilted_parent})
     assert max(c["secondary_displacement"]) > 1e-3
-    (ch,), _ = usd_io.read_characters(cache, prims=["/World/Blob"])
-    world = to_world(usd_io.read_points(out, "/World/Blob", ch.frames), ch.mesh_to_world)
+    (ch,), _ = usd.read_characters(cache, prims=["/World/Blob"])
+    world = to_world(usd.read_points(out, "/World/Blob", ch.frames), ch.mesh_to_world)
     d = np.linalg.norm(world - ch.primary_points, axis=2).max(axis=1) / ch.extent_diagonal
     np.testing.assert_allclose(d, c["secondary_displacement"], rtol=1e-3, atol=1e-6)
 

@@ -1,0 +1,54 @@
+"""USD reading and writing: the one package of the project that imports pxr.
+
+Everything that leaves it is numpy arrays, plain Python values and its dataclasses;
+pxr's CamelCase stays in here.  The conventions (row-vector matrices, stage units,
+time codes) are in :mod:`pipeline.usd.stage`.
+
+========================  =============================================================
+module                    what it does
+========================  =============================================================
+``stage``                 open a stage with clear errors, `StageInfo`, frames, transforms
+``topology``              a mesh's validated faces and their triangulation
+``points``                composed points of a prim per frame (`read_points`)
+``character``             `Character`: what reading a mesh gives
+``skel``                  UsdSkel: which meshes a skeleton deforms, weights, skinning
+``characters``            `read_characters`: choosing meshes and frames, point caches
+``rendered``              `rendered_points`: what every mesh renders, per frame
+``tetprim``               `read_tet_mesh_prim`: a UsdGeom.TetMesh's vertices and tets
+``output``                output paths, customLayerData, atomic export
+``layer``                 `write_augmented_layer` and how it switches skinning off
+``meshcache``             `write_mesh_cache`: a standalone time-sampled mesh
+``author``                `SkelAsset` and `write_skel_asset`, for the demo and tests
+========================  =============================================================
+"""
+
+from .author import JointAnimation, SkelAsset, write_skel_asset
+from .character import Character
+from .characters import read_characters
+from .layer import STALE_ATTRIBUTES, write_augmented_layer
+from .meshcache import write_mesh_cache
+from .output import check_output_path
+from .points import read_points
+from .rendered import rendered_points
+from .skel import WEIGHT_SUM_TOL
+from .stage import StageInfo, stage_info, world_to_local
+from .tetprim import read_tet_mesh_prim
+
+__all__ = [
+    "STALE_ATTRIBUTES",
+    "WEIGHT_SUM_TOL",
+    "Character",
+    "JointAnimation",
+    "SkelAsset",
+    "StageInfo",
+    "check_output_path",
+    "read_characters",
+    "read_points",
+    "read_tet_mesh_prim",
+    "rendered_points",
+    "stage_info",
+    "world_to_local",
+    "write_augmented_layer",
+    "write_mesh_cache",
+    "write_skel_asset",
+]

@@ -1,0 +1,244 @@
+"""The augmented layer: new points of some meshes as an ``over`` layer on the input.
+
+How an augmented layer switches skinning off
+--------------------------------------------
+UsdSkel (``UsdSkel.Cache`` / ``BakeSkinning``, and Hydra's skel scene index) looks
+for the ``skel:skeleton`` relationship on the prim first and inherits it from
+the ancestors only where it is not authored.  An authored relationship with an
+explicitly empty target list (``rel skel:skeleton = None``) therefore binds the
+mesh to no skeleton: no skeleton binding lists it as a skinning target, and the
+points authored on the mesh are what renders.  Deleting ``SkelBindingAPI`` from
+the mesh instead is *worse*: UsdSkel then ignores the mesh's own binding
+properties, so the empty relationship is not read and the mesh inherits the
+SkelRoot's skeleton again.  The layer keeps the API schema applied and authors
+the empty relationship.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, Vt
+
+from pipeline.errors import InputError
+
+from .output import file_format, layer_data_value, write_layer_atomically
+from .skel import under_skel_root
+from .stage import check_finite, check_frames, open_stage
+
+__all__ = ["STALE_ATTRIBUTES", "write_augmented_layer"]
+
+#: Attributes on an overridden mesh that describe the primary motion and would be
+#: stale next to the new points; `write_augmented_layer` blocks them where authored.
+STALE_ATTRIBUTES = ("normals", "primvars:normals", "velocities", "accelerations")
+
+
+def _relative_asset_path(target: Path, anchor_dir: Path) -> str:
+    """`target` relative to `anchor_dir` ("./x.usd", "../in/x.usd"), or absolute when the
+    two share nothing but the filesystem root (a path up through "/" breaks on any move)."""
+    try:
+        common = Path(os.path.commonpath([target, anchor_dir]))
+        rel = os.path.relpath(target, anchor_dir)
+    except ValueError:  # different drives on Windows
+        return target.as_posix()
+    if common == Path(common.anchor):
+        return target.as_posix()
+    rel = Path(rel).as_posix()
+    return rel if rel.startswith("../") else "./" + rel
+
+
+def write_augmented_layer(
+    out_path,
+    input_path,
+    overrides: Mapping[str, np.ndarray],
+    frames,
+    time_codes_per_second: float | None = None,
+    custom_data: Mapping | None = None,
+    flatten: bool = False,
+    block_stale: bool = True,
+) -> Path:
+    """Write the augmented points of some meshes as a USD layer over the input.
+
+    The layer sublayers the input (a relative path where possible) and holds only
+    ``over`` specs: per frame ``points`` and ``extent`` of each overridden mesh.
+    For a mesh under a SkelRoot it also authors an empty ``skel:skeleton``
+    relationship, which binds it to no skeleton, so that UsdSkel and Hydra stop
+    skinning it and the baked points render (see the module docstring).  Where
+    authored, ``normals``, ``primvars:normals``, ``velocities`` and
+    ``accelerations`` of the mesh are blocked (`STALE_ATTRIBUTES`): they describe
+    the primary motion, and renderers recompute normals from the points.
+
+    The stage metadata (startTimeCode, endTimeCode, timeCodesPerSecond,
+    framesPerSecond, metersPerUnit, upAxis, defaultPrim) is copied from the input;
+    an input without a time range gets the range of `frames`.
+
+    Note: since skinning is off for the overridden meshes, outside `frames` their
+    points hold the first / last sample: write every frame that renders.
+
+    Parameters
+    ----------
+    out_path : str or os.PathLike
+        ``.usdc`` / ``.usd`` (binary crate) or ``.usda`` (text).  Written to a
+        temporary file in the same folder, then renamed over `out_path`: on any
+        error `out_path` is left as it was and the temporary file is removed.
+    input_path : str or os.PathLike
+        The input stage; never modified.
+    overrides : mapping of str to (F, n, 3) float
+        Mesh prim path -> points per frame in the mesh's LOCAL space (use
+        `world_to_local` with `Character.mesh_to_world`).  Stored as float32 unless
+        the input's points are double.
+    frames : (F,) float
+        Time codes of the samples, distinct.
+    time_codes_per_second : float, optional
+        Must equal the input's when given (a different value would make USD rescale
+        the input's time samples under the layer).
+    custom_data : mapping, optional
+        Stored as the layer's customLayerData (tool version, config hash, input...).
+    flatten : bool
+        Write a standalone flattened stage instead of a layer over the input.
+    block_stale : bool
+        Block the `STALE_ATTRIBUTES` of the overridden meshes (default True).
+
+    Returns
+    -------
+    Path
+        `out_path`.
+
+    Raises
+    ------
+    InputError
+        Unreadable input, a prim that is missing or not a Mesh, arrays of the wrong
+        shape or with NaN/inf, repeated frames, an output path equal to the input,
+        an unsupported extension, a conflicting time_codes_per_second.
+    """
+    out = Path(out_path)
+    inp = Path(input_path)
+    fmt = file_format(out)
+    stage = open_stage(inp)
+    if out.exists() and os.path.samefile(out, inp) or out.resolve() == inp.resolve():
+        raise InputError(
+            "the output would overwrite the input; choose another output path", path=out
+        )
+    fr = check_frames(frames, inp)
+    if np.unique(fr).size != fr.size:
+        raise InputError("frames must be distinct time codes", path=out)
+    in_tcps = float(stage.GetTimeCodesPerSecond())
+    if time_codes_per_second is not None and not math.isclose(
+        float(time_codes_per_second), in_tcps, rel_tol=1e-9
+    ):
+        raise InputError(
+            f"time_codes_per_second {time_codes_per_second} differs from the input's {in_tcps}: "
+            "USD would rescale the input's animation under the new layer",
+            path=inp,
+        )
+    if not overrides:
+        raise InputError("nothing to write: no overrides given", path=out)
+
+    # Validate everything before writing anything.
+    plan = []
+    for prim_path, pts in overrides.items():
+        sp = str(prim_path)
+        prim = stage.GetPrimAtPath(sp) if Sdf.Path.IsValidPathString(sp) else None
+        if not prim or not prim.IsValid():
+            raise InputError("no such prim in the input stage", path=inp, key=sp)
+        if not prim.IsA(UsdGeom.Mesh):
+            raise InputError(
+                f"is a {prim.GetTypeName() or 'untyped prim'}, not a Mesh", path=inp, key=sp
+            )
+        points_attr = UsdGeom.Mesh(prim).GetPointsAttr()
+        type_name = points_attr.GetTypeName()
+        double = type_name == Sdf.ValueTypeNames.Point3dArray
+        if type_name not in (
+            Sdf.ValueTypeNames.Point3fArray,
+            Sdf.ValueTypeNames.Point3dArray,
+            Sdf.ValueTypeNames.Float3Array,
+            Sdf.ValueTypeNames.Vector3fArray,
+        ):
+            type_name = Sdf.ValueTypeNames.Point3fArray
+        rest = points_attr.Get(float(fr[0]))
+        n = 0 if rest is None else len(rest)
+        arr = np.asarray(pts)
+        if arr.shape != (fr.size, n, 3):
+            raise InputError(
+                f"override points have shape {arr.shape}, expected (frames, points, 3) = "
+                f"({fr.size}, {n}, 3)",
+                path=out,
+                key=sp,
+            )
+        if arr.dtype not in (np.float32, np.float64):
+            arr = arr.astype(np.float64)
+        arr = np.ascontiguousarray(arr)  # no copy for C-ordered float input
+        # NaN and inf propagate through min / max: one fast pass over the flat array.
+        flat = arr.reshape(fr.size, -1)
+        lo, hi = (flat.min(axis=1), flat.max(axis=1)) if flat.shape[1] else (0.0, 0.0)
+        limit = np.finfo(np.float64 if double else np.float32).max
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            check_finite(arr, fr, "override points", out, sp)  # raises, naming the frame
+        if np.any(np.abs(lo) > limit) or np.any(np.abs(hi) > limit):
+            raise InputError(
+                "override points are too large for the points' precision", path=out, key=sp
+            )
+        stale = []
+        if block_stale:
+            for name in STALE_ATTRIBUTES:
+                a = prim.GetAttribute(name)
+                if a and a.HasAuthoredValue():
+                    stale.append((name, a.GetTypeName()))
+        plan.append((sp, arr, type_name, double, under_skel_root(prim), stale))
+
+    layer = Sdf.Layer.CreateAnonymous("secondary" + out.suffix.lower())
+    root = stage.GetRootLayer()
+    layer.timeCodesPerSecond = in_tcps
+    layer.framesPerSecond = float(stage.GetFramesPerSecond())
+    if stage.HasAuthoredTimeCodeRange():
+        layer.startTimeCode = float(stage.GetStartTimeCode())
+        layer.endTimeCode = float(stage.GetEndTimeCode())
+    else:
+        layer.startTimeCode = float(fr.min())
+        layer.endTimeCode = float(fr.max())
+    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, mpu)
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, str(UsdGeom.GetStageUpAxis(stage)))
+    if root.HasDefaultPrim():
+        layer.defaultPrim = root.defaultPrim
+    if custom_data:
+        layer.customLayerData = {str(k): layer_data_value(v) for k, v in custom_data.items()}
+    layer.subLayerPaths.append(str(inp.resolve()))
+
+    vec = Vt.Vec3fArray.FromNumpy
+    vecd = Vt.Vec3dArray.FromNumpy
+    with Sdf.ChangeBlock():
+        for sp, arr, type_name, double, skinned, stale in plan:
+            spec = Sdf.CreatePrimInLayer(layer, sp)  # 'over' specs down to the mesh
+            pts_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.points, type_name)
+            ext_spec = Sdf.AttributeSpec(
+                spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array
+            )
+            if skinned:
+                rel = Sdf.RelationshipSpec(spec, "skel:skeleton", custom=False)
+                rel.targetPathList.ClearEditsAndMakeExplicit()
+            for name, tn in stale:
+                a = Sdf.AttributeSpec(spec, name, tn)
+                a.default = Sdf.ValueBlock()
+            pp, ep = pts_spec.path, ext_spec.path
+            make = vecd if double else vec  # FromNumpy converts float64 to float32 itself
+            extent = UsdGeom.PointBased.ComputeExtent
+            for i, t in enumerate(fr):
+                v = make(arr[i])
+                layer.SetTimeSample(pp, float(t), v)
+                layer.SetTimeSample(ep, float(t), extent(v))
+
+    if flatten:
+        composed = Usd.Stage.Open(layer)
+        flat = composed.Flatten()
+        if custom_data:
+            flat.customLayerData = layer.customLayerData
+        write_layer_atomically(flat, out, fmt)
+    else:
+        layer.subLayerPaths[0] = _relative_asset_path(inp.resolve(), out.resolve().parent)
+        write_layer_atomically(layer, out, fmt)
+    return out

@@ -1,0 +1,105 @@
+"""Writing USD files: the format an output path asks for, checks before any simulating,
+customLayerData values, and the atomic export every writer of the package uses."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+from pxr import Sdf, Tf, Vt
+
+from pipeline.errors import InputError
+from pipeline.report import publish
+
+__all__ = ["file_format", "check_output_path", "layer_data_value", "write_layer_atomically"]
+
+
+def file_format(out: Path) -> str:
+    ext = out.suffix.lower()
+    if ext in (".usdc", ".usd"):
+        return "usdc"
+    if ext == ".usda":
+        return "usda"
+    raise InputError(
+        f"unsupported output extension {out.suffix!r}: use .usd or .usdc (binary) or .usda (text)",
+        path=out,
+    )
+
+
+def check_output_path(out_path, input_path=None) -> None:
+    """Raise InputError now, before any simulating, for an output that cannot be written:
+    an unsupported extension, the input itself, or a folder that cannot be made."""
+    out = Path(out_path)
+    file_format(out)
+    if input_path is not None:
+        inp = Path(input_path)
+        if out.resolve() == inp.resolve() or (out.exists() and inp.exists()
+                                              and os.path.samefile(out, inp)):
+            raise InputError("the output would overwrite the input; choose another output "
+                             "path", path=out)
+    parent = out.resolve().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"cannot write the output: {parent} is not writable", path=out)
+
+
+def layer_data_value(v):
+    """A customLayerData value USD can store."""
+    if isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
+    if isinstance(v, Mapping):
+        return {str(k): layer_data_value(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        items = [x.item() if isinstance(x, np.generic) else x for x in v]
+        if all(isinstance(x, str) for x in items):
+            return Vt.StringArray(items)
+        if all(isinstance(x, int) and not isinstance(x, bool) for x in items):
+            return Vt.Int64Array(items)
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
+            return Vt.DoubleArray([float(x) for x in items])
+        return Vt.StringArray([str(x) for x in items])
+    if v is None:
+        return ""
+    return str(v)
+
+
+def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
+    """Export `layer` to a temporary file beside `out`, then rename it over `out`.
+
+    On any failure the temporary file is removed and `out` is left as it was; OS and USD
+    write errors become an InputError naming `out`."""
+    tmp = None
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{out.name}.", suffix=f".tmp{out.suffix}", dir=out.parent
+        )
+        os.close(fd)
+        try:
+            ok = layer.Export(tmp, args={"format": fmt})
+        except Tf.ErrorException as exc:
+            raise OSError(" ".join(str(exc).split())) from None
+        if not ok:
+            raise OSError("USD could not export the layer")
+        publish(tmp, out)
+        tmp = None
+    except OSError as exc:
+        raise InputError(f"cannot write the output ({exc})", path=out) from exc
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+    # A layer of that name already open in this process would be stale.
+    existing = Sdf.Layer.Find(str(out))
+    if existing:
+        existing.Reload(force=True)

@@ -1,0 +1,220 @@
+"""Stages and their time: opening a USD file, its metadata, the frames to read, and
+transforms sampled per frame.
+
+Conventions (of the whole ``pipeline.usd`` package)
+---------------------------------------------------
+* Matrices follow USD's row-vector convention: a point ``p`` (3,) maps to
+  ``[p, 1] @ M`` with ``M`` (4, 4); the translation is in ``M[3, :3]``.  For a
+  batch of points ``P`` (n, 3): ``P @ M[:3, :3] + M[3, :3]``.
+* Lengths are in stage units (``StageInfo.meters_per_unit`` metres per unit);
+  nothing is rescaled here.
+* Frames are USD time codes (float64).
+* Everything that leaves the package is numpy arrays, plain Python values and its
+  dataclasses; pxr's CamelCase stays inside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+from pxr import Gf, Tf, Usd, UsdGeom
+
+from pipeline.errors import InputError
+
+__all__ = [
+    "StageInfo",
+    "open_stage",
+    "stage_info",
+    "stage_info_of",
+    "check_frames",
+    "default_frames",
+    "check_finite",
+    "matrix",
+    "apply_transform",
+    "local_to_world_per_frame",
+    "world_to_local",
+]
+
+
+@dataclass(frozen=True)
+class StageInfo:
+    """Stage-level metadata of a USD file.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    time_codes_per_second : float
+    frames_per_second : float
+    start, end : float or None
+        ``startTimeCode`` / ``endTimeCode``; None when the stage authors no range.
+    meters_per_unit : float
+    up_axis : str
+        ``"Y"`` or ``"Z"``.
+    """
+
+    path: str
+    time_codes_per_second: float
+    frames_per_second: float
+    start: float | None
+    end: float | None
+    meters_per_unit: float
+    up_axis: str
+
+
+def open_stage(path) -> Usd.Stage:
+    """Open a stage read-only, turning every failure into an InputError naming the file."""
+    p = Path(path)
+    if not p.exists():
+        raise InputError("file not found", path=p)
+    if not p.is_file():
+        raise InputError("not a file", path=p)
+    try:
+        stage = Usd.Stage.Open(str(p))
+    except Tf.ErrorException as exc:
+        msg = " ".join(str(exc).split())
+        raise InputError(f"cannot be read as USD ({msg})", path=p) from None
+    if stage is None:
+        raise InputError("cannot be read as USD", path=p)
+    return stage
+
+
+def stage_info_of(stage: Usd.Stage, path) -> StageInfo:
+    """`StageInfo` of an open stage read from `path`."""
+    has_range = stage.HasAuthoredTimeCodeRange()
+    up = str(UsdGeom.GetStageUpAxis(stage))
+    return StageInfo(
+        path=str(path),
+        time_codes_per_second=float(stage.GetTimeCodesPerSecond()),
+        frames_per_second=float(stage.GetFramesPerSecond()),
+        start=float(stage.GetStartTimeCode()) if has_range else None,
+        end=float(stage.GetEndTimeCode()) if has_range else None,
+        meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+        up_axis=up,
+    )
+
+
+def stage_info(path) -> StageInfo:
+    """Stage metadata of a USD file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    StageInfo
+
+    Raises
+    ------
+    InputError
+        The file is missing or cannot be read as USD.
+    """
+    return stage_info_of(open_stage(path), path)
+
+
+# --------------------------------------------------------------------------------------
+# Frames
+# --------------------------------------------------------------------------------------
+
+
+def check_frames(frames, path) -> np.ndarray:
+    """(F,) float64 time codes, or an InputError naming `path` if empty or not finite."""
+    f = np.asarray(frames, dtype=np.float64).reshape(-1)
+    if f.size == 0:
+        raise InputError("no frames given", path=path)
+    if not np.all(np.isfinite(f)):
+        raise InputError(f"frames must be finite time codes, got {list(f)}", path=path)
+    return f
+
+
+def default_frames(stage: Usd.Stage, sample_times: Iterable[float]) -> np.ndarray:
+    """Every integer time code of the stage's range, else the union of samples, else one."""
+    if stage.HasAuthoredTimeCodeRange():
+        a, b = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+        lo, hi = math.ceil(a - 1e-9), math.floor(b + 1e-9)
+        if hi >= lo:
+            return np.arange(lo, hi + 1, dtype=np.float64)
+        return np.array([float(a)])
+    times = sorted({float(t) for t in sample_times})
+    if times:
+        return np.asarray(times, dtype=np.float64)
+    return np.array([float(stage.GetStartTimeCode())])
+
+
+def check_finite(arr: np.ndarray, frames: np.ndarray, what: str, path, prim: str):
+    """InputError naming the first frame and point where `arr` is NaN or inf.
+
+    `arr` is (F, n, 3) per frame (the error names frame and point) or (n, 3)."""
+    if arr.size == 0:
+        return
+    flat = arr.reshape(arr.shape[0], -1)
+    # NaN and inf propagate through min / max: a fast pass, the search only on failure.
+    if np.isfinite(flat.min(axis=1)).all() and np.isfinite(flat.max(axis=1)).all():
+        return
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        if arr.ndim == 3:
+            f = int(np.nonzero(bad.any(axis=(1, 2)))[0][0])
+            i = int(np.nonzero(bad[f].any(axis=1))[0][0])
+            raise InputError(
+                f"{what} are not finite (NaN or inf) at frame {frames[f]:g}, point {i}",
+                path=path,
+                key=prim,
+            )
+        i = int(np.nonzero(bad.reshape(arr.shape[0], -1).any(axis=1))[0][0])
+        raise InputError(f"{what} are not finite (NaN or inf) at point {i}", path=path, key=prim)
+
+
+# --------------------------------------------------------------------------------------
+# Transforms (row-vector convention)
+# --------------------------------------------------------------------------------------
+
+
+def matrix(m: Gf.Matrix4d) -> np.ndarray:
+    """(4, 4) float64 array of a Gf.Matrix4d (row-vector convention kept)."""
+    return np.array(m, dtype=np.float64).reshape(4, 4)
+
+
+def apply_transform(P: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Row-vector transform of points P (n, 3) by M (4, 4)."""
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN input is reported by the caller
+        return P @ M[:3, :3] + M[3, :3]
+
+
+def local_to_world_per_frame(prim: Usd.Prim, frames: np.ndarray,
+                             xf_cache: UsdGeom.XformCache) -> np.ndarray:
+    """(F, 4, 4) float64 local-to-world transform of `prim` at each of `frames`."""
+    M = np.empty((frames.size, 4, 4), dtype=np.float64)
+    for i, t in enumerate(frames):
+        xf_cache.SetTime(Usd.TimeCode(float(t)))
+        M[i] = matrix(xf_cache.GetLocalToWorldTransform(prim))
+    return M
+
+
+def world_to_local(points_world, mesh_to_world) -> np.ndarray:
+    """World-space points to a mesh's local space, frame by frame.
+
+    Parameters
+    ----------
+    points_world : (F, n, 3) float
+    mesh_to_world : (F, 4, 4) float
+        Row-vector local-to-world per frame (`Character.mesh_to_world`).
+
+    Returns
+    -------
+    (F, n, 3) float64
+    """
+    P = np.asarray(points_world, dtype=np.float64)
+    M = np.asarray(mesh_to_world, dtype=np.float64)
+    if P.ndim != 3 or P.shape[2] != 3 or M.shape != (P.shape[0], 4, 4):
+        raise ValueError(
+            f"world_to_local: points {P.shape} and transforms {M.shape} must be (F, n, 3) "
+            "and (F, 4, 4)"
+        )
+    Minv = np.linalg.inv(M)
+    return np.einsum("fnk,fkl->fnl", P, Minv[:, :3, :3]) + Minv[:, None, 3, :3]

@@ -1,0 +1,64 @@
+"""Small USD stages for the tests of pipeline.usd, built with pxr directly (independently
+of the package under test), and helpers to inspect what UsdSkel makes of a stage."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+#: Relative tolerance on positions, against the character's size (float32 data).
+POS_RTOL = 2e-6
+
+QUAD_COUNTS = [4, 4]
+QUAD_INDICES = [0, 1, 4, 3, 1, 2, 5, 4]
+GRID = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]], float)
+
+
+def by_prim(chars):
+    return {c.prim: c for c in chars}
+
+
+def bake_skinning(path: Path):
+    """UsdSkel.BakeSkinning of `path` into an in-memory layer over it."""
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.subLayerPaths.append(str(path))
+    stage = Usd.Stage.Open(layer)
+    assert UsdSkel.BakeSkinning(stage.Traverse())
+    return stage
+
+
+def skinned_targets(stage):
+    cache = UsdSkel.Cache()
+    out = set()
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Root):
+            root = UsdSkel.Root(prim)
+            cache.Populate(root, Usd.PrimDefaultPredicate)
+            for b in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
+                out |= {str(q.GetPrim().GetPath()) for q in b.GetSkinningTargets()}
+    return out
+
+
+def make_point_cache(path: Path, frames=(1, 2, 3), counts=None, nan_at=None, time_range=True,
+                     translate=(0.0, 0.0, 0.0)):
+    stage = Usd.Stage.CreateNew(str(path))
+    if time_range:
+        stage.SetStartTimeCode(frames[0])
+        stage.SetEndTimeCode(frames[-1])
+    xf = UsdGeom.Xform.Define(stage, "/World")
+    xf.AddTranslateOp().Set(Gf.Vec3d(*translate))
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Cloth")
+    mesh.GetFaceVertexCountsAttr().Set(QUAD_COUNTS)
+    mesh.GetFaceVertexIndicesAttr().Set(QUAD_INDICES)
+    UsdGeom.BasisCurves.Define(stage, "/World/Hair").GetPointsAttr().Set([(0, 0, 0), (0, 1, 0)])
+    for i, t in enumerate(frames):
+        n = GRID.shape[0] if counts is None else counts[i]
+        P = np.resize(GRID, (n, 3)) + [0, 0, 0.1 * i]
+        if nan_at is not None and nan_at == t:
+            P[2, 1] = np.nan
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(P.astype(np.float32)), float(t))
+    stage.GetRootLayer().Save()
+    return path
+
