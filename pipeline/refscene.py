@@ -24,7 +24,9 @@ exactly (``read_data_from_json.cpp``):
 
 Here ``euler(e, F) = AngleAxis(e2, F[:,2]) AngleAxis(e1, F[:,1]) AngleAxis(e0, F[:,0])``
 (angles in degrees in the files). Every count, index and value is checked; bad input
-raises :class:`pipeline.errors.InputError` naming the file.
+raises :class:`pipeline.errors.InputError` naming the file. The files are read by
+:func:`pipeline.simmesh.read_medit` (the project's one MEDIT reader) and
+:mod:`pipeline.scenefiles` (``.obj``, ``.tgf``, ``.dmat``).
 """
 
 from __future__ import annotations
@@ -40,9 +42,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from pipeline.errors import InputError
+from pipeline.scenefiles import read_dmat, read_obj, read_tgf
+from pipeline.simmesh.medit import read_medit
+from pipeline.textparse import read_text, to_float
 from rigs.handles import euler_about_frame, euler_to_matrix
 from rigs.lbs import LBSRig, lbs_jacobian
 from rigs.skeleton import bone_forward_kinematics, directed_edge_parents
+from secondary.mesh import DEGENERATE_RTOL, degenerate_threshold, orient_to_majority, signed_volumes
 
 __all__ = [
     "ReferenceScene",
@@ -62,10 +68,6 @@ log = logging.getLogger(__name__)
 
 #: The scenes shipped with the reference implementation, in ``assets_dir()``.
 REFERENCE_SCENES = ("sphere", "elephant", "fish")
-
-#: A tet whose signed volume is at most this fraction of the mean |volume| is degenerate
-#: or inverted.
-DEGENERATE_VOLUME_RTOL = 1e-10
 
 _JSON_FILE_KEYS = ("mesh_file", "handle_file", "weight_file", "anim_file")
 _JSON_KEYS = _JSON_FILE_KEYS + ("dt", "YM", "pr", "model", "scale")
@@ -201,274 +203,11 @@ class ReferenceScene:
         return f
 
 
-# --------------------------------------------------------------------------- file readers
-
-
-def _read_text(path: Path) -> str:
-    try:
-        return path.read_text()
-    except UnicodeDecodeError as e:
-        raise InputError(f"not a text file ({e})", path=path) from None
-    except OSError as e:
-        raise InputError(f"cannot read file: {e.strerror or e}", path=path) from None
-
-
-def _to_float(tokens, path: Path, what: str) -> np.ndarray:
-    try:
-        a = np.array(tokens, dtype=float)
-    except ValueError:
-        flat = [t for row in tokens for t in (row if isinstance(row, (list, tuple)) else [row])]
-        bad = next((t for t in flat if not _is_number(t)), "?")
-        raise InputError(f"non-numeric value {bad!r} in {what}", path=path) from None
-    _check_finite(a, path, what)
-    return a
-
-
-def _is_number(t) -> bool:
-    try:
-        float(t)
-        return True
-    except ValueError:
-        return False
-
-
-def _check_finite(a: np.ndarray, path: Path, what: str) -> None:
-    bad = ~np.isfinite(a)
-    if bad.any():
-        first = np.argwhere(bad)[0].tolist()
-        raise InputError(
-            f"{int(bad.sum())} non-finite values (NaN or inf) in {what}, first at index {first}",
-            path=path,
-        )
-
-
-def _to_index(a: np.ndarray, path: Path, what: str) -> np.ndarray:
-    if not np.all(a == np.round(a)):
-        raise InputError(f"non-integer index in {what}", path=path)
-    return a.astype(np.int64)
-
-
-def _check_range(idx: np.ndarray, lo: int, hi: int, path: Path, what: str, base: int = 0) -> None:
-    """Indices must lie in ``[lo, hi)``; messages quote them in the file's ``base``."""
-    bad = (idx < lo) | (idx >= hi)
-    if bad.any():
-        rows = np.flatnonzero(bad.reshape(len(idx), -1).any(axis=1)) if idx.ndim > 1 else np.flatnonzero(bad)
-        raise InputError(
-            f"{int(bad.sum())} indices in {what} out of range [{lo + base}, {hi - 1 + base}] "
-            f"(first: element {int(rows[0])}, value {int(idx[bad][0]) + base})",
-            path=path,
-        )
-
-
-# MEDIT sections: numbers per entry (beyond the entries' count); Vertices depends on Dimension.
-_MEDIT_SECTIONS = {
-    "Edges": 3, "Triangles": 4, "Quadrilaterals": 5, "Tetrahedra": 5, "Hexahedra": 9,
-    "Corners": 1, "Ridges": 1, "RequiredVertices": 1, "RequiredEdges": 1,
-    "RequiredTriangles": 1, "Normals": 3, "NormalAtVertices": 2, "Tangents": 3,
-    "TangentAtVertices": 2,
-}
-
-
-def read_medit(path) -> dict:
-    """Read a MEDIT ascii ``.mesh`` file.
-
-    Parameters
-    ----------
-    path : str or Path
-
-    Returns
-    -------
-    mesh : dict
-        ``"V"`` (n, 3) float, ``"T"`` (t, 4) int 0-based, ``"F"`` (f, 3) int 0-based
-        (empty without a ``Triangles`` section). Reference numbers are dropped.
-    """
-    path = Path(path)
-    lines = [ln.split("#", 1)[0] for ln in _read_text(path).splitlines()]
-    tokens = " ".join(lines).split()
-    sections: dict = {}
-    dim = 3
-    i = 0
-    while i < len(tokens):
-        key = tokens[i]
-        i += 1
-        if key == "End":
-            break
-        if key in ("MeshVersionFormatted", "Dimension"):
-            if i >= len(tokens):
-                raise InputError(f"{key} has no value", path=path)
-            if key == "Dimension":
-                if tokens[i] != "3":
-                    raise InputError(f"Dimension {tokens[i]} is not supported (need 3)", path=path)
-                dim = 3
-            i += 1
-            continue
-        if key == "Vertices":
-            width = dim + 1
-        elif key in _MEDIT_SECTIONS:
-            width = _MEDIT_SECTIONS[key]
-        else:
-            raise InputError(f"unknown MEDIT keyword {key!r} (token {i})", path=path)
-        if i >= len(tokens) or not tokens[i].isdigit():
-            raise InputError(f"section {key} has no element count", path=path)
-        count = int(tokens[i])
-        i += 1
-        need = count * width
-        if i + need > len(tokens):
-            raise InputError(
-                f"section {key} declares {count} elements ({need} numbers) but only "
-                f"{len(tokens) - i} numbers follow",
-                path=path,
-            )
-        block = tokens[i:i + need]
-        i += need
-        # the next token must be a keyword, not a stray number
-        if i < len(tokens) and _is_number(tokens[i]):
-            raise InputError(
-                f"section {key} declares {count} elements but more numbers follow "
-                f"(token {tokens[i]!r})",
-                path=path,
-            )
-        sections[key] = _to_float(block, path, f"section {key}").reshape(count, width)
-    if "Vertices" not in sections:
-        raise InputError("no Vertices section", path=path)
-    if "Tetrahedra" not in sections:
-        raise InputError("no Tetrahedra section (not a tet mesh)", path=path)
-    V = sections["Vertices"][:, :3].copy()
-    n = V.shape[0]
-    T = _to_index(sections["Tetrahedra"][:, :4], path, "Tetrahedra") - 1
-    _check_range(T, 0, n, path, "Tetrahedra", base=1)
-    F = np.zeros((0, 3), dtype=np.int64)
-    if "Triangles" in sections:
-        F = _to_index(sections["Triangles"][:, :3], path, "Triangles") - 1
-        _check_range(F, 0, n, path, "Triangles", base=1)
-    return {"V": V, "T": T, "F": F}
-
-
-def read_obj(path):
-    """Read the vertices and faces of a Wavefront ``.obj``.
-
-    Faces may be ``a``, ``a/t``, ``a//n`` or ``a/t/n``, with negative (relative)
-    indices; polygons are triangulated as fans. Other statements are ignored.
-
-    Returns
-    -------
-    V : (r, 3) float
-    F : (f, 3) int, 0-based
-    """
-    path = Path(path)
-    verts, faces = [], []
-    for lineno, line in enumerate(_read_text(path).splitlines(), 1):
-        parts = line.split()
-        if not parts:
-            continue
-        if parts[0] == "v":
-            if len(parts) < 4:
-                raise InputError(f"line {lineno}: vertex with fewer than 3 coordinates", path=path)
-            verts.append(parts[1:4])
-        elif parts[0] == "f":
-            if len(parts) < 4:
-                raise InputError(f"line {lineno}: face with fewer than 3 vertices", path=path)
-            try:
-                idx = [int(p.split("/", 1)[0]) for p in parts[1:]]
-            except ValueError:
-                raise InputError(f"line {lineno}: bad face index in {line.strip()!r}", path=path) from None
-            nv = len(verts)
-            idx0 = []
-            for k in idx:
-                if k == 0:
-                    raise InputError(f"line {lineno}: face index 0 (OBJ indices are 1-based)", path=path)
-                j = k - 1 if k > 0 else nv + k
-                if not 0 <= j < nv:
-                    raise InputError(
-                        f"line {lineno}: face index {k} out of range ({nv} vertices so far)", path=path
-                    )
-                idx0.append(j)
-            for a in range(1, len(idx0) - 1):
-                faces.append((idx0[0], idx0[a], idx0[a + 1]))
-    V = _to_float(verts, path, "vertices").reshape(-1, 3)
-    F = np.array(faces, dtype=np.int64).reshape(-1, 3)
-    return V, F
-
-
-def read_tgf(path):
-    """Read a ``.tgf`` skeleton as libigl's ``readTGF``.
-
-    Vertex lines ``index x y z`` (the index is ignored: vertices are in order), a ``#``
-    line, edge lines ``a b [bone [pseudo [cage]]]`` (1-based), a ``#`` line; anything
-    after is ignored. An edge is a bone when its third field is 1 (libigl).
-
-    Returns
-    -------
-    C : (nc, 3) float
-        The vertices: point handles, or joints when there are bones.
-    E : (e, 2) int
-        All edges, 0-based.
-    BE : (b, 2) int
-        Bone edges, 0-based.
-    """
-    path = Path(path)
-    C, E, BE = [], [], []
-    section = "vertices"
-    for lineno, line in enumerate(_read_text(path).splitlines(), 1):
-        if line.startswith("#"):
-            section = {"vertices": "edges", "edges": "rest"}.get(section, "rest")
-            continue
-        parts = line.split()
-        if not parts or section == "rest":
-            continue
-        if section == "vertices":
-            if len(parts) < 4:
-                raise InputError(f"line {lineno}: vertex line needs 'index x y z'", path=path)
-            C.append(parts[1:4])
-        else:
-            try:
-                nums = [int(p) for p in parts[:5]]
-            except ValueError:
-                raise InputError(f"line {lineno}: edge line needs integers 'a b [flags]'", path=path) from None
-            if len(nums) < 2:
-                raise InputError(f"line {lineno}: edge line needs 'a b'", path=path)
-            e = (nums[0] - 1, nums[1] - 1)
-            E.append(e)
-            if len(nums) > 2 and nums[2] == 1:
-                BE.append(e)
-    C = _to_float(C, path, "vertices").reshape(-1, 3)
-    E = np.array(E, dtype=np.int64).reshape(-1, 2)
-    BE = np.array(BE, dtype=np.int64).reshape(-1, 2)
-    _check_range(E, 0, len(C), path, "edges", base=1)
-    if len(E) and not len(BE):
-        log.warning("%s: %d edges but none flagged as bones: using point handles", path, len(E))
-    return C, E, BE
-
-
-def read_dmat(path) -> np.ndarray:
-    """Read a libigl ascii ``.dmat`` matrix (header ``cols rows``, values column by column).
-
-    Returns
-    -------
-    M : (rows, cols) float
-    """
-    path = Path(path)
-    tokens = _read_text(path).split()
-    if len(tokens) < 2 or not (tokens[0].isdigit() and tokens[1].isdigit()):
-        raise InputError("header must be two non-negative integers 'cols rows'", path=path)
-    cols, rows = int(tokens[0]), int(tokens[1])
-    if cols == 0 and rows == 0:
-        raise InputError("binary .dmat files are not supported: write it as text", path=path)
-    values = tokens[2:]
-    if len(values) != cols * rows:
-        raise InputError(
-            f"header says {rows} rows x {cols} columns ({rows * cols} values) but the file has "
-            f"{len(values)} values",
-            path=path,
-        )
-    return _to_float(values, path, "values").reshape(cols, rows).T.copy()
-
-
 # --------------------------------------------------------------------------- animation
 
 
 def _anim_tokens(path: Path, count_label: str):
-    tokens = _read_text(path).split()
+    tokens = read_text(path).split()
     if len(tokens) < 2 or not (tokens[0].isdigit() and tokens[1].isdigit()):
         raise InputError(f"header must be two non-negative integers '{count_label} num_frames'", path=path)
     m, frames = int(tokens[0]), int(tokens[1])
@@ -511,7 +250,7 @@ def point_handle_transforms(path, C, center, scale) -> np.ndarray:
             f"header says {m} handles but the handle file has {len(C)} point handles", path=path
         )
     _check_count(values, 6 * m + 6 * m * frames, path, f"{m} handles x {frames} frames")
-    a = _to_float(values, path, "animation")
+    a = to_float(values, path, "animation")
     rest = a[: 6 * m].reshape(m, 6)
     anim = a[6 * m:].reshape(frames, m, 6)
     deg = math.pi / 180.0
@@ -554,7 +293,7 @@ def bone_transforms(path, C, BE, P, center, scale) -> np.ndarray:
     if b != len(BE):
         raise InputError(f"header says {b} bones but the handle file has {len(BE)} bone edges", path=path)
     _check_count(values, 6 + 3 * b + frames * (6 + 3 * b), path, f"{b} bones x {frames} frames")
-    a = _to_float(values, path, "animation")
+    a = to_float(values, path, "animation")
     deg = math.pi / 180.0
     root_rest_tran = (a[0:3] - center) / scale
     R_root = euler_to_matrix(a[3:6] * deg)
@@ -591,15 +330,13 @@ def _json_number(cfg: dict, key: str, path: Path, lo=None, hi=None) -> float:
 
 
 def _orient_tets(X: np.ndarray, T: np.ndarray, path: Path):
-    """Canonical positive orientation; raise on degenerate or inverted tets."""
-    P = X[T]
-    vol = np.einsum("ti,ti->t", P[:, 1] - P[:, 0], np.cross(P[:, 2] - P[:, 0], P[:, 3] - P[:, 0])) / 6.0
-    reoriented = False
-    if np.count_nonzero(vol < 0) > np.count_nonzero(vol > 0):
-        T = T[:, [1, 0, 2, 3]]
-        vol = -vol
-        reoriented = True
-    tiny = DEGENERATE_VOLUME_RTOL * np.mean(np.abs(vol))
+    """Canonical positive orientation; raise on degenerate or inverted tets.
+
+    All tets are flipped when most are negative (:func:`secondary.mesh.orient_to_majority`);
+    a tet left with a volume at most ``DEGENERATE_RTOL`` of the mean is refused.
+    """
+    T, vol, reoriented = orient_to_majority(T, signed_volumes(X, T))
+    tiny = degenerate_threshold(vol, DEGENERATE_RTOL)
     bad = np.flatnonzero(vol <= tiny)
     if bad.size:
         n_zero = int(np.count_nonzero(np.abs(vol[bad]) <= tiny))
@@ -635,7 +372,7 @@ def read_reference_scene(json_path) -> ReferenceScene:
     if not json_path.is_file():
         raise InputError("scene file does not exist", path=json_path)
     try:
-        cfg = json.loads(_read_text(json_path))
+        cfg = json.loads(read_text(json_path))
     except json.JSONDecodeError as e:
         raise InputError(f"invalid JSON: {e}", path=json_path) from None
     if not isinstance(cfg, dict):

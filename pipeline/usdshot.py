@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from rigs import harmonic_weights, lbs_jacobian, nearest_vertices
-from secondary.springs import SurfaceMesh
+from secondary.surface import SurfaceMesh
 from secondary.tetmesh import TetMesh
 
 from . import usd

@@ -2,7 +2,8 @@
 
 - :func:`tet_laplacian`: the linear-FEM (cotangent) stiffness matrix
   ``K[a, b] = sum_t vol_t * grad(phi_a) . grad(phi_b)``, positive semi-definite
-  (libigl's ``cotmatrix`` is ``-K``).
+  (libigl's ``cotmatrix`` is ``-K``), with the mesh checks; the operators themselves
+  are :mod:`secondary.mesh`'s.
 - :func:`harmonic_weights`: minimise ``sum_i w_i^T K w_i`` with ``w_i = 1`` on handle
   ``i``'s vertices and ``0`` on the other handles', one factorisation for all handles.
 - :func:`bounded_biharmonic_weights`: minimise ``w_i^T K M^-1 K w_i`` with the same
@@ -21,6 +22,9 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph
 import scipy.sparse.linalg
 import scipy.spatial
+
+from secondary.mesh import degenerate_tets, shape_gradients, signed_volumes, tet_vertex_masses
+from secondary.mesh import tet_laplacian as cotangent_laplacian
 
 __all__ = [
     "tet_gradients",
@@ -59,32 +63,26 @@ def tet_gradients(X, T):
     Returns
     -------
     G : (t, 4, 3) float
-        ``G[t, a]`` is the gradient of the hat function of ``T[t, a]`` on tet ``t``.
+        ``G[t, a]`` is the gradient of the hat function of ``T[t, a]`` on tet ``t``
+        (:func:`secondary.mesh.shape_gradients`).
     vol : (t,) float
         Unsigned volumes.
 
     Raises
     ------
     ValueError
-        If a tet is degenerate (zero volume).
+        If a tet is degenerate (zero volume, :func:`secondary.mesh.degenerate_tets`).
     """
     X, T = _check_mesh(X, T)
-    P = X[T]  # (t, 4, 3)
-    D = np.transpose(P[:, 1:] - P[:, :1], (0, 2, 1))  # columns x1-x0, x2-x0, x3-x0
-    det = np.linalg.det(D)
-    scale = np.mean(np.abs(det)) if det.size else 1.0
-    bad = np.flatnonzero(np.abs(det) <= 1e-12 * scale)
+    vol = signed_volumes(X, T)
+    bad = degenerate_tets(vol)
     if bad.size:
         raise ValueError(f"{bad.size} degenerate tets (zero volume), first {bad[:5].tolist()}")
-    Dinv = np.linalg.inv(D)  # rows are the gradients of phi_1..phi_3
-    G = np.empty((T.shape[0], 4, 3))
-    G[:, 1:] = Dinv
-    G[:, 0] = -Dinv.sum(axis=1)
-    return G, np.abs(det) / 6.0
+    return shape_gradients(X, T), np.abs(vol)
 
 
 def tet_laplacian(X, T) -> sp.csr_matrix:
-    """The cotangent stiffness matrix of a tet mesh.
+    """The cotangent stiffness matrix of a tet mesh (:func:`secondary.mesh.tet_laplacian`).
 
     Parameters
     ----------
@@ -99,20 +97,14 @@ def tet_laplacian(X, T) -> sp.csr_matrix:
     """
     X, T = _check_mesh(X, T)
     G, vol = tet_gradients(X, T)
-    Ke = vol[:, None, None] * np.einsum("tad,tbd->tab", G, G)  # (t, 4, 4)
-    rows = np.repeat(T, 4, axis=1)  # (t, 16): a a a a b b b b ...
-    cols = np.tile(T, (1, 4))
-    n = X.shape[0]
-    K = sp.coo_matrix((Ke.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n)).tocsr()
-    K.sum_duplicates()
-    return K
+    return cotangent_laplacian(X, T, volumes=vol, gradients=G)
 
 
 def lumped_mass(X, T) -> np.ndarray:
     """Lumped (barycentric) vertex volumes ``(n,)``: a quarter of each tet to its vertices."""
     X, T = _check_mesh(X, T)
     _, vol = tet_gradients(X, T)
-    return np.bincount(T.ravel(), weights=np.repeat(vol / 4.0, 4), minlength=X.shape[0])
+    return tet_vertex_masses(X, T, volumes=vol)
 
 
 def _dirichlet_sets(n, handle_vertices):

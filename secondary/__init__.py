@@ -12,12 +12,14 @@ from .elastic import ElasticEnergy
 from .incremental_potential import IncrementalPotential
 from .leaking import leaking_weights
 from .linsolve import available_backends, make_spd_solver
-from .mass import consistent_mass, lumped_mass, vertex_masses
+from .mass import consistent_mass, lumped_mass, surface_lumped_mass, vertex_masses
 from .materials import ARAP, FixedCorotated, Linear, Material, StableNeoHookean, lame
+from .mesh import boundary_faces, signed_volumes
 from .newton import NewtonResult, NewtonSettings, newton
 from .solver import SimulationError, Solver, SolverSettings, StepResult
-from .springs import MassSpring, SpringEnergy, SurfaceMesh, surface_lumped_mass
-from .tetmesh import TetMesh, boundary_faces, signed_volumes
+from .springs import MassSpring, SpringEnergy
+from .surface import SurfaceMesh
+from .tetmesh import TetMesh
 
 __all__ = [
     "Solver", "SolverSettings", "StepResult", "SimulationError",

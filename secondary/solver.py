@@ -29,9 +29,10 @@ from .elastic import ElasticEnergy
 from .incremental_potential import IncrementalPotential
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
-from .mass import consistent_mass, lumped_mass
+from .mass import consistent_mass, lumped_mass, surface_element_mass, surface_lumped_mass
 from .newton import NewtonSettings, newton
-from .springs import MassSpring, SurfaceMesh, surface_element_mass, surface_lumped_mass
+from .springs import MassSpring
+from .surface import SurfaceMesh
 from .tolerances import ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]

@@ -1,5 +1,8 @@
 """Mass-spring energy of a triangle surface mesh (cloth, ears, capes).
 
+The mesh is a :class:`secondary.surface.SurfaceMesh`; its masses are in
+:mod:`secondary.mass`.
+
 Springs are the unique edges of the triangles (stretch) and, optionally, one spring per
 interior edge between the two vertices opposite it (bending). A spring ``s`` between
 vertices ``(i, j)`` with rest length ``L_s`` stores
@@ -18,266 +21,18 @@ uniform strain ``eps`` stores ``~1/2 stiffness eps^2 * area`` at any resolution.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 
 from .assembly import SparseAssembler
+from .surface import SurfaceMesh
 
-__all__ = ["SurfaceMesh", "SpringEnergy", "MassSpring", "triangle_areas", "surface_vertex_masses",
-           "surface_lumped_mass", "surface_element_mass", "COLLAPSED_LENGTH"]
+__all__ = ["SpringEnergy", "MassSpring", "COLLAPSED_LENGTH"]
 
 #: a spring shorter than this fraction of its rest length is collapsed: its direction is
 #: taken from the rest shape and its Hessian is the projected (compression-free) one
 COLLAPSED_LENGTH = 1e-10
-
-
-def triangle_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Areas of triangles.
-
-    Parameters
-    ----------
-    X : (n, 3) float
-        Vertex positions (m).
-    F : (f, 3) int
-        Triangle vertex indices.
-
-    Returns
-    -------
-    (f,) float
-        ``|(x1 - x0) x (x2 - x0)| / 2`` (m^2).
-    """
-    P = X[F]
-    return 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
-
-
-@dataclass(frozen=True, eq=False)
-class SurfaceMesh:
-    """A triangle mesh at rest, with the topology and areas spring energies need.
-
-    Parameters
-    ----------
-    X : (n, 3) float
-        Rest positions, in metres for physical stiffnesses.
-    F : (f, 3) int
-        Triangle vertex indices; every triangle must have positive area. Orientation
-        does not matter; non-manifold edges (three or more triangles) are allowed and get
-        no bending spring.
-
-    Raises
-    ------
-    ValueError
-        On non-finite positions, indices out of range, or zero-area triangles (their
-        count and the first few indices are named).
-    """
-
-    X: np.ndarray
-    F: np.ndarray
-
-    def __post_init__(self):
-        X = np.array(self.X, dtype=np.float64)
-        F = np.array(self.F, dtype=np.int64)
-        if X.ndim != 2 or X.shape[1] != 3:
-            raise ValueError(f"surface mesh vertices must have shape (n, 3), got {X.shape}")
-        if F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
-            raise ValueError(f"triangles must have shape (f, 3) with f > 0, got {F.shape}")
-        if not np.all(np.isfinite(X)):
-            raise ValueError("surface mesh vertices contain NaN or infinite values")
-        if F.min() < 0 or F.max() >= len(X):
-            raise ValueError(
-                f"triangle indices must lie in [0, {len(X) - 1}], found [{F.min()}, {F.max()}]"
-            )
-        area = triangle_areas(X, F)
-        scale = np.mean(area)
-        bad = np.flatnonzero(area <= 1e-12 * max(scale, np.finfo(float).tiny))
-        if len(bad):
-            raise ValueError(
-                f"{len(bad)} of {len(F)} rest triangles have zero area "
-                f"(first: {bad[:5].tolist()}); remove degenerate triangles"
-            )
-        for a in (X, F, area):
-            a.setflags(write=False)
-        object.__setattr__(self, "X", X)
-        object.__setattr__(self, "F", F)
-        object.__setattr__(self, "areas", area)
-
-    @property
-    def n_vertices(self) -> int:
-        return len(self.X)
-
-    @property
-    def n_faces(self) -> int:
-        return len(self.F)
-
-    @property
-    def n_dofs(self) -> int:
-        return 3 * len(self.X)
-
-    @cached_property
-    def diameter(self) -> float:
-        """Bounding-box diagonal of the rest shape (m)."""
-        return float(np.linalg.norm(self.X.max(axis=0) - self.X.min(axis=0)))
-
-    @cached_property
-    def _edge_topology(self):
-        """Unique edges, each half-edge's edge, edge valences, the half-edges grouped by
-        edge (``order[start[e]:start[e] + counts[e]]``) and each half-edge's opposite vertex."""
-        F = self.F
-        # half-edge k of triangle t joins F[t, k+1], F[t, k+2]; it is opposite F[t, k]
-        half = np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]], axis=0)
-        opposite = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
-        edges, inverse, counts = np.unique(np.sort(half, axis=1), axis=0,
-                                           return_inverse=True, return_counts=True)
-        inverse = inverse.ravel()
-        order = np.argsort(inverse, kind="stable")
-        start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        return edges, inverse, counts, order, start, opposite
-
-    @cached_property
-    def edges(self) -> np.ndarray:
-        """(e, 2) int unique undirected edges, ``i < j``, sorted lexicographically."""
-        e = self._edge_topology[0]
-        e.setflags(write=False)
-        return e
-
-    @cached_property
-    def edge_areas(self) -> np.ndarray:
-        """(e,) float a third of the area of every triangle adjacent to each edge (m^2).
-
-        Sums to the total area.
-        """
-        _, inverse, *_ = self._edge_topology
-        return np.bincount(inverse, weights=np.tile(self.areas / 3.0, 3),
-                           minlength=len(self.edges))
-
-    @cached_property
-    def interior_edges(self) -> np.ndarray:
-        """(b,) int indices into :attr:`edges` of the edges shared by exactly two triangles."""
-        _, _, counts, order, start, opposite = self._edge_topology
-        idx = np.flatnonzero(counts == 2)
-        # two copies of one triangle (either orientation) share an edge but have the same
-        # opposite vertex: no bending spring there
-        a = opposite[order[start[idx]]]
-        b = opposite[order[start[idx] + 1]]
-        return idx[a != b]
-
-    @cached_property
-    def bending_pairs(self) -> np.ndarray:
-        """(b, 2) int the two vertices opposite each interior edge (``i < j``).
-
-        Row ``k`` belongs to ``edges[interior_edges[k]]``. Different edges may give the
-        same pair (an octahedron's equator); each is kept as its own spring.
-        """
-        _, _, _, order, start, opposite = self._edge_topology
-        idx = self.interior_edges
-        pairs = np.stack([opposite[order[start[idx]]], opposite[order[start[idx] + 1]]], axis=1)
-        pairs = np.sort(pairs, axis=1).reshape(-1, 2)
-        pairs.setflags(write=False)
-        return pairs
-
-    @cached_property
-    def bending_areas(self) -> np.ndarray:
-        """(b,) float a third of the areas of the two triangles at each interior edge (m^2)."""
-        return self.edge_areas[self.interior_edges]
-
-    @cached_property
-    def vertex_areas(self) -> np.ndarray:
-        """(n,) float a third of the area of each incident triangle (m^2)."""
-        return np.bincount(self.F.ravel(), weights=np.repeat(self.areas / 3.0, 3),
-                           minlength=self.n_vertices)
-
-    @cached_property
-    def laplacian(self) -> sp.csr_matrix:
-        """(n, n) positive semi-definite cotangent Laplacian (linear-FEM Dirichlet stiffness).
-
-        ``L = sum_f area_f G_f G_f^T`` with ``G_f`` the gradients of the barycentric
-        functions; entry ``(a, b)`` of triangle ``f`` is ``e_a . e_b / (4 area_f)`` with
-        ``e_a`` the edge opposite vertex ``a``.
-        """
-        P = self.X[self.F]
-        e = np.stack([P[:, 2] - P[:, 1], P[:, 0] - P[:, 2], P[:, 1] - P[:, 0]], axis=1)
-        K = np.matmul(e, np.transpose(e, (0, 2, 1))) / (4.0 * self.areas)[:, None, None]
-        rows = np.broadcast_to(self.F[:, :, None], K.shape).ravel()
-        cols = np.broadcast_to(self.F[:, None, :], K.shape).ravel()
-        n = self.n_vertices
-        return sp.csr_matrix((K.ravel(), (rows, cols)), shape=(n, n))
-
-    @property
-    def surface_faces(self) -> np.ndarray:
-        """(f, 3) the triangles themselves (the whole mesh is surface)."""
-        return self.F
-
-    @cached_property
-    def surface_vertices(self) -> np.ndarray:
-        """(n,) int every vertex index (the whole mesh is surface)."""
-        return np.arange(self.n_vertices)
-
-
-def _per_face(value, mesh: SurfaceMesh, name: str) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    try:
-        v = np.broadcast_to(v, (mesh.n_faces,))
-    except ValueError:
-        raise ValueError(f"{name} must be a float or one value per triangle "
-                         f"({mesh.n_faces}), got shape {v.shape}") from None
-    if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        raise ValueError(f"{name} must be positive and finite")
-    return v
-
-
-def surface_vertex_masses(mesh: SurfaceMesh, areal_density=1.0) -> np.ndarray:
-    """Lumped mass of each vertex: a third of each incident triangle's mass.
-
-    Parameters
-    ----------
-    mesh : SurfaceMesh
-    areal_density : float or (f,) float
-        Mass per unit rest area, kg/m^2.
-
-    Returns
-    -------
-    (n,) float
-        kg; sums to ``sum_f areal_density_f * area_f``.
-    """
-    m_f = _per_face(areal_density, mesh, "areal_density") * mesh.areas
-    return np.bincount(mesh.F.ravel(), weights=np.repeat(m_f / 3.0, 3),
-                       minlength=mesh.n_vertices)
-
-
-def surface_lumped_mass(mesh: SurfaceMesh, areal_density=1.0) -> sp.csr_matrix:
-    """(3n, 3n) diagonal lumped mass matrix (kg) on interleaved xyz dofs."""
-    return sp.diags(np.repeat(surface_vertex_masses(mesh, areal_density), 3)).tocsr()
-
-
-def surface_element_mass(mesh: SurfaceMesh, areal_density=1.0,
-                         springs: np.ndarray | None = None) -> np.ndarray:
-    """Each spring's share of the lumped mass per dof, for the mass-floored projection.
-
-    Vertex ``v`` splits its mass ``m_v`` evenly over the ``c_v`` springs incident to it;
-    spring ``(i, j)`` gets ``min(m_i / c_i, m_j / c_j)``. Summed over the springs at a
-    vertex the shares are at most its mass, so ``K_s + share_s I`` positive (semi-)
-    definite for every spring keeps the assembled ``K + M`` positive definite.
-
-    Parameters
-    ----------
-    mesh : SurfaceMesh
-    areal_density : float or (f,) float
-        kg/m^2.
-    springs : (s, 2) int, optional
-        The energy's springs (``SpringEnergy.springs``); default ``mesh.edges``, the
-        springs of a :class:`SpringEnergy` without bending.
-
-    Returns
-    -------
-    (s,) float
-        kg.
-    """
-    springs = mesh.edges if springs is None else np.asarray(springs, dtype=np.int64)
-    m = surface_vertex_masses(mesh, areal_density)
-    count = np.bincount(springs.ravel(), minlength=mesh.n_vertices)
-    share = np.divide(m, count, out=np.zeros_like(m), where=count > 0)
-    return np.minimum(share[springs[:, 0]], share[springs[:, 1]])
 
 
 def _per_spring(value, count: int, name: str) -> np.ndarray:

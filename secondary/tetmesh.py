@@ -21,49 +21,11 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["TetMesh", "signed_volumes", "boundary_faces"]
+from .mesh import (boundary_faces, deformation_gradient_operator,
+                   deformation_gradients, edge_matrix_inverses, nonpositive_tets,
+                   shape_gradients, signed_volumes, tet_laplacian)
 
-
-def signed_volumes(X: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Signed volumes of tets.
-
-    Parameters
-    ----------
-    X : (n, 3) float
-        Vertex positions.
-    T : (t, 4) int
-        Tet vertex indices.
-
-    Returns
-    -------
-    (t,) float
-        ``det([x1 - x0, x2 - x0, x3 - x0]) / 6``: positive for positively oriented tets.
-    """
-    P = X[T]
-    D = P[:, 1:, :] - P[:, :1, :]
-    return np.linalg.det(D) / 6.0
-
-
-def boundary_faces(T: np.ndarray) -> np.ndarray:
-    """Faces that belong to exactly one tet, oriented outwards.
-
-    Parameters
-    ----------
-    T : (t, 4) int
-        Positively oriented tets.
-
-    Returns
-    -------
-    (f, 3) int
-        Boundary triangles with outward normals (counter-clockwise seen from outside).
-    """
-    # the faces opposite vertex 0..3, each oriented outwards for a positive tet
-    faces = np.concatenate(
-        [T[:, [1, 2, 3]], T[:, [0, 3, 2]], T[:, [0, 1, 3]], T[:, [0, 2, 1]]], axis=0
-    )
-    key = np.sort(faces, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return faces[counts[inverse.ravel()] == 1]
+__all__ = ["TetMesh"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +63,7 @@ class TetMesh:
                 f"tet indices must lie in [0, {len(X) - 1}], found [{T.min()}, {T.max()}]"
             )
         vol = signed_volumes(X, T)
-        scale = np.mean(np.abs(vol))
-        bad = np.flatnonzero(vol <= 1e-12 * max(scale, np.finfo(float).tiny))
+        bad = nonpositive_tets(vol)
         if len(bad):
             kind = "inverted" if np.all(vol[bad] < 0) else "zero-volume or inverted"
             raise ValueError(
@@ -130,18 +91,12 @@ class TetMesh:
     @cached_property
     def Dm_inv(self) -> np.ndarray:
         """(t, 3, 3) inverses of the rest edge matrices ``[X1 - X0, X2 - X0, X3 - X0]``."""
-        P = self.X[self.T]
-        Dm = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
-        return np.linalg.inv(Dm)
+        return edge_matrix_inverses(self.X, self.T)
 
     @cached_property
     def shape_gradients(self) -> np.ndarray:
         """(t, 4, 3) gradients of the barycentric shape functions ``G[e, a, j]``."""
-        Dinv = self.Dm_inv
-        G = np.empty((self.n_tets, 4, 3))
-        G[:, 1:, :] = Dinv
-        G[:, 0, :] = -Dinv.sum(axis=1)
-        return G
+        return shape_gradients(self.X, self.T, edge_inverses=self.Dm_inv)
 
     @cached_property
     def element_dofs(self) -> np.ndarray:
@@ -165,23 +120,12 @@ class TetMesh:
         -------
         (t, 3, 3) float
         """
-        x = np.asarray(x).reshape(-1, 3)
-        return np.einsum("tai,taj->tij", x[self.T], self.shape_gradients, optimize=True)
+        return deformation_gradients(x, self.T, self.shape_gradients)
 
     @cached_property
     def gradient_operator(self) -> sp.csr_matrix:
         """(9t, 3n) sparse operator ``B`` with ``B @ x = vec(F)`` for all elements stacked."""
-        t = self.n_tets
-        G = self.shape_gradients
-        # row 9e + 3i + j, column 3 T[e, a] + i, value G[e, a, j]
-        rows = (9 * np.arange(t)[:, None, None, None] + 3 * np.arange(3)[None, None, :, None]
-                + np.arange(3)[None, None, None, :])
-        rows = np.broadcast_to(rows, (t, 4, 3, 3))
-        cols = np.broadcast_to((3 * self.T[:, :, None, None] + np.arange(3)[None, None, :, None]),
-                               (t, 4, 3, 3))
-        vals = np.broadcast_to(G[:, :, None, :], (t, 4, 3, 3))
-        return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())),
-                             shape=(9 * t, self.n_dofs))
+        return deformation_gradient_operator(self.T, self.shape_gradients, self.n_vertices)
 
     @cached_property
     def laplacian(self) -> sp.csr_matrix:
@@ -189,12 +133,7 @@ class TetMesh:
 
         ``L = sum_e vol_e G_e G_e^T``: the stiffness matrix of the Dirichlet energy.
         """
-        K = self.volumes[:, None, None] * np.matmul(self.shape_gradients,
-                                                     np.transpose(self.shape_gradients, (0, 2, 1)))
-        rows = np.broadcast_to(self.T[:, :, None], K.shape).ravel()
-        cols = np.broadcast_to(self.T[:, None, :], K.shape).ravel()
-        n = self.n_vertices
-        return sp.csr_matrix((K.ravel(), (rows, cols)), shape=(n, n))
+        return tet_laplacian(self.X, self.T, volumes=self.volumes, gradients=self.shape_gradients)
 
     @cached_property
     def surface_faces(self) -> np.ndarray:
@@ -204,4 +143,4 @@ class TetMesh:
     @cached_property
     def surface_vertices(self) -> np.ndarray:
         """Sorted indices of the vertices on the boundary."""
-        return np.unique(self.surface_faces)
+        return np.unique(self.surface_faces)  # boundary_vertices, from the cached faces

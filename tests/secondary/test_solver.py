@@ -8,7 +8,8 @@ from rigs import lbs_jacobian
 from secondary import materials as mat
 from secondary.newton import NewtonSettings
 from secondary.solver import Solver, SolverSettings
-from secondary.springs import MassSpring, SurfaceMesh
+from secondary.springs import MassSpring
+from secondary.surface import SurfaceMesh
 from secondary.tetmesh import TetMesh
 from tests.conftest import box_tets
 

@@ -1,5 +1,6 @@
-"""Mass-spring surface energy: topology, masses, derivatives against finite differences,
-projection, invariances, and one backward-Euler step with the existing solver pieces."""
+"""Mass-spring surface energy: derivatives against finite differences, projection,
+invariances, and one backward-Euler step with the existing solver pieces (the mesh is
+tested in test_surface.py, its masses in test_mass.py)."""
 
 import numpy as np
 import pytest
@@ -8,39 +9,15 @@ import scipy.sparse as sp
 from secondary.constraint import KKTSolver, OrthonormalConstraint
 from secondary.incremental_potential import IncrementalPotential
 from secondary.linsolve import make_spd_solver
+from secondary.mass import surface_element_mass, surface_lumped_mass
 from secondary.newton import NewtonSettings, newton
-from secondary.springs import (COLLAPSED_LENGTH, SpringEnergy, SurfaceMesh,
-                               surface_element_mass, surface_lumped_mass,
-                               surface_vertex_masses)
+from secondary.springs import COLLAPSED_LENGTH, SpringEnergy
+from secondary.surface import SurfaceMesh
+from tests.secondary.surface_meshes import grid
 
 GRAD_RTOL = 1e-6
 HESS_RTOL = 1e-5
 EPS = 1e-6
-
-
-def _grid(nx=3, ny=3, size=(1.0, 1.0)):
-    """A flat ``nx * ny`` grid of squares in z = 0, each split into two triangles.
-
-    Returns
-    -------
-    X : ((nx+1)(ny+1), 3) float
-    F : (2 nx ny, 3) int
-    """
-    xs, ys = np.linspace(0, size[0], nx + 1), np.linspace(0, size[1], ny + 1)
-    X = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-    X = np.column_stack([X, np.zeros(len(X))])
-    idx = np.arange(len(X)).reshape(nx + 1, ny + 1)
-    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
-    c, d = idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    F = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-    return X, F
-
-
-def _octahedron():
-    X = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
-    F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4],
-                  [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    return X, F
 
 
 def _rotation(axis, angle):
@@ -69,127 +46,8 @@ def _energy(rng, mesh, bending=True):
     return SpringEnergy(mesh, k, bending_stiffness=50.0 if bending else 0.0)
 
 
-# --- the mesh -------------------------------------------------------------------------
-
-def test_grid_topology_and_areas():
-    X, F = _grid(3, 3)
-    mesh = SurfaceMesh(X, F)
-    assert mesh.n_vertices == 16 and mesh.n_dofs == 48 and mesh.n_faces == 18
-    assert mesh.edges.shape == (3 * 4 * 2 + 9, 2)  # grid lines and one diagonal a square
-    assert np.all(mesh.edges[:, 0] < mesh.edges[:, 1])
-    assert len(np.unique(mesh.edges, axis=0)) == len(mesh.edges)
-    # every edge but the 12 on the border is shared by two triangles
-    assert len(mesh.interior_edges) == len(mesh.edges) - 12
-    assert mesh.bending_pairs.shape == (len(mesh.edges) - 12, 2)
-    # each bending pair is opposite its edge: the four form the two triangles
-    tris = {tuple(sorted(f)) for f in F.tolist()}
-    for (i, j), (p, q) in zip(mesh.edges[mesh.interior_edges], mesh.bending_pairs):
-        assert tuple(sorted((i, j, p))) in tris and tuple(sorted((i, j, q))) in tris
-    assert mesh.areas.sum() == pytest.approx(1.0)
-    assert mesh.vertex_areas.sum() == pytest.approx(1.0)
-    assert mesh.edge_areas.sum() == pytest.approx(1.0)
-    assert mesh.diameter == pytest.approx(np.sqrt(2.0))
-    np.testing.assert_array_equal(mesh.surface_vertices, np.arange(16))
-
-
-def test_closed_meshes_have_a_bending_spring_per_edge():
-    trimesh = pytest.importorskip("trimesh")
-    ico = trimesh.creation.icosphere(subdivisions=1)
-    mesh = SurfaceMesh(ico.vertices, ico.faces)
-    assert len(mesh.edges) == 3 * mesh.n_faces // 2
-    assert mesh.n_vertices - len(mesh.edges) + mesh.n_faces == 2
-    assert len(mesh.bending_pairs) == len(mesh.edges)
-    # an octahedron's opposite vertices are each the pair of four different edges
-    octa = SurfaceMesh(*_octahedron())
-    pairs, counts = np.unique(octa.bending_pairs, axis=0, return_counts=True)
-    np.testing.assert_array_equal(pairs, [[0, 1], [2, 3], [4, 5]])
-    np.testing.assert_array_equal(counts, [4, 4, 4])
-
-
-def test_laplacian_is_psd_and_exact_on_linear_functions(rng):
-    X, F = _grid(3, 3)
-    X = X.copy()
-    idx = np.arange(16).reshape(4, 4)
-    interior = idx[1:-1, 1:-1].ravel()
-    X[interior, :2] += 0.05 * rng.normal(size=(len(interior), 2))  # irregular, still flat
-    mesh = SurfaceMesh(X, F)
-    L = mesh.laplacian.toarray()
-    np.testing.assert_allclose(L, L.T, atol=1e-12)
-    assert np.linalg.eigvalsh(L).min() >= -1e-10
-    np.testing.assert_allclose(L @ np.ones(16), 0.0, atol=1e-10)
-    f = X @ [0.7, -1.3, 0.0] + 0.2
-    np.testing.assert_allclose((L @ f)[interior], 0.0, atol=1e-10)
-    assert np.abs(L @ f).max() > 1e-3  # the border rows are not zero: the check can fail
-
-
-@pytest.mark.parametrize("bad, message", [
-    ("nan", "NaN"), ("index", r"must lie in \[0, 15\]"), ("zero_area", "2 of 20 rest triangles"),
-])
-def test_surface_mesh_validation(bad, message):
-    X, F = _grid(3, 3)
-    X, F = X.copy(), F.copy()
-    if bad == "nan":
-        X[3, 1] = np.nan
-    elif bad == "index":
-        F[4, 2] = 16
-    else:
-        F = np.concatenate([F, [[0, 1, 2], [5, 5, 6]]])  # collinear, repeated vertex
-    with pytest.raises(ValueError, match=message):
-        SurfaceMesh(X, F)
-    if bad == "zero_area":
-        with pytest.raises(ValueError, match=r"first: \[18, 19\]"):
-            SurfaceMesh(X, F)
-
-
-def test_mesh_does_not_freeze_the_callers_arrays():
-    X, F = _grid(2, 2)
-    mesh = SurfaceMesh(X, F)
-    X[0, 0] = 5.0  # still writable, and the mesh kept its own copy
-    assert mesh.X[0, 0] == 0.0
-    with pytest.raises(ValueError):
-        mesh.X[0, 0] = 1.0
-
-
-# --- masses ---------------------------------------------------------------------------
-
-def test_masses_sum_to_areal_density_times_area(rng):
-    X, F = _grid(3, 2, size=(1.5, 0.8))
-    mesh = SurfaceMesh(X, F)
-    M = surface_lumped_mass(mesh, 0.3)
-    assert sp.issparse(M) and M.shape == (mesh.n_dofs, mesh.n_dofs)
-    assert (M - sp.diags(M.diagonal())).count_nonzero() == 0
-    assert M.diagonal().sum() == pytest.approx(3 * 0.3 * 1.5 * 0.8)
-    np.testing.assert_allclose(M.diagonal(), np.repeat(0.3 * mesh.vertex_areas, 3))
-    rho = 0.1 + rng.random(mesh.n_faces)
-    m = surface_vertex_masses(mesh, rho)
-    assert m.sum() == pytest.approx(np.sum(rho * mesh.areas))
-    with pytest.raises(ValueError, match="one value per triangle"):
-        surface_vertex_masses(mesh, np.ones(3))
-    with pytest.raises(ValueError, match="positive"):
-        surface_lumped_mass(mesh, -1.0)
-
-
-@pytest.mark.parametrize("bending", [False, True])
-def test_element_mass_shares_are_bounded_by_vertex_masses(rng, bending):
-    X, F = _grid(3, 3)
-    mesh = SurfaceMesh(X, F)
-    E = _energy(rng, mesh, bending)
-    rho = 0.1 + rng.random(mesh.n_faces)
-    share = surface_element_mass(mesh, rho, springs=E.springs)
-    assert share.shape == (E.n_springs,)
-    assert np.all(share > 0)
-    m = surface_vertex_masses(mesh, rho)
-    summed = np.bincount(E.springs.ravel(), weights=np.repeat(share, 2), minlength=len(m))
-    assert np.all(summed <= m * (1 + 1e-12))
-    assert summed.sum() > 0.5 * m.sum()  # not a trivially small bound
-    if not bending:
-        np.testing.assert_array_equal(surface_element_mass(mesh, rho), share)
-
-
-# --- the energy -----------------------------------------------------------------------
-
 def test_spring_stiffness_is_modulus_times_area_over_length_squared():
-    X, F = _grid(2, 2)
+    X, F = grid(2, 2)
     mesh = SurfaceMesh(X, F)
     E = SpringEnergy(mesh, 10.0, bending_stiffness=2.0)
     e, b = len(mesh.edges), len(mesh.bending_pairs)
@@ -208,7 +66,7 @@ def test_spring_stiffness_is_modulus_times_area_over_length_squared():
 
 @pytest.mark.parametrize("bending", [False, True])
 def test_spring_gradient_and_hessian_match_finite_differences(rng, bending):
-    X, F = _grid(3, 3)
+    X, F = grid(3, 3)
     mesh = SurfaceMesh(X, F)
     E = _energy(rng, mesh, bending)
     x = (X + 0.12 * rng.normal(size=X.shape)).ravel()
@@ -230,7 +88,7 @@ def test_spring_gradient_and_hessian_match_finite_differences(rng, bending):
 
 
 def test_projected_hessian_is_psd_and_exact_for_stretched_springs(rng):
-    X, F = _grid(3, 3)
+    X, F = grid(3, 3)
     mesh = SurfaceMesh(X, F)
     E = _energy(rng, mesh)
     x = (X + 0.12 * rng.normal(size=X.shape)).ravel()
@@ -266,7 +124,7 @@ def test_rest_and_rigid_motions_have_zero_energy_and_gradient(rng, bending):
 
 
 def test_stiffness_per_spring_broadcasts(rng):
-    X, F = _grid(3, 3)
+    X, F = grid(3, 3)
     mesh = SurfaceMesh(X, F)
     x = X + 0.1 * rng.normal(size=X.shape)
     e, b = len(mesh.edges), len(mesh.bending_pairs)
@@ -290,7 +148,7 @@ def test_stiffness_per_spring_broadcasts(rng):
 
 
 def test_collapsed_spring_gives_finite_values(rng):
-    X, F = _grid(2, 2)
+    X, F = grid(2, 2)
     mesh = SurfaceMesh(X, F)
     E = _energy(rng, mesh)
     s = 4
@@ -339,7 +197,7 @@ def test_folded_rest_shape_rejects_bending_springs():
 # --- with the solver pieces -----------------------------------------------------------
 
 def _cape(rng, bending=True):
-    X, F = _grid(3, 3)
+    X, F = grid(3, 3)
     X = X.copy()
     X[:, 2] = 0.1 * np.sin(3 * X[:, 0])  # not flat
     mesh = SurfaceMesh(X, F)

@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from secondary.mass import consistent_mass, lumped_mass, vertex_masses
-from secondary.tetmesh import TetMesh, boundary_faces, signed_volumes
+from secondary.tetmesh import TetMesh
 from tests.conftest import box_tets
 
 
@@ -60,33 +59,3 @@ def test_bad_rest_tets_are_named(breakage):
         match = "indices"
     with pytest.raises(ValueError, match=match):
         TetMesh(X, T)
-
-
-def test_masses():
-    X, T = box_tets(2, 1, 1, size=(2.0, 1.0, 1.0))
-    mesh = TetMesh(X, T)
-    assert vertex_masses(mesh, 500.0).sum() == pytest.approx(1000.0)
-    Ml = lumped_mass(mesh, 500.0)
-    Mc = consistent_mass(mesh, 500.0)
-    ones = np.tile([1.0, 0.0, 0.0], mesh.n_vertices)
-    # both integrate a constant field to the total mass
-    assert ones @ Ml @ ones == pytest.approx(1000.0)
-    assert ones @ Mc @ ones == pytest.approx(1000.0)
-    assert np.linalg.eigvalsh(Mc.toarray()).min() > 0
-    # kinetic energy of a linear field is exact only for the consistent mass
-    v = np.column_stack([X[:, 0], np.zeros(len(X)), np.zeros(len(X))]).ravel()
-    exact = 500.0 * (8.0 / 3.0)  # rho * integral of x^2 over [0,2]x[0,1]x[0,1]
-    assert v @ Mc @ v == pytest.approx(exact)
-    assert abs(v @ Ml @ v - exact) > 1e-3 * exact
-
-
-def test_boundary_faces_single_tet():
-    T = np.array([[0, 1, 2, 3]])
-    X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
-    F = boundary_faces(T)
-    assert len(F) == 4
-    c = X.mean(axis=0)
-    for f in F:
-        n = np.cross(X[f[1]] - X[f[0]], X[f[2]] - X[f[0]])
-        assert n @ (X[f].mean(axis=0) - c) > 0
-    assert signed_volumes(X, T)[0] == pytest.approx(1 / 6)

@@ -1,0 +1,120 @@
+"""Skinning weights carried from the render vertices onto the sim vertices."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from pipeline.errors import InputError
+from secondary.mesh import edge_graph_laplacian
+
+from .block_cg import block_cg
+from .checks import cells_array, points_array
+from .embedding import embed
+
+__all__ = ["transfer_weights"]
+
+
+def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
+                     power: float = 2.0) -> np.ndarray:
+    """Carry per-render-vertex skinning weights onto the sim vertices.
+
+    Without ``T``: each sim vertex takes the inverse-distance average (``1 / d**power``) of
+    its ``k`` nearest render vertices (a coincident render vertex wins outright). With
+    ``T``: that average is kept only on the vertices of the tets that hold render points
+    (the shell around the surface), and the weights of the other sim vertices are the
+    harmonic extension of the shell's (graph Laplacian of the tet edges, each weighted by
+    the number of tets around it; solved by CG); components with no shell vertex keep
+    the average. The extension obeys the maximum principle, so it needs no clipping and
+    is smooth through the inside, where the average of the nearest surface vertices is
+    lopsided. Either way rows are nonnegative and sum to 1 (negative input weights are
+    clipped to 0 first). Pass ``T`` for sim meshes with an inside (voxel lattices).
+
+    Parameters
+    ----------
+    render_points : (r, 3) float
+    render_weights : (r, m) float
+        Dense per-vertex weights (one column per joint or handle).
+    X : (n, 3) float
+        Sim vertices.
+    T : (t, 4) int, optional
+        Sim tets, for the harmonic extension.
+    k : int
+        Nearest render vertices averaged.
+    power : float
+        Inverse-distance exponent.
+
+    Returns
+    -------
+    W : (n, m) float
+    """
+    P = points_array(render_points, "render points")
+    X = points_array(X, "sim vertices")
+    Wr = np.asarray(render_weights, dtype=np.float64)
+    if Wr.ndim != 2 or Wr.shape[0] != len(P):
+        raise InputError(
+            f"render weights must have shape ({len(P)}, m), got {Wr.shape}"
+        )
+    if not np.all(np.isfinite(Wr)):
+        raise InputError("render weights have non-finite values")
+    if len(P) == 0:
+        raise InputError("no render points to carry weights from")
+    Wr = np.clip(Wr, 0.0, None)
+    if not np.any(Wr.sum(axis=1) > 0):
+        raise InputError("every render vertex has zero total weight")
+    k = int(min(max(1, k), len(P)))
+    W = _inverse_distance_average(cKDTree(P), P, Wr, X, k, power)
+    if T is None:
+        return W
+
+    T = cells_array(T, len(X), 4, "tetrahedra")
+    n = len(X)
+    emb = embed(X, T, P)
+    shell = np.zeros(n, dtype=bool)
+    shell[T[emb.tet].ravel()] = True
+    used = np.zeros(n, dtype=bool)
+    used[T.ravel()] = True
+    free = np.flatnonzero(used & ~shell)
+    if free.size == 0:
+        return W
+    # graph Laplacian of the tet edges, each weighted by the number of tets around it
+    L, A = edge_graph_laplacian(T, n)
+    # components of free vertices that touch no shell vertex keep the average
+    ncomp, comp = connected_components(A, directed=False)
+    has_shell = np.zeros(ncomp, dtype=bool)
+    has_shell[comp[shell]] = True
+    free = free[has_shell[comp[free]]]
+    if free.size == 0:
+        return W
+    fixed = np.flatnonzero(~np.isin(np.arange(n), free))
+    Lf = L[free]
+    Lff = Lf[:, free].tocsr()
+    rhs = -(Lf[:, fixed] @ W[fixed])
+    Wf = block_cg(Lff, rhs, W[free])
+    Wf = np.clip(Wf, 0.0, None)
+    W[free] = Wf / Wf.sum(axis=1, keepdims=True)
+    return W
+
+
+def _inverse_distance_average(tree, P, Wr, Q, k: int, power: float) -> np.ndarray:
+    """Rows (q, m) summing to 1: the ``1 / d**power`` average of the weights ``Wr`` (r, m)
+    of the ``k`` render points ``P`` (r, 3) (in ``tree``) nearest each query ``Q`` (q, 3);
+    a coincident render point wins outright."""
+    d, idx = tree.query(Q, k=k)
+    d, idx = d.reshape(len(Q), k), idx.reshape(len(Q), k)
+    scale = max(float(np.ptp(P, axis=0).max()), 1e-300)
+    exact = d[:, 0] <= 1e-12 * scale
+    with np.errstate(divide="ignore"):
+        w = 1.0 / np.maximum(d, 1e-12 * scale) ** power
+    w[exact] = 0.0
+    w[exact, 0] = 1.0
+    W = np.einsum("qk,qkm->qm", w, Wr[idx])
+    s = W.sum(axis=1)
+    bad = s <= 0
+    if np.any(bad):  # all neighbours had zero weight: widen to the nearest weighted
+        weighted = np.flatnonzero(Wr.sum(axis=1) > 0)
+        _, j = cKDTree(P[weighted]).query(Q[bad])
+        W[bad] = Wr[weighted[j]]
+        s = W.sum(axis=1)
+    return W / s[:, None]
