@@ -25,14 +25,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from .constraint import KKTSolver, OrthonormalConstraint
-from .elastic import ElasticEnergy
+from .body import MASS_TYPES, make_body
 from .incremental_potential import IncrementalPotential
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
-from .mass import consistent_mass, lumped_mass, surface_element_mass, surface_lumped_mass
 from .newton import NewtonSettings, newton
-from .springs import MassSpring
-from .surface import SurfaceMesh
 from .tolerances import ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
@@ -97,7 +94,7 @@ class SolverSettings:
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
-        if self.mass not in ("lumped", "consistent"):
+        if self.mass not in MASS_TYPES:
             raise ValueError(f"mass must be 'lumped' or 'consistent', got {self.mass!r}")
         if self.mass_damping < 0 or self.stiffness_damping < 0:
             raise ValueError("damping coefficients must be nonnegative")
@@ -178,23 +175,9 @@ class Solver:
         self.mesh = mesh
         self.material = material
         self.settings = settings
-        if isinstance(mesh, SurfaceMesh):
-            if not isinstance(material, MassSpring):
-                raise ValueError("a surface sim mesh needs a MassSpring material")
-            if settings.mass != "lumped":
-                raise ValueError("surface meshes have a lumped mass only")
-            self.elastic = material.energy(mesh)
-            self.M = surface_lumped_mass(mesh, settings.density)
-            element_mass = surface_element_mass(mesh, settings.density,
-                                                springs=self.elastic.springs)
-        else:
-            if isinstance(material, MassSpring):
-                raise ValueError("a MassSpring material needs a surface sim mesh")
-            self.elastic = ElasticEnergy(mesh, material)
-            make_mass = lumped_mass if settings.mass == "lumped" else consistent_mass
-            self.M = make_mass(mesh, settings.density)
-            element_mass = (np.broadcast_to(np.asarray(settings.density, float), (mesh.n_tets,))
-                            * mesh.volumes / 4.0) if settings.mass == "lumped" else None
+        self.body = make_body(mesh, material, settings.density, settings.mass)
+        self.elastic = self.body.elastic
+        self.M = self.body.M
         J = sp.csr_matrix(J) if sp.issparse(J) else np.asarray(J, dtype=float)
         if J.shape[0] != mesh.n_dofs:
             raise ValueError(f"rig Jacobian has {J.shape[0]} rows, the sim mesh has "
@@ -217,7 +200,7 @@ class Solver:
         self.potential = IncrementalPotential(
             self.elastic, mesh.X.ravel(), self.M, external_force=f_ext,
             mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping,
-            element_mass=element_mass, rest_shape=settings.rest_shape)
+            element_mass=self.body.element_mass, rest_shape=settings.rest_shape)
         self.size = mesh.diameter
         self.reset()
 
@@ -330,6 +313,57 @@ class Solver:
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
             seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations,
             flattened=int(self.potential.flattened))
+
+    # -- checkpoints: the state one frame hands to the next ---------------------------
+
+    #: attributes that carry over from one frame to the next, each an (N,) float array:
+    #: total displacement ``u`` (m), velocity ``v`` (m/s), secondary displacement ``u_c``
+    #: and rig displacement ``u_r`` (m) at the end of the last frame. An integrator that
+    #: keeps earlier states adds their names here, so that checkpoints carry them.
+    STATE_FIELDS = ("u", "v", "u_c", "u_r")
+
+    def get_state(self) -> dict:
+        """Everything the next frame depends on, as plain arrays: ``{name: (N,) float}``
+        for each of :attr:`STATE_FIELDS` (copies).
+
+        The factorised Hessian is not part of it: after :meth:`set_state` the next
+        Newton solve factorises afresh, and a run that is not resumed gets the same
+        numbers by calling :meth:`drop_factorization` where it saves a state.
+        """
+        return {name: np.array(getattr(self, name), dtype=float, copy=True)
+                for name in self.STATE_FIELDS}
+
+    def set_state(self, state: dict) -> None:
+        """Continue from a state of :meth:`get_state` (of a solver built the same way).
+
+        Drops the factorisation, so the next frame is the same as after
+        :meth:`drop_factorization` in the run that saved the state.
+
+        Raises
+        ------
+        ValueError
+            A field is missing, or has the wrong size or non-finite values.
+        """
+        N = self.mesh.n_dofs
+        missing = [k for k in self.STATE_FIELDS if k not in state]
+        if missing:
+            raise ValueError(f"solver state lacks {', '.join(missing)}")
+        arrays = {}
+        for name in self.STATE_FIELDS:
+            a = np.array(state[name], dtype=float, copy=True).reshape(-1)
+            if a.shape != (N,):
+                raise ValueError(f"solver state '{name}' has {a.size} values, expected {N}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"solver state '{name}' has NaN or infinite values")
+            arrays[name] = a
+        for name, a in arrays.items():
+            setattr(self, name, a)
+        self.drop_factorization()
+
+    def drop_factorization(self) -> None:
+        """Forget the factorised Hessian kept for reuse: the next Newton iteration
+        factorises afresh (a deterministic point for checkpoints and resumes)."""
+        self.kkt.ready = False
 
 
 def _describe(reason: str) -> str:

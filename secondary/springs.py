@@ -230,10 +230,10 @@ class MassSpring:
     stretch_stiffness: float
     bending_stiffness: float = 0.0
 
+    #: the mesh kind it goes with (see :func:`secondary.body.make_body`)
+    element_kind = "triangle"
+
     def __post_init__(self):
         if not self.stretch_stiffness > 0 or not self.bending_stiffness >= 0:
             raise ValueError("mass-spring stiffnesses must be positive (bending may be 0), "
                              f"got {self.stretch_stiffness}, {self.bending_stiffness}")
-
-    def energy(self, mesh: "SurfaceMesh") -> "SpringEnergy":
-        return SpringEnergy(mesh, self.stretch_stiffness, self.bending_stiffness)

@@ -38,6 +38,9 @@ class SurfaceMesh:
         count and the first few indices are named).
     """
 
+    #: its element kind (see :func:`secondary.body.make_body`)
+    element_kind = "triangle"
+
     X: np.ndarray
     F: np.ndarray
 

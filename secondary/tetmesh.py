@@ -46,6 +46,9 @@ class TetMesh:
         rest volume (their count and the first few indices are named).
     """
 
+    #: its element kind (see :func:`secondary.body.make_body`)
+    element_kind = "tet"
+
     X: np.ndarray
     T: np.ndarray
 

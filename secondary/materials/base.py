@@ -75,6 +75,9 @@ class Material(ABC):
     arrays (one value per element), broadcast against the elements of ``F``.
     """
 
+    #: the mesh kind it goes with (see :func:`secondary.body.make_body`)
+    element_kind = "tet"
+
     @abstractmethod
     def energy(self, F: np.ndarray) -> np.ndarray:
         """Energy density per unit rest volume.
