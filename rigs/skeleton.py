@@ -25,6 +25,9 @@ __all__ = [
     "bone_forward_kinematics",
 ]
 
+#: a bind transform whose linear part has |det| below this cannot be inverted (units^3)
+SINGULAR_BIND_DET = 1e-12
+
 
 def joint_depths(parents) -> np.ndarray:
     """Depth of every joint in its tree (roots have depth 0).
@@ -132,8 +135,8 @@ class Skeleton:
         if not np.all(np.isfinite(bind)):
             raise ValueError("bind transforms have non-finite values")
         dets = np.linalg.det(bind[:, :3, :3])
-        if np.any(np.abs(dets) < 1e-12):
-            bad = np.flatnonzero(np.abs(dets) < 1e-12)
+        if np.any(np.abs(dets) < SINGULAR_BIND_DET):
+            bad = np.flatnonzero(np.abs(dets) < SINGULAR_BIND_DET)
             raise ValueError(f"bind transforms of joints {bad[:5].tolist()} are singular")
         for a in (parents, bind):
             a.setflags(write=False)

@@ -27,12 +27,9 @@ import scipy.sparse as sp
 
 from .assembly import SparseAssembler
 from .surface import SurfaceMesh
+from .tolerances import COLLAPSED_LENGTH, COLLAPSED_REFERENCE_LENGTH, ZERO_REST_LENGTH
 
 __all__ = ["SpringEnergy", "MassSpring", "COLLAPSED_LENGTH"]
-
-#: a spring shorter than this fraction of its rest length is collapsed: its direction is
-#: taken from the rest shape and its Hessian is the projected (compression-free) one
-COLLAPSED_LENGTH = 1e-10
 
 
 def _per_spring(value, count: int, name: str) -> np.ndarray:
@@ -102,7 +99,7 @@ class SpringEnergy:
         self.spring_areas = np.concatenate(areas)
         d = mesh.X[self.springs[:, 0]] - mesh.X[self.springs[:, 1]]
         self.rest_lengths = np.linalg.norm(d, axis=1)
-        short = np.flatnonzero(self.rest_lengths <= 1e-12 * mesh.diameter)
+        short = np.flatnonzero(self.rest_lengths <= ZERO_REST_LENGTH * mesh.diameter)
         if len(short):
             raise ValueError(f"{len(short)} of {len(self.springs)} springs have zero rest "
                              f"length (first: {short[:5].tolist()}, the first {e} are "
@@ -129,7 +126,7 @@ class SpringEnergy:
         x = np.asarray(x_ref, dtype=float).reshape(-1, 3)
         d = x[self.springs[:, 0]] - x[self.springs[:, 1]]
         L = np.linalg.norm(d, axis=1)
-        ok = L > 1e-3 * L0
+        ok = L > COLLAPSED_REFERENCE_LENGTH * L0
         self.rest_lengths = np.where(ok, L, L0)
         self.rest_directions = np.where(ok[:, None], d / np.where(ok, L, 1.0)[:, None], n0)
         return int(np.sum(~ok))

@@ -10,8 +10,31 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP", "STALE_RATE_CAP",
     "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLATTENED_VOLUME_FRACTION",
-    "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK",
+    "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
+    "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH",
 ]
+
+# -- meshes -----------------------------------------------------------------------------
+
+#: An element (tet or triangle) is degenerate when its measure (|volume| or area) is at
+#: most this fraction of the mesh's mean measure (:func:`secondary.mesh.degenerate_threshold`).
+#: The reference scenes' smallest tets are 1.7e-3 (fish), 6.0e-2 (elephant) and 0.24
+#: (sphere) of their mean, and a voxel lattice's are all equal, so any tolerance from
+#: 1e-12 up to 1e-4 decides alike on every bundled shot (tests/secondary/mesh/). It was
+#: 1e-10 in the reference-scene reader and 1e-12 everywhere else.
+DEGENERATE_RTOL = 1e-12
+
+# -- springs ----------------------------------------------------------------------------
+
+#: a spring shorter than this fraction of its rest length is collapsed: its direction is
+#: taken from the rest shape and its Hessian is the projected (compression-free) one
+COLLAPSED_LENGTH = 1e-10
+#: a spring whose rest length is at most this fraction of the surface's size is of zero
+#: length: triangles folded onto each other at rest (refused)
+ZERO_REST_LENGTH = 1e-12
+#: with ``rest_shape="rig"``, a spring the rig shortens below this fraction of its rest
+#: length keeps its rest length as reference
+COLLAPSED_REFERENCE_LENGTH = 1e-3
 
 # -- Newton ---------------------------------------------------------------------------
 

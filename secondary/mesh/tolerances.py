@@ -1,4 +1,4 @@
-"""The one tolerance that decides when a mesh element is degenerate.
+"""When a mesh element is degenerate: the threshold from the one tolerance.
 
 Every place that rejects flat tets or zero-area triangles (``TetMesh``, ``SurfaceMesh``,
 the tet-mesh file checks of ``pipeline.simmesh``, the reference-scene reader, the
@@ -9,15 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DEGENERATE_RTOL", "degenerate_threshold"]
+from ..tolerances import DEGENERATE_RTOL
 
-#: An element (tet or triangle) is degenerate when its measure (|volume| or area) is at
-#: most this fraction of the mesh's mean measure. The reference scenes' smallest tets are
-#: 1.7e-3 (fish), 6.0e-2 (elephant) and 0.24 (sphere) of their mean, and a voxel
-#: lattice's are all equal, so any tolerance from 1e-12 up to 1e-4 decides alike on every
-#: bundled shot (tests/secondary/mesh/test_volumes.py). It was 1e-10 in the
-#: reference-scene reader and 1e-12 everywhere else.
-DEGENERATE_RTOL = 1e-12
+__all__ = ["DEGENERATE_RTOL", "degenerate_threshold"]
 
 
 def degenerate_threshold(measures: np.ndarray, rtol: float = DEGENERATE_RTOL) -> float:
