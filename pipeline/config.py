@@ -1,6 +1,6 @@
 """Shot and batch configs: YAML (``yaml.safe_load`` only) into frozen, validated dataclasses.
 
-A shot config (public keys in ``DESIGN.md``)::
+A shot config (every key, its type, default and unit: ``docs/config.md``)::
 
     input: ../caches/sh020_anim.usd        # a USD cache, or a reference scene's .json
     output: out/sh020_secondary.usdc
@@ -383,6 +383,11 @@ class ShotConfig:
     flatten: bool = False
     name: str = ""
     raw: dict = field(default_factory=dict, compare=False, repr=False)
+    #: frames between checkpoints (a run setting: ``secondary run --checkpoint-every``,
+    #: a batch's ``checkpoint_every``); None: no checkpoints
+    checkpoint_every: int | None = None
+    #: what the command line changed: {"frames": [a, b], "output": str, "checkpoint_every": n}
+    overrides: dict = field(default_factory=dict, compare=False, repr=False)
 
     KEYS = ("name", "input", "output", "frames", "characters", "defaults", "solver", "flatten")
 
@@ -390,14 +395,39 @@ class ShotConfig:
     def is_reference_scene(self) -> bool:
         return self.input.suffix.lower() == ".json"
 
+    def effective_config(self) -> dict:
+        """What decides the simulated result: the config's data with the command-line
+        overrides applied (``frames`` as ``[first, last]`` floats, ``checkpoint_every``
+        when set), and without ``output`` (where a result is written does not change it,
+        so a cache that is moved stays up to date)."""
+        data = {k: v for k, v in (self.raw or {}).items() if k not in ("output", "frames")}
+        if self.frames is not None:
+            data["frames"] = [float(self.frames[0]), float(self.frames[1])]
+        if self.checkpoint_every is not None:
+            data["checkpoint_every"] = int(self.checkpoint_every)
+        return data
+
     def digest(self) -> str:
-        """sha256 of the config's data (recorded in outputs)."""
-        return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str)
+        """sha256 of :meth:`effective_config` (recorded in outputs and reports)."""
+        return hashlib.sha256(json.dumps(self.effective_config(), sort_keys=True, default=str)
                               .encode()).hexdigest()
 
-    def with_overrides(self, frames=None, output=None) -> "ShotConfig":
-        return replace(self, frames=frames if frames is not None else self.frames,
-                       output=Path(output) if output is not None else self.output)
+    def with_overrides(self, frames=None, output=None, checkpoint_every=None) -> "ShotConfig":
+        """This shot with what the command line gives (None: keep the config's)."""
+        given = {"frames": None if frames is None else [float(f) for f in frames],
+                 "output": None if output is None else str(output),
+                 "checkpoint_every": checkpoint_every}
+        if checkpoint_every is not None and (isinstance(checkpoint_every, bool) or
+                                             not isinstance(checkpoint_every, int)
+                                             or checkpoint_every < 1):
+            raise InputError(f"must be a whole number of frames, at least 1, got "
+                             f"{checkpoint_every!r}", self.path, "checkpoint_every")
+        return replace(
+            self, frames=tuple(frames) if frames is not None else self.frames,
+            output=Path(output) if output is not None else self.output,
+            checkpoint_every=checkpoint_every if checkpoint_every is not None
+            else self.checkpoint_every,
+            overrides=self.overrides | {k: v for k, v in given.items() if v is not None})
 
 
 def shot_from_dict(data, path=None) -> ShotConfig:

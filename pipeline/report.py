@@ -1,4 +1,4 @@
-"""The shot report: ``<output>.report.json`` beside every output (public keys in DESIGN.md)."""
+"""The shot report: ``<output>.report.json`` beside every output (every key and unit: docs/report.md)."""
 
 from __future__ import annotations
 
@@ -80,7 +80,8 @@ class CharacterReport:
         self.substeps, self.converged, self.inverted_elements = [], [], []
         self.factorizations = []
         self.flattened = []
-        self.warnings = []
+        self.warnings = []        # about the setup, said before the frames' warnings
+        self.frame_warnings = []  # "frame 12: ..."
 
     def add(self, frame, result, secondary_displacement: float) -> None:
         """Record a frame's :class:`secondary.StepResult`."""
@@ -93,7 +94,7 @@ class CharacterReport:
         self.inverted_elements.append(int(result.inverted))
         self.factorizations.append(int(result.factorizations))
         self.flattened.append(int(result.flattened))
-        self.warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
+        self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
     def add_idle(self, frame) -> None:
         """Record a frame of a character whose secondary motion is switched off."""
@@ -106,6 +107,18 @@ class CharacterReport:
         self.inverted_elements.append(0)
         self.factorizations.append(0)
         self.flattened.append(0)
+
+    def frame_records(self) -> dict:
+        """The per-frame lists so far (plain data, for a checkpoint): every list
+        attribute but the setup ``warnings``."""
+        return {k: list(v) for k, v in vars(self).items()
+                if isinstance(v, list) and k != "warnings"}
+
+    def restore_frames(self, records: dict) -> None:
+        """Continue after the frames of :meth:`frame_records` (from a checkpoint)."""
+        for k, v in records.items():
+            if k != "warnings" and isinstance(getattr(self, k, None), list):
+                setattr(self, k, list(v))
 
     def summary_warnings(self) -> list:
         """Per-frame conditions that are not failures, said once for the shot."""
@@ -127,7 +140,7 @@ class CharacterReport:
              "newton_iterations": self.newton_iterations,
              "constraint_residual": self.constraint_residual,
              "secondary_displacement": self.secondary_displacement,
-             "warnings": self.warnings + self.summary_warnings(),
+             "warnings": self.warnings + self.frame_warnings + self.summary_warnings(),
              "substeps": self.substeps,
              "converged": self.converged,
              "inverted_elements": self.inverted_elements,
@@ -137,13 +150,20 @@ class CharacterReport:
         return d
 
 
-def finish_report(shot, frames, reports, solver_info: dict, extra=None) -> dict:
-    """Assemble and write the report beside the output."""
+def finish_report(shot, frames, reports, solver_info: dict, extra=None, pair=None) -> dict:
+    """Assemble the report and write it beside the output.
+
+    With ``pair`` (a :class:`pipeline.publish.OutputPair` holding the staged cache) the
+    report gets the cache's digest and is staged beside it, to be published with it by
+    ``pair.commit()``; without, it is written at once.
+    """
     data = {"shot": shot.name, "input": str(shot.input), "output": str(shot.output),
             "frames": [float(frames[0]), float(frames[-1])],
             "characters": [r.as_dict() for r in reports],
             "solver": solver_info, "versions": versions()}
     if extra:
         data.update(extra)
+    if pair is not None:
+        return pair.stage_report(data)
     write_json_atomic(report_path(shot.output), data)
     return data

@@ -1,6 +1,6 @@
 """End-to-end tests of the ``secondary`` command line (``pipeline.cli.main``).
 
-Exit codes (DESIGN.md): 0 success, 1 a failed check, 2 bad input or config (the message
+Exit codes (docs/cli.md): 0 success, 1 a failed check, 2 bad input or config (the message
 names the file and the key or prim), 3 a numerical failure. Every output goes under
 ``tmp_path``; third-party inputs come from ../shared/assets through ``require_asset`` and
 are hashed before and after.
@@ -59,7 +59,7 @@ def test_help(capsys):
 
 @pytest.mark.parametrize("cmd", COMMANDS)
 def test_help_on_every_command(capsys, cmd):
-    """DESIGN.md: ``--help`` on every command."""
+    """docs/cli.md: ``--help`` on every command."""
     with pytest.raises(SystemExit) as e:
         main([cmd, "--help"])
     captured = capsys.readouterr()

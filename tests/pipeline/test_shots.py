@@ -37,10 +37,10 @@ from pipeline.run import run_shot
 from pipeline.report import report_path
 from tests.conftest import require_asset, sha256, write_shot
 
-#: the constraint residual every frame must stay below (DESIGN.md, "Numbers")
+#: the constraint residual every frame must stay below (docs/report.md, constraint_residual)
 RESIDUAL = 1e-8
 
-#: report keys that DESIGN.md makes public
+#: report keys that docs/report.md makes public
 REPORT_KEYS = {"shot", "input", "output", "frames", "characters", "solver", "versions"}
 CHARACTER_KEYS = {"prim", "ms_per_frame", "newton_iterations", "constraint_residual",
                   "secondary_displacement", "warnings"}
@@ -62,7 +62,7 @@ def run(shot_yaml: Path) -> dict:
 
 
 def check_report(rep: dict, output: Path, n_frames: int, frames=None) -> None:
-    """The public keys of DESIGN.md, one entry per frame, finite numbers, and the report
+    """The public keys of docs/report.md, one entry per frame, finite numbers, and the report
     file beside the output equal to the returned report."""
     assert REPORT_KEYS <= set(rep), f"missing report keys {REPORT_KEYS - set(rep)}"
     assert Path(rep["output"]) == Path(output)
