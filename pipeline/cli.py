@@ -1,8 +1,9 @@
 """The ``secondary`` command line.
 
-Exit codes: 0 success, 1 a comparison or check that failed, 2 bad input or config (the
-message names the file and the key or prim), 3 a numerical failure that could not be
-recovered.
+Exit codes: 0 success, 1 a comparison or check that failed (or a batch with a failed
+shot), 2 bad input or config (the message names the file and the key or prim), 3 a
+numerical failure that could not be recovered, 130 interrupted (Ctrl-C), 143 stopped by
+SIGTERM (a checkpoint is kept: the same command resumes).
 """
 
 from __future__ import annotations
@@ -10,43 +11,15 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-import time
 from pathlib import Path
 
 from .config import TET_MODELS
 from .errors import CheckFailed, SecondaryError
+from .progress import FrameProgress as Progress
 from .refscene import REFERENCE_SCENES
+from .signals import EXIT_TERMINATED, Terminated, sigterm_raises
 
 __all__ = ["main"]
-
-
-class Progress:
-    """A progress bar on stderr: redrawn in place on a terminal, a line every 10% in logs."""
-
-    def __init__(self, label: str, stream=None):
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.t0 = time.perf_counter()
-        self._last_decile = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        elapsed = time.perf_counter() - self.t0
-        frac = done / max(total, 1)
-        eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        text = (f"{self.label} {done}/{total} frames {elapsed:6.1f}s"
-                f" ({1000 * elapsed / max(done, 1):.0f} ms/frame, {eta:.0f}s left)")
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r[{bar:<30}] {text}")
-            if done == total:
-                self.stream.write("\n")
-        else:
-            decile = int(10 * frac)
-            if decile != self._last_decile or done == total:
-                self.stream.write(text + "\n")
-                self._last_decile = decile
-        self.stream.flush()
 
 
 def _frames(text: str):
@@ -82,17 +55,48 @@ def _summarise(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def cmd_run(args) -> int:
     from .config import load_shot
     from .run import run_shot
 
-    shot = load_shot(args.shot).with_overrides(frames=args.frames, output=args.out)
-    report = run_shot(shot, progress_factory=None if args.quiet else Progress)
+    shot = load_shot(args.shot).with_overrides(frames=args.frames, output=args.out,
+                                               checkpoint_every=args.checkpoint_every)
+    if args.skip_up_to_date:
+        from .provenance import up_to_date
+
+        current = up_to_date(shot)
+        if current:
+            print(f"{shot.output}: up to date, not simulated")
+            return 0
+        logging.getLogger(__name__).info("%s: %s", shot.output, current.reason)
+    report = run_shot(shot, progress_factory=None if args.quiet else Progress,
+                      resume=not args.no_resume)
     print(_summarise(report))
     return 0
 
 
 def cmd_check(args) -> int:
+    from .batch import is_batch_file
+
+    if is_batch_file(args.shot):
+        from .batch import check_batch
+
+        lines, failed = check_batch(args.shot)
+        for line in lines:
+            print(line)
+        if failed:
+            raise CheckFailed(f"{failed} shot(s) of {args.shot} fail their check")
+        return 0
     from .check import check_shot
 
     for line in check_shot(args.shot):
@@ -100,11 +104,36 @@ def cmd_check(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    from .batch import run_batch
+
+    outcome = run_batch(args.batch, backend=args.backend, scheduler=args.scheduler,
+                        workers=args.workers, force=args.force, summary=args.summary,
+                        retries=args.retries, log_dir=args.log_dir, quiet=args.quiet)
+    print(outcome.table)
+    print(f"summary: {outcome.path}")
+    if outcome.interrupted:
+        print("secondary batch: stopped: the running shots kept their checkpoints; rerun "
+              "the same command to resume", file=sys.stderr)
+        return EXIT_TERMINATED
+    return 1 if outcome.failed else 0
+
+
 def cmd_demo(args) -> int:
     from .demo_shot import run_demo
+    from .preview import MissingExtra, preview_demo
 
     report = run_demo(Path(args.out), progress_factory=None if args.quiet else Progress)
     print(_summarise(report))
+    if args.no_preview:
+        return 0
+    try:
+        res = preview_demo(Path(args.out),
+                           progress=None if args.quiet else Progress("preview"))
+    except MissingExtra as err:  # the simulation is done; say how to see it
+        print(f"no preview: {err}", file=sys.stderr)
+        return 0
+    print(f"wrote {res.files[0]} (the secondary motion, right, beside the rig's, left)")
     return 0
 
 
@@ -114,9 +143,48 @@ def cmd_compare(args) -> int:
     result = compare_caches(args.a, args.b, prims=args.prim)
     for line in result.lines():
         print(line)
+    if args.plot:
+        from . import usd
+        from .compare_plot import plot_deviation
+
+        mpu = usd.stage_info(args.a).meters_per_unit
+        print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
     if args.tol is not None and result.max_deviation > args.tol:
         raise CheckFailed(f"largest deviation {result.max_deviation:.6g} is above the "
                           f"tolerance {args.tol:g}")
+    return 0
+
+
+def _size(text: str):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"{text!r} is too small (at least 16x16)")
+    return (w, h)
+
+
+def cmd_preview(args) -> int:
+    from .errors import InputError
+    from .preview import PreviewOptions, ViewSpec, render_preview
+
+    cache = Path(args.cache)
+    out = Path(args.out) if args.out else cache.with_name(cache.stem + ".preview.mp4")
+    camera = "turntable" if args.turntable else "follow" if args.follow else "fixed"
+    options = PreviewOptions(
+        size=args.size, camera=camera, heat=args.heat, text=not args.no_text,
+        frames=args.frames, shading="flat" if args.flat else "smooth",
+        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation))
+    try:
+        res = render_preview(cache, out, against=args.against, options=options,
+                             progress=None if args.quiet else Progress("preview"))
+    except OSError as exc:
+        raise InputError(f"cannot write the preview ({exc.strerror or exc})",
+                         path=exc.filename or out) from None
+    where = res.files[0] if len(res.files) == 1 else f"{len(res.files)} files {res.files[0]} ..."
+    print(f"wrote {where}: {res.frames.size} frames, {res.size[0]}x{res.size[1]}, "
+          f"{res.render_ms:.0f} ms/frame to render, {res.total_s:.1f} s in all")
     return 0
 
 
@@ -140,16 +208,54 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("shot", help="shot config (YAML)")
     r.add_argument("--frames", type=_frames, help="frame range FIRST:LAST (default: the config's)")
     r.add_argument("--out", help="output cache (default: the config's 'output')")
+    r.add_argument("--checkpoint-every", type=_positive, metavar="N",
+                   help="save a checkpoint beside the output every N frames; a rerun "
+                        "resumes from it (default: no checkpoints)")
+    r.add_argument("--no-resume", action="store_true",
+                   help="start from the first frame even if a checkpoint matches")
+    r.add_argument("--skip-up-to-date", action="store_true",
+                   help="do nothing if the output is up to date (same effective config, "
+                        "inputs and version)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
-    c = sub.add_parser("check", help="validate a shot config and its inputs without simulating")
-    c.add_argument("shot")
+    c = sub.add_parser("check", help="validate a shot config (or every shot of a batch "
+                                     "file) and its inputs without simulating")
+    c.add_argument("shot", help="shot config or batch file (YAML)")
     c.set_defaults(func=cmd_check)
+
+    from .batch.backend import BACKENDS, DEFAULT_RETRIES
+
+    bt = sub.add_parser("batch", help="run many shots as independent jobs, on local worker "
+                                      "processes or a Dask cluster")
+    bt.add_argument("batch", help="batch file (YAML): shots, common, preview, checkpoint_every")
+    bt.add_argument("--backend", choices=list(BACKENDS), default="local",
+                    help="where the jobs run (default: local)")
+    bt.add_argument("--scheduler", metavar="ADDRESS",
+                    help="a running Dask scheduler (tcp://host:8786); without it the dask "
+                         "backend starts a LocalCluster")
+    bt.add_argument("--workers", type=_positive, metavar="N",
+                    help="worker processes (default: one per core, at most one per shot)")
+    bt.add_argument("--force", action="store_true", help="rerun shots that are up to date")
+    bt.add_argument("--summary", metavar="PATH",
+                    help="where the summary JSON goes (default: <batch>.summary.json beside "
+                         "the batch file)")
+    bt.add_argument("--retries", type=int, default=DEFAULT_RETRIES, metavar="N",
+                    help=f"times a shot whose worker died is run again (default: "
+                         f"{DEFAULT_RETRIES})")
+    bt.add_argument("--log-dir", metavar="DIR",
+                    help="folder of the per-shot logs (default: <batch>.logs/ beside the "
+                         "batch file)")
+    bt.add_argument("-q", "--quiet", action="store_true",
+                    help="no progress: only retries, failures and the summary")
+    bt.set_defaults(func=cmd_batch)
 
     d = sub.add_parser("demo", help="build the bundled demo shot and run it")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--no-preview", action="store_true",
+                   help="skip the preview (demo_preview.mp4: the result beside the rig's "
+                        "motion; needs the preview extra)")
     d.set_defaults(func=cmd_demo)
 
     m = sub.add_parser("compare", help="per-frame deviation between two caches")
@@ -158,7 +264,40 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--tol", type=float, help="exit 1 if the largest deviation is above this "
                                              "(stage units)")
     m.add_argument("--prim", action="append", help="compare only this mesh prim (repeatable)")
+    m.add_argument("--plot", metavar="FILE", help="write a per-frame deviation plot (.png, "
+                                                  ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)
+
+    v = sub.add_parser("preview", help="headless render of a cache: PNG frames, MP4 or GIF",
+                       description="Render a cache's meshes (UsdSkel skinned, augmented "
+                                   "layers composed) lit, from a camera framed on the whole "
+                                   "animation, without a display or GPU. Needs the preview "
+                                   "extra: pip install 'secondary[preview]'.")
+    v.add_argument("cache", help="USD cache to preview (an augmented layer or any cache)")
+    v.add_argument("--against", metavar="OTHER.usd",
+                   help="draw this cache on the left with the same camera (e.g. the input)")
+    v.add_argument("--out", metavar="FILE",
+                   help="output: .mp4 (H.264), .gif, or .png frames (name.####.png); "
+                        "default CACHE.preview.mp4 beside the cache")
+    cam = v.add_mutually_exclusive_group()
+    cam.add_argument("--turntable", action="store_true",
+                     help="orbit the character once over the shot")
+    cam.add_argument("--follow", action="store_true", help="track the character")
+    v.add_argument("--heat", action="store_true",
+                   help="colour by the secondary displacement (against the layer's input, "
+                        "or --against), with a colour bar")
+    v.add_argument("--frames", type=_frames, help="frame range FIRST:LAST (default: the stage's)")
+    v.add_argument("--size", type=_size, metavar="WxH",
+                   help="image size in pixels (default 512x512 per panel)")
+    v.add_argument("--no-text", action="store_true",
+                   help="no text, colour bar or divider: the bare render")
+    v.add_argument("--flat", action="store_true", help="flat shading (default smooth)")
+    v.add_argument("--azimuth", type=float, default=35.0,
+                   help="camera degrees round the up axis from the front (default 35)")
+    v.add_argument("--elevation", type=float, default=14.0,
+                   help="camera degrees above the horizontal (default 14)")
+    v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=cmd_preview)
 
     b = sub.add_parser("bench", help="speed against error on the reference scenes: a table, "
                                      "a JSON file and a plot")
@@ -181,13 +320,20 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
-        return args.func(args)
+        with sigterm_raises():
+            return args.func(args)
     except SecondaryError as err:
         print(f"secondary {args.command}: error: {err}", file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
-        print("interrupted: nothing was written", file=sys.stderr)
+        print("interrupted: the previous output is as it was (a checkpoint, if any, is "
+              "kept)", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"secondary {args.command}: stopped by SIGTERM: the previous output is as it "
+              "was, no temporary file is left, and a checkpoint (if any) is kept: rerun the "
+              "same command to resume", file=sys.stderr)
+        return EXIT_TERMINATED
 
 
 if __name__ == "__main__":

@@ -319,8 +319,17 @@ def test_demo(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(out), "-q"]) == 0
     captured = capsys.readouterr()
     assert "wrote" in captured.out and str(out) in captured.out
-    assert files_under(out) == ["demo_anim.usdc", "demo_secondary.usdc",
-                                "demo_secondary.usdc.report.json"]
+    expected = ["demo_anim.usdc", "demo_preview.mp4", "demo_secondary.usdc",
+                "demo_secondary.usdc.report.json"]
+    try:
+        import imageio_ffmpeg  # noqa: F401
+        import numba  # noqa: F401
+    except ImportError:  # without the preview extra the demo says so and skips it
+        expected.remove("demo_preview.mp4")
+        assert "no preview" in captured.err and "secondary[preview]" in captured.err
+    else:
+        assert "demo_preview.mp4" in captured.out
+    assert files_under(out) == expected
     assert files_under(shots) == ["demo.yaml"]
 
     rep = json.loads(report_path(out / "demo_secondary.usdc").read_text())

@@ -1,0 +1,193 @@
+"""Whole previews of caches written by the pipeline: framing, turntable, side by side, heat."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.pipeline.preview.conftest import require_preview_extra
+
+require_preview_extra()
+
+from pipeline.errors import InputError  # noqa: E402
+from pipeline.preview import PreviewOptions, preview_frames  # noqa: E402
+from pipeline.preview.raster import Look, srgb_to_linear  # noqa: E402
+from tests.pipeline.preview.helpers import sphere, write_cache, write_layer  # noqa: E402
+
+SIZE = (128, 96)
+
+
+def _frames(cache, against=None, **kw):
+    info: dict = {}
+    out = list(preview_frames(cache, against, PreviewOptions(**kw), info))
+    return [f for f, _ in out], np.stack([im for _, im in out]), info
+
+
+def _mask(rgb, tol=6):
+    """Pixels that are not the background gradient (ground off): (H, W) bool. The
+    gradient's colour per row is read from the look, as sRGB bytes."""
+    look = Look()
+    H = rgb.shape[0]
+    fy = (np.arange(H) + 0.5) / H
+    top, bot = srgb_to_linear(look.background_top), srgb_to_linear(look.background_bottom)
+    lin = top[None] + (bot - top)[None] * fy[:, None]
+    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
+    bg = np.round(255 * srgb)
+    return np.abs(rgb.astype(float) - bg[:, None, :]).max(axis=2) > tol
+
+
+def _hopping_sphere(tmp_path, up_axis="Y"):
+    X, F = sphere(3)
+    f = np.arange(1, 13, dtype=float)
+    k = 1 if up_axis == "Y" else 2
+    offset = np.zeros((f.size, 3))
+    offset[:, 0] = np.linspace(-1.5, 1.5, f.size)  # travels sideways
+    offset[:, k] = 0.8 * np.abs(np.sin(np.pi * (f - 1) / 11))  # and hops
+    P = X[None] * 0.5 + offset[:, None]
+    return write_cache(tmp_path / "hop.usdc", P, F, f, up_axis=up_axis), P
+
+
+@pytest.mark.parametrize("up_axis", ["Y", "Z"])
+def test_fixed_camera_frames_the_whole_animation(tmp_path, up_axis):
+    cache, P = _hopping_sphere(tmp_path, up_axis)
+    frames, imgs, info = _frames(cache, size=SIZE, text=False, ground=False)
+    assert frames == list(range(1, 13))
+    assert imgs.shape == (12, SIZE[1], SIZE[0], 3)
+    masks = np.stack([_mask(im) for im in imgs])
+    for m in masks:
+        assert 200 < m.sum() < 0.5 * m.size  # not blank, not all character
+        # nothing touches the border: framed on the whole animation
+        assert not (m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
+    # the union over the shot fills most of the frame's width (it travels sideways)
+    cols = np.nonzero(masks.any(axis=(0, 1)))[0]
+    assert cols[-1] - cols[0] > 0.7 * SIZE[0]
+    # the character covers where its points project (the camera the preview used)
+    cam = info["cameras"][0]
+    uv = cam.project(P[0], *SIZE)
+    lo, hi = np.floor(uv[:, :2].min(axis=0)).astype(int), np.ceil(uv[:, :2].max(axis=0))
+    ys, xs = np.nonzero(masks[0])
+    assert xs.min() >= lo[0] - 1 and xs.max() <= hi[0] + 1
+    assert ys.min() >= lo[1] - 1 and ys.max() <= hi[1] + 1
+    # up is up: the hop moves the sphere to the top of the picture at mid-shot
+    assert np.nonzero(masks[5])[0].min() < np.nonzero(masks[0])[0].min() - 5
+
+
+def test_follow_keeps_the_character_centred(tmp_path):
+    cache, _ = _hopping_sphere(tmp_path)
+    _, imgs, _ = _frames(cache, size=SIZE, text=False, ground=False, camera="follow")
+    centres = [np.nonzero(_mask(im))[1].mean() for im in imgs]
+    assert np.ptp(centres) < 0.15 * SIZE[0]
+
+
+def test_turntable_frames_differ_and_a_full_turn_returns(tmp_path):
+    X, F = sphere(2)
+    X = X * np.array([1.0, 0.6, 0.4])  # not round: every angle looks different
+    X[X[:, 0] > 0.5, 1] += 0.5  # and not symmetric
+    cache = write_cache(tmp_path / "static.usdc", X, F, np.arange(1, 10, dtype=float))
+    _, imgs, _ = _frames(cache, size=SIZE, text=False, camera="turntable", orbit_frames=8)
+    for i in range(8):
+        for j in range(i + 1, 8):
+            assert not np.array_equal(imgs[i], imgs[j]), (i, j)
+    # frame 9 is the view after a full turn of 8 frames: the first frame again
+    assert np.array_equal(imgs[8], imgs[0])
+    # with the text on the frames are labelled, so they differ
+    _, labelled, _ = _frames(cache, size=SIZE, camera="turntable", orbit_frames=8)
+    assert not np.array_equal(labelled[8], labelled[0])
+
+
+def _bumped(tmp_path, anim="anim.usdc", secondary="secondary.usdc"):
+    """A static sphere and an augmented layer over it that pushes its +x cap outwards."""
+    X, F = sphere(3)
+    frames = np.arange(1, 4, dtype=float)
+    base = write_cache(tmp_path / anim, X, F, frames)
+    moved = X[:, 0] > 0.8
+    Q = np.repeat(X[None], frames.size, axis=0)
+    Q[:, moved] += np.array([0.25, 0.1, 0.0]) * (frames[:, None, None] / 3)
+    layer = write_layer(tmp_path / secondary, base, "/Test/Mesh", Q, frames)
+    return base, layer, X, Q, F, moved
+
+
+def test_side_by_side_differs_only_where_the_motion_projects(tmp_path):
+    base, layer, X, Q, F, moved = _bumped(tmp_path)
+    _, imgs, info = _frames(layer, base, size=(2 * SIZE[0], SIZE[1]), text=False,
+                            ground=False)
+    pw = info["panel_width"]
+    assert pw == SIZE[0]
+    # points whose position or smooth normal changes: those of the faces round the moved
+    # points; what they shade is the faces round them
+    ring = np.unique(F[np.isin(F, np.nonzero(moved)[0]).any(axis=1)])
+    touched = np.unique(F[np.isin(F, ring).any(axis=1)])
+    for k in range(imgs.shape[0]):
+        left, right = imgs[k][:, :pw], imgs[k][:, pw:]
+        assert _mask(left).sum() > 500  # both panels show the sphere
+        cam = info["cameras"][k]
+        # where the secondary displacement is zero the halves agree exactly
+        pts = np.concatenate([X[touched], Q[k][touched]])
+        uv = cam.project(pts, pw, SIZE[1])[:, :2]
+        x0, y0 = np.floor(uv.min(axis=0)).astype(int) - 2
+        x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + 2
+        region = np.zeros((SIZE[1], pw), bool)
+        region[max(y0, 0):y1, max(x0, 0):x1] = True
+        diff = np.abs(left.astype(int) - right.astype(int)).max(axis=2) > 0
+        assert not diff[~region].any()
+        assert region.mean() < 0.5 and _mask(left)[~region].sum() > 300
+        # where it projects to more than a pixel, they differ
+        shift = np.linalg.norm(cam.project(Q[k][moved], pw, SIZE[1])[:, :2]
+                               - cam.project(X[moved], pw, SIZE[1])[:, :2], axis=1)
+        if shift.max() > 1.0:
+            assert diff[region].sum() > 20
+        else:
+            assert shift.max() < 1.0
+
+
+def test_heat_colours_the_moved_part_from_the_layers_input(tmp_path):
+    base, layer, X, Q, F, moved = _bumped(tmp_path)
+    _, imgs, info = _frames(layer, size=SIZE, ground=False, text=False, heat=True)
+    assert info["heat_max"] == pytest.approx(0.3)  # |(0.25, 0.1, 0)| = 0.27, rounded up
+    # last frame: the moved cap is warm (red above blue), the rest is the cold colour
+    cam = info["cameras"][-1]
+    im = imgs[-1].astype(int)
+    cap = np.round(cam.project(Q[-1][X[:, 0] > 0.9], *SIZE)[:, :2]).astype(int)
+    still = np.round(cam.project(X[(X[:, 0] < -0.3) & (X[:, 2] > 0.5)], *SIZE)[:, :2]).astype(int)
+    warm = im[cap[:, 1], cap[:, 0]]
+    cold = im[still[:, 1], still[:, 0]]
+    assert np.median(warm[:, 0] - warm[:, 2]) > 0
+    assert np.median(cold[:, 2] - cold[:, 0]) > 0
+    # with the text on, the colour bar is drawn at the right edge
+    _, barred, _ = _frames(layer, size=SIZE, ground=False, heat=True)
+    assert not np.array_equal(barred[-1][:, -20:], imgs[-1][:, -20:])
+
+
+def test_heat_needs_an_input(tmp_path):
+    X, F = sphere(1)
+    cache = write_cache(tmp_path / "plain.usdc", X, F)
+    with pytest.raises(InputError, match="secondary:input.*--against"):
+        _frames(cache, heat=True)
+
+
+def test_frames_outside_the_cache_are_an_input_error(tmp_path):
+    X, F = sphere(1)
+    cache = write_cache(tmp_path / "plain.usdc", X, F, [1.0, 2.0])
+    with pytest.raises(InputError, match="no frames in 5:9"):
+        _frames(cache, frames=(5, 9))
+    frames, _, _ = _frames(cache, frames=(2, 9), size=SIZE)
+    assert frames == [2.0]
+
+
+def test_preview_demo_draws_the_result_beside_the_rig_only_motion(tmp_path):
+    from pipeline.preview import preview_demo
+
+    _bumped(tmp_path, "demo_anim.usdc", "demo_secondary.usdc")
+    with pytest.raises(InputError):
+        preview_demo(tmp_path / "elsewhere", name="p.gif")
+    res = preview_demo(tmp_path, name="p.gif", size=(160, 64))
+    assert res.files == [tmp_path / "p.gif"] and res.size == (160, 64)
+    assert res.heat_max == pytest.approx(0.3)
+
+
+def test_side_by_side_needs_one_scale(tmp_path):
+    X, F = sphere(1)
+    a = write_cache(tmp_path / "m.usdc", X, F)
+    b = write_cache(tmp_path / "cm.usdc", X * 100, F, meters_per_unit=0.01)
+    with pytest.raises(InputError, match="cm.usdc: has upAxis Y and metersPerUnit 0.01"):
+        _frames(a, b)
