@@ -10,12 +10,16 @@ from __future__ import annotations
 from .config import load_shot
 from .errors import InputError
 
-__all__ = ["check_shot"]
+__all__ = ["check_shot", "check_config"]
 
 
 def check_shot(path) -> list[str]:
     """Lines describing what the shot will simulate; raises InputError on bad input."""
-    shot = load_shot(path)
+    return check_config(load_shot(path))
+
+
+def check_config(shot) -> list[str]:
+    """:func:`check_shot` of a shot config already loaded (a batch's merged shot)."""
     if not shot.input.exists():
         raise InputError("input not found", shot.path, "input")
     lines = [f"config {shot.path}: ok", f"input  {shot.input}", f"output {shot.output}"]

@@ -26,6 +26,7 @@ from pathlib import Path
 import yaml
 
 from secondary.linsolve import SOLVER_NAMES
+from secondary.tolerances import DEFAULT_RIG_CUT
 
 from .errors import InputError
 
@@ -295,9 +296,17 @@ class CharacterConfig:
     momentum_leaking: bool | None = None   # None: the input's convention
     rest_shape: str | None = None          # "rig" or "rest"; None: the input's convention
     subspace: SubspaceConfig | None = None
+    integrator: str = "backward_euler"     # or "bdf2"
+    max_time_step: float | None = None     # s; None: no bound (substeps only)
+    preroll: int = 0                       # frames simulated before the first, not written
+    initial_velocity: str = "rest"         # "rest" or "rig": the velocity at the first frame
+    rig_cut: float | None = DEFAULT_RIG_CUT  # body sizes a frame; None: never restart
 
     KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
-            "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace")
+            "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace",
+            "integrator", "max_time_step", "preroll", "initial_velocity", "rig_cut")
+    INTEGRATORS = ("backward_euler", "bdf2")      # secondary.INTEGRATORS
+    INITIAL_VELOCITIES = ("rest", "rig")          # pipeline.startup.INITIAL_VELOCITIES
 
     @classmethod
     def read(cls, r: _Reader, base: "CharacterConfig") -> "CharacterConfig":
@@ -333,6 +342,13 @@ class CharacterConfig:
         leaking = r.get("momentum_leaking", base.momentum_leaking)
         if leaking is not None and not isinstance(leaking, bool):
             raise r.error("momentum_leaking", f"expected true or false, got {leaking!r}")
+        rig_cut = base.rig_cut
+        if "rig_cut" in r.data:  # null or false: never restart
+            cut = r.get("rig_cut")
+            rig_cut = None if cut is None or cut is False else r.number("rig_cut", positive=True)
+        max_time_step = base.max_time_step
+        if "max_time_step" in r.data:
+            max_time_step = r.number("max_time_step", positive=True)
         return cls(
             prim=r.string("prim", base.prim),
             enabled=r.boolean("enabled", base.enabled),
@@ -345,7 +361,13 @@ class CharacterConfig:
             momentum_leaking=leaking,
             rest_shape=r.string("rest_shape", base.rest_shape, ("rig", "rest")),
             subspace=SubspaceConfig.read(r.sub("subspace")) if r.get("subspace") is not None
-            else base.subspace)
+            else base.subspace,
+            integrator=r.string("integrator", base.integrator, cls.INTEGRATORS),
+            max_time_step=max_time_step,
+            preroll=r.integer("preroll", base.preroll, minimum=0),
+            initial_velocity=r.string("initial_velocity", base.initial_velocity,
+                                      cls.INITIAL_VELOCITIES),
+            rig_cut=rig_cut)
 
 
 @dataclass(frozen=True)
@@ -353,7 +375,7 @@ class SolverConfig:
     """Newton and linear-solver settings shared by every character of a shot."""
 
     tolerance: float = 1e-6
-    max_iterations: int = 50
+    max_iterations: int | None = None   # None: Newton's own cap (DEFAULT_MAX_ITERATIONS)
     linear_solver: str = "auto"
     reuse_factorization: bool = True
 
@@ -363,7 +385,7 @@ class SolverConfig:
     def read(cls, r: _Reader) -> "SolverConfig":
         r.check_keys(cls.KEYS)
         return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
-                   max_iterations=r.integer("max_iterations", 50, minimum=1),
+                   max_iterations=r.integer("max_iterations", None, minimum=1),
                    linear_solver=r.string("linear_solver", "auto", LINEAR_SOLVERS),
                    reuse_factorization=r.boolean("reuse_factorization", True))
 

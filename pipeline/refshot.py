@@ -19,7 +19,8 @@ from . import usd
 from .config import MaterialConfig, ShotConfig
 from .errors import InputError
 from .refscene import read_reference_scene
-from .report import finish_report, tool_version
+from .report import finish_report
+from .shotrun import ShotRun
 from .simulate import SimCharacter, make_material, simulate, solver_settings
 from .simmesh import embed
 
@@ -77,10 +78,14 @@ def reference_character(shot: ShotConfig, scene=None):
     return scene, ch, faces
 
 
-def run_reference_shot(shot: ShotConfig, progress_factory=None) -> dict:
+def run_reference_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = None) -> dict:
+    """Simulate a reference-scene shot and write its cache and report (``run``: see
+    :class:`pipeline.shotrun.ShotRun`); returns the report."""
+    run = run or ShotRun()
     scene, ch, faces = reference_character(shot)
+    run.set_last_frame(shot, scene.n_frames - 1)
     progress = progress_factory(ch.prim) if progress_factory else None
-    u_c, rep, solver = simulate(ch, progress)
+    u_c, rep, solver = simulate(ch, progress, run.checkpoint)
     n = ch.mesh.n_vertices
     points = np.empty((len(ch.frames), ch.embedding.shape[0], 3))
     for i in range(len(ch.frames)):
@@ -89,9 +94,8 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None) -> dict:
     fps = _fps(scene.dt)
     usd.write_mesh_cache(
         shot.output, f"/{scene.name}/render", points, faces, ch.frames,
-        time_codes_per_second=fps,
-        custom_data={"secondary:input": str(shot.input), "secondary:config_sha256": shot.digest(),
-                     "secondary:version": tool_version()})
+        time_codes_per_second=fps, custom_data=run.layer_data(shot), publish_to=run.publish_to)
     return finish_report(shot, ch.frames, [rep], solver_info=ch.settings.as_dict()
-                         | {"linear_solver_backend": solver.backend})
+                         | {"linear_solver_backend": solver.backend},
+                         extra=run.report_data(), pair=run.pair)
 

@@ -80,6 +80,8 @@ class CharacterReport:
         self.substeps, self.converged, self.inverted_elements = [], [], []
         self.factorizations = []
         self.flattened = []
+        self.interventions = []   # per frame: what the solver did to get it through
+        self.frame_numbers = []   # the time code of each frame (for the warnings)
         self.warnings = []        # about the setup, said before the frames' warnings
         self.frame_warnings = []  # "frame 12: ..."
 
@@ -94,6 +96,8 @@ class CharacterReport:
         self.inverted_elements.append(int(result.inverted))
         self.factorizations.append(int(result.factorizations))
         self.flattened.append(int(result.flattened))
+        self.interventions.append([str(k) for k in getattr(result, "interventions", ())])
+        self.frame_numbers.append(float(frame))
         self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
     def add_idle(self, frame) -> None:
@@ -107,6 +111,8 @@ class CharacterReport:
         self.inverted_elements.append(0)
         self.factorizations.append(0)
         self.flattened.append(0)
+        self.interventions.append([])
+        self.frame_numbers.append(float(frame))
 
     def frame_records(self) -> dict:
         """The per-frame lists so far (plain data, for a checkpoint): every list
@@ -125,13 +131,15 @@ class CharacterReport:
         out = []
         for name, counts, what in (
                 ("inverted_elements", self.inverted_elements,
-                 "end with elements inverted from their rest shape (by the rig or the physics)"),
+                 "end with inverted elements (det F <= 0 from the shape strain is measured "
+                 "from: the rest shape, or the rig's with rest_shape rig)"),
                 ("flattened_elements", self.flattened,
                  "have elements that the rig flattens, which carry no elastic energy")):
             frames = [c for c in counts if c]
             if frames:
+                which = _frame_list([t for t, c in zip(self.frame_numbers, counts) if c])
                 out.append(f"{len(frames)} of {len(counts)} frames {what} (up to "
-                           f"{max(frames)} a frame; per frame: '{name}')")
+                           f"{max(frames)} a frame; {which}; per frame: '{name}')")
         return out
 
     def as_dict(self) -> dict:
@@ -145,9 +153,24 @@ class CharacterReport:
              "converged": self.converged,
              "inverted_elements": self.inverted_elements,
              "factorizations": self.factorizations,
-             "flattened_elements": self.flattened}
+             "flattened_elements": self.flattened,
+             "interventions": self.interventions}
         d.update(self.info)
         return d
+
+
+def _frame_list(frames, most: int = 8) -> str:
+    """``[1, 2, 3, 7, 9, 10]`` -> ``"frames 1-3, 7, 9-10"`` (runs of consecutive frame
+    numbers; after ``most`` runs, "and N more")."""
+    runs = []
+    for t in frames:
+        if runs and abs(t - runs[-1][1] - 1.0) < 1e-6:
+            runs[-1][1] = t
+        else:
+            runs.append([t, t])
+    text = [f"{a:g}" if a == b else f"{a:g}-{b:g}" for a, b in runs[:most]]
+    more = f" and {len(runs) - most} more" if len(runs) > most else ""
+    return ("frame " if len(frames) == 1 else "frames ") + ", ".join(text) + more
 
 
 def finish_report(shot, frames, reports, solver_info: dict, extra=None, pair=None) -> dict:

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 
 from secondary import materials as mat
 from secondary.newton import NewtonSettings
+from secondary.interventions import rig_cut_note
 from secondary.solver import SimulationError, Solver, SolverSettings
 from secondary.springs import MassSpring
 from secondary.tetmesh import TetMesh
@@ -26,6 +27,10 @@ from secondary.tetmesh import TetMesh
 from .config import CharacterConfig, MaterialConfig, ShotConfig
 from .errors import InputError, NumericalError
 from .report import CharacterReport
+from .signals import Terminated
+from . import startup
+from .startup import ShotSolverSettings
+from .stiffness import stiffness_warning
 
 __all__ = ["SimCharacter", "make_material", "solver_settings", "simulate", "STANDARD_GRAVITY"]
 
@@ -113,19 +118,27 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
         gravity = tuple(-STANDARD_GRAVITY * np.asarray(up, dtype=float))
     model = material.model
     density = material.density
-    return SolverSettings(
+    newton = {} if shot.solver.max_iterations is None else {
+        "max_iterations": shot.solver.max_iterations}  # unset: Newton's own, larger cap
+    return ShotSolverSettings(
         time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
         newton=NewtonSettings(tolerance=shot.solver.tolerance,
-                              max_iterations=shot.solver.max_iterations,
                               reuse_factorization=shot.solver.reuse_factorization,
-                              inversion_aware=model == "neohookean"),
+                              inversion_aware=model == "neohookean", **newton),
         linear_solver=shot.solver.linear_solver, density=density,
         momentum_leaking=leaking, rest_shape=rest_shape, gravity=gravity,
-        mass_damping=char.damping[0], stiffness_damping=char.damping[1])
+        mass_damping=char.damping[0], stiffness_damping=char.damping[1],
+        integrator=char.integrator, max_time_step=char.max_time_step, rig_cut=char.rig_cut,
+        preroll=char.preroll, initial_velocity=char.initial_velocity)
 
 
-def simulate(ch: SimCharacter, progress: Callable | None = None):
+def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None):
     """Step a solver over every frame of ``ch``.
+
+    With a :class:`pipeline.checkpoint.ShotCheckpoint`, the frames it saved for this
+    character are restored instead of simulated, and the run saves every
+    ``checkpoint.every`` frames and after its last frame (dropping the solver's reused
+    factorisation at each save, as a resumed run does: the same bits either way).
 
     Returns
     -------
@@ -156,18 +169,75 @@ def simulate(ch: SimCharacter, progress: Callable | None = None):
             " constraint rows depend on the others (handles that move too few sim vertices)"
             " and were dropped")
     n = ch.mesh.n_vertices
-    out = np.empty((len(ch.frames), n, 3))
-    solver.reset(ch.rig_displacement(0))
-    for i, t in enumerate(ch.frames):
-        try:
-            res = solver.step(ch.rig_displacement(i))
-        except SimulationError as err:
-            raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
-        u = res.u_c.reshape(n, 3)
-        render_u = ch.embedding @ u
-        disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size if len(render_u) else 0.0
-        rep.add(t, res, disp)
-        out[i] = u
+    F = len(ch.frames)
+    out = np.empty((F, n, 3))
+    start = 0
+    restored = checkpoint.restore(ch.prim, ch.frames) if checkpoint is not None else None
+    if restored is not None:
+        start = restored.done
+        out[:start] = restored.u_c
+        rep.restore_frames(restored.report)
+        if start < F:
+            solver.set_state(restored.state)
+            log.info("%s: resumed from the checkpoint after frame %g", ch.prim,
+                     ch.frames[start - 1])
         if progress is not None:
-            progress(i + 1, len(ch.frames))
+            progress(start, F)
+    t = ch.frames[start] if start < F else None
+    try:
+        for i in range(start, F):
+            t = ch.frames[i]
+            try:
+                u_r = _start_or_restart(solver, ch, i, first=i == 0)
+                res = solver.step(u_r)
+            except SimulationError as err:
+                raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
+            u = res.u_c.reshape(n, 3)
+            render_u = ch.embedding @ u
+            disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
+                if len(render_u) else 0.0
+            rep.add(t, res, disp)
+            out[i] = u
+            done = i + 1
+            if checkpoint is not None and (checkpoint.due(done) or done == F):
+                checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
+                                solver.get_state())
+                if done < F:
+                    solver.drop_factorization()
+            if progress is not None:
+                progress(done, F)
+    except Terminated:
+        _log_terminated(ch, t, checkpoint)
+        raise
+    note = stiffness_warning(rep.secondary_displacement, ch.info.get("material", {}),
+                             ch.render_size, ch.settings.time_step)
+    if note:
+        rep.warnings.append(note)
     return out, rep, solver
+
+
+def _start_or_restart(solver, ch: SimCharacter, i: int, first: bool) -> np.ndarray:
+    """Frame ``i``'s rig displacement, after starting the solver there (the first frame)
+    or restarting it (a rig cut: see :mod:`pipeline.startup`)."""
+    u_r = ch.rig_displacement(i)
+    cut = ch.settings.rig_cut
+    F = len(ch.frames)
+    if first:
+        startup.start(solver, ch.settings, ch.rig_displacement, i, F)
+    elif cut is not None and (jump := solver.rig_jump(u_r)) > cut:
+        note = rig_cut_note(jump, cut, startup.describe(ch.settings))
+        startup.start(solver, ch.settings, ch.rig_displacement, i, F, intervention="rig_cut",
+                      note=note)
+    return u_r
+
+
+def _log_terminated(ch: SimCharacter, frame, checkpoint) -> None:
+    """The log line of a run that SIGTERM stops."""
+    if checkpoint is None:
+        log.warning("%s: SIGTERM at frame %g: stopping; no checkpoint (rerun with "
+                    "--checkpoint-every to resume long shots)", ch.prim, frame)
+        return
+    span = checkpoint.span()
+    saved = f"frame {span[1]:g}" if span else "no frame yet"
+    log.warning("%s: SIGTERM at frame %g: stopping; the checkpoint %s is kept (%s saved): "
+                "rerun the same command to resume", ch.prim, frame, checkpoint.path, saved)

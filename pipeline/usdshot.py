@@ -30,7 +30,8 @@ from secondary.tetmesh import TetMesh
 from . import usd
 from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
-from .report import CharacterReport, finish_report, tool_version
+from .report import CharacterReport, finish_report
+from .shotrun import ShotRun
 from .simulate import SimCharacter, make_material, simulate, solver_settings
 from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
                       voxel_tet_mesh)
@@ -203,7 +204,10 @@ def _with_prim(defaults: CharacterConfig, prim: str) -> CharacterConfig:
     return replace(defaults, prim=prim)
 
 
-def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
+def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = None) -> dict:
+    """Simulate a USD shot and write its layer and report (``run``: see
+    :class:`pipeline.shotrun.ShotRun`); returns the report."""
+    run = run or ShotRun()
     info, chars, notes = usd_characters(shot)
     to_m = info.meters_per_unit
     overrides, reports, solver_info = {}, [], {}
@@ -216,7 +220,7 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
             world = primary
         else:
             progress = progress_factory(ch.prim) if progress_factory else None
-            u_c, rep, solver = simulate(sim, progress)
+            u_c, rep, solver = simulate(sim, progress, run.checkpoint)
             world = np.array(primary, dtype=float)
             world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
@@ -224,14 +228,12 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None) -> dict:
         reports.append(rep)
     frames = chars[0][1].frames
     report_frames = frames[chars[0][3]]
+    run.set_last_frame(shot, frames[-1])
     usd.write_augmented_layer(
         shot.output, shot.input, overrides, frames,
         time_codes_per_second=info.time_codes_per_second,
-        custom_data={"secondary:input": str(shot.input),
-                     "secondary:config_sha256": shot.digest(),
-                     "secondary:version": tool_version()},
-        flatten=shot.flatten)
+        custom_data=run.layer_data(shot), flatten=shot.flatten, publish_to=run.publish_to)
     return finish_report(shot, report_frames, reports, solver_info=solver_info,
                          extra={"notes": notes, "meters_per_unit": to_m,
-                                "up_axis": info.up_axis})
+                                "up_axis": info.up_axis} | run.report_data(), pair=run.pair)
 

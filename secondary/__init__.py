@@ -10,6 +10,8 @@ Uses numpy and scipy only. The main entry point is :class:`Solver`::
 from .constraint import KKTSolver, OrthonormalConstraint
 from .elastic import ElasticEnergy
 from .incremental_potential import IncrementalPotential
+from .integrators import INTEGRATORS
+from .interventions import INTERVENTIONS
 from .leaking import leaking_weights
 from .linsolve import available_backends, make_spd_solver
 from .mass import consistent_mass, lumped_mass, surface_lumped_mass, vertex_masses
@@ -22,7 +24,7 @@ from .surface import SurfaceMesh
 from .tetmesh import TetMesh
 
 __all__ = [
-    "Solver", "SolverSettings", "StepResult", "SimulationError",
+    "Solver", "SolverSettings", "StepResult", "SimulationError", "INTEGRATORS", "INTERVENTIONS",
     "TetMesh", "SurfaceMesh", "signed_volumes", "boundary_faces",
     "Material", "Linear", "ARAP", "FixedCorotated", "StableNeoHookean", "MassSpring", "lame",
     "ElasticEnergy", "SpringEnergy", "IncrementalPotential",

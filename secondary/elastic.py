@@ -11,10 +11,11 @@ import scipy.sparse as sp
 
 from .assembly import (SparseAssembler, tet_element_forces, tet_element_hessians,
                        tet_gradient_blocks)
+from .materials.svd import svd_rv
 from .tetmesh import TetMesh
 from .tolerances import CUBIC_LEADING_TOL, FLATTENED_VOLUME_FRACTION, REAL_ROOT_TOL
 
-__all__ = ["ElasticEnergy"]
+__all__ = ["ElasticEnergy", "rotate_element_blocks"]
 
 
 class ElasticEnergy:
@@ -37,6 +38,7 @@ class ElasticEnergy:
         self.mesh = mesh
         self.material = material
         self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
+        self._K0 = None
         self.set_reference(None)
 
     @property
@@ -71,6 +73,7 @@ class ElasticEnergy:
             flat = int(np.sum(~ok))
             if flat:
                 weight = np.where(ok, weight, 0.0)
+        self._flat = None if not flat else ~ok
         self._G = G
         self._vol = weight
         self._D = tet_gradient_blocks(G, weight)
@@ -104,20 +107,31 @@ class ElasticEnergy:
         return self.assembler.assemble(self.element_hessians(x, project), diagonal=diagonal)
 
     def inverted(self, x: np.ndarray) -> np.ndarray:
-        """Indices of the elements inverted (``det F <= 0`` from the rest shape) at ``x``."""
-        return np.flatnonzero(np.linalg.det(self.mesh.deformation_gradients(x)) <= 0)
+        """Indices of the elements inverted at ``x``: ``det F <= 0`` with ``F`` measured
+        from the reference shape (the rest shape, or the rig's shape after
+        :meth:`set_reference`, so that an element the rig itself turns inside out is
+        not counted: only what the physics inverts is). Flattened elements (no reference
+        shape) are not counted."""
+        det = np.linalg.det(self.deformation_gradients(x))
+        inv = det <= 0
+        if self._flat is not None:
+            inv &= ~self._flat
+        return np.flatnonzero(inv)
 
     def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:
         """Largest ``alpha`` in (0, 1] keeping every non-inverted element non-inverted.
 
-        For each element with ``det F > 0`` finds the smallest positive root of
-        ``det(F + alpha dF) = eta * det F`` (a cubic in alpha) and returns the minimum
-        over elements, capped at 1. Elements already inverted are not constrained.
+        For each element with ``det F > 0`` (``F`` from the reference shape, as in
+        :meth:`inverted`) finds the smallest positive root of ``det(F + alpha dF) = eta
+        * det F`` (a cubic in alpha) and returns the minimum over elements, capped at 1.
+        Elements already inverted, and flattened ones, are not constrained.
         """
-        F = self.mesh.deformation_gradients(x)
-        dF = self.mesh.deformation_gradients(dx)
+        F = self.deformation_gradients(x)
+        dF = self.deformation_gradients(dx)
         det0 = np.linalg.det(F)
         ok = det0 > 0
+        if self._flat is not None:
+            ok &= ~self._flat
         if not np.any(ok):
             return 1.0
         F, dF, det0 = F[ok], dF[ok], det0[ok]
@@ -130,6 +144,30 @@ class ElasticEnergy:
         c0 = (1.0 - eta) * det0
         alpha = _smallest_positive_cubic_root(c3, c2, c1, c0)
         return float(min(1.0, np.min(alpha))) if len(alpha) else 1.0
+
+    def corotated_rest_hessians(self, x: np.ndarray) -> np.ndarray:
+        """(t, 12, 12) each element's rest stiffness ``K0_e`` (projected Hessian at the
+        rest shape) turned with the element: ``R_e K0_e R_e^T`` on each vertex's 3 dofs,
+        ``R_e`` the rotation of the polar decomposition of ``F_e`` (from the rest shape)
+        at ``x``. It is blind to rigid rotations of the turned element, as ``K0_e`` is to
+        those of the element at rest (N/m)."""
+        if self._K0 is None:
+            mesh = self.mesh
+            I = np.broadcast_to(np.eye(3), (mesh.n_tets, 3, 3))
+            H = self.material.hessian(np.ascontiguousarray(I), project=True)
+            G, vol = mesh.shape_gradients, mesh.volumes
+            self._K0 = tet_element_hessians(H, G, vol, tet_gradient_blocks(G, vol))
+        U, _, Vt = svd_rv(self.mesh.deformation_gradients(x))
+        return rotate_element_blocks(self._K0, U @ Vt)
+
+
+def rotate_element_blocks(K: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``R_e K_e R_e^T`` blockwise: ``K`` (t, 3v, 3v) element matrices on v vertices of 3
+    dofs each, ``R`` (t, 3, 3) one rotation per element."""
+    t, n = K.shape[0], K.shape[1] // 3
+    Kb = K.reshape(t, n, 3, n, 3)
+    out = np.einsum("tik,takbl,tjl->taibj", R, Kb, R, optimize=True)
+    return out.reshape(t, 3 * n, 3 * n)
 
 
 def _smallest_positive_cubic_root(a, b, c, d) -> np.ndarray:

@@ -1,14 +1,18 @@
-"""The implicit-Euler incremental potential of one time step, as a function of ``u_c``.
+"""The incremental potential of one implicit time step, as a function of ``u_c``.
 
-With ``u = u_r + u_c`` the total displacement, the prediction
-``u_pred = u_n + h v_n`` (plus nothing else: gravity is a potential):
+With ``u = u_r + u_c`` the total displacement and a prediction ``u_pred`` (plus nothing
+else: gravity is a potential):
 
     E(u_c) = 1/2 |u - u_pred|_M^2 + h^2 (Psi(X + u) - f_ext . u)
-             + h/2 |u_c - u_c,n|^2_(alpha M + beta K_0)
+             + h/2 |u_c - u_c,ref|^2_(alpha M + beta K_R)
 
 The last term is Rayleigh damping of the secondary motion only (``alpha`` in 1/s on the
-mass, ``beta`` in s on the rest stiffness ``K_0``), so damping never resists the rig.
-Minimising ``E`` is one backward-Euler step. Differences ``E(u_c + a d) - E(u_c)`` are
+mass, ``beta`` in s on the rest stiffness turned with each element, ``K_R = sum_e R_e
+K0_e R_e^T`` with ``R_e`` the element's rotation at the start of the step: rotation-aware,
+so a rigid rotation of a turned body is not damped), so damping never resists the rig.
+Minimising ``E`` is one backward-Euler step with ``u_pred = u_n + h v_n`` and
+``u_c,ref = u_c,n``; a BDF2 step has the same form with its own ``h``, prediction and
+reference (:mod:`secondary.integrators`). Differences ``E(u_c + a d) - E(u_c)`` are
 computed term by term (exactly for the quadratic terms, element by element for the
 elastic one) so that a line search can still see decreases near convergence, where
 the total energy has no digits left to show them.
@@ -19,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .linsolve import NotPositiveDefinite
 from .tolerances import MASS_FLOOR_MARGIN
 
 __all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
@@ -65,9 +70,14 @@ class IncrementalPotential:
         self.beta = float(stiffness_damping)
         self.K0 = None
         self._K0_pos = None
+        # rotation-aware stiffness damping needs an energy that can turn its rest
+        # stiffness with each element; others keep the rest stiffness K0
+        self.rotation_aware = self.beta > 0 and hasattr(elastic, "corotated_rest_hessians")
+        self._Kd = None
         if self.beta > 0:
             self.K0 = elastic.hessian(self.X, project=True)
             self._K0_pos = asm.positions(self.K0)
+            self._Kd = self.K0
         self.element_mass = None if element_mass is None else np.asarray(element_mass, float)
         if rest_shape not in ("rest", "rig"):
             raise ValueError(f"rest_shape must be 'rest' or 'rig', got {rest_shape!r}")
@@ -78,10 +88,13 @@ class IncrementalPotential:
         self.h = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
-        """Fix the step's time step ``h`` (s), rig displacement, prediction and previous ``u_c``.
+        """Fix the step's time step ``h`` (s), rig displacement, prediction and the
+        reference ``u_c`` of the damping term (the previous ``u_c`` for backward Euler).
 
         With ``rest_shape == "rig"`` the elastic energy is measured from the rig's
         deformed shape ``X + u_r`` of this step (see ``ElasticEnergy.set_reference``).
+        With stiffness damping, each element's rest stiffness is turned by its rotation
+        at ``X + u_r + u_c_prev``.
         """
         self.h = float(h)
         self.u_r = np.asarray(u_r, dtype=float)
@@ -89,15 +102,18 @@ class IncrementalPotential:
             self.flattened = self.elastic.set_reference(self.X + self.u_r)
         self.u_pred = np.asarray(u_pred, dtype=float)
         self.u_c_prev = np.asarray(u_c_prev, dtype=float)
+        if self.rotation_aware:
+            Ke = self.elastic.corotated_rest_hessians(self.X + self.u_r + self.u_c_prev)
+            self._Kd = self.elastic.assembler.assemble(Ke)
         self._E_elem = None
 
-    # the damping metric D = alpha M + beta K0, applied to a vector
+    # the damping metric D = alpha M + beta K_R, applied to a vector
     def _D(self, v: np.ndarray) -> np.ndarray:
         out = np.zeros_like(v)
         if self.alpha > 0:
             out += self.alpha * (self.M @ v)
         if self.beta > 0:
-            out += self.beta * (self.K0 @ v)
+            out += self.beta * (self._Kd @ v)
         return out
 
     @property
@@ -160,6 +176,8 @@ class IncrementalPotential:
         if project == "mass":
             if not self.lumped or self.element_mass is None:
                 raise ValueError("mass-floored projection needs a lumped mass and element masses")
+            if not np.all(np.isfinite(Ke)):  # never hand eigh a NaN block
+                raise NotPositiveDefinite("element Hessians with non-finite entries")
             w, V = np.linalg.eigh(Ke)
             floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
             low = w < floor[:, None]
@@ -172,6 +190,10 @@ class IncrementalPotential:
             diagonal = self.m * (1.0 + h * self.alpha)
         else:
             add.append((self._mass_pos[0], self._mass_pos[1] * (1.0 + h * self.alpha)))
+        if self.rotation_aware:  # the same pattern as the elastic Hessian: add its data
+            H = self.elastic.assembler.assemble(Ke, diagonal=diagonal, add=add)
+            H.data += (h * self.beta) * self._Kd.data
+            return H
         if self.beta > 0:
             add.append((self._K0_pos[0], self._K0_pos[1] * (h * self.beta)))
         return self.elastic.assembler.assemble(Ke, diagonal=diagonal, add=add)

@@ -3,14 +3,22 @@
 Each iteration: gradient ``g`` and projected (PSD) Hessian ``H``; the constrained
 Newton step ``d`` from the KKT system (``Q^T d = -Q^T x``, so the iterate also returns
 onto the constraint if it was off); a backtracking line search on the exact energy
-difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when
+difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when the distance left to the minimiser is bounded by a fraction of the body's size
+(scale-free and unit-free):
 
-    max_i |d_i| <= tolerance * length_scale
+    max_i |d_i| <= tolerance * length_scale * (1 - theta)
 
-(the Newton step, which estimates the distance to the minimiser, is below a fraction
-of the body's size: scale-free and unit-free), or when the decrease the step predicts
-is below the round-off of the energy itself, or at the iteration cap. Every accepted
-step lowers the energy.
+With the exact Hessian, freshly factorised, Newton converges quadratically and its step
+is the distance left (``theta = 0``). With a projected or a reused (stale) Hessian it
+converges only linearly, at a rate ``theta`` observed from the last steps; the iterates
+then contract like a geometric series, whose remainder from ``x_k`` is at most
+``|d_k| / (1 - theta)``, so the test bounds the error whatever the rate (at
+``theta = 0.96`` it asks for a step 25 times smaller). Without an observed rate (the
+first step of a projected solve) it does not stop. It also stops when the decrease the
+step predicts is below the round-off of the energy itself, at the iteration cap, and
+early when the observed rate says the cap cannot be reached (a solve that is not
+converging goes back to the caller, which retries with substeps, without spending the
+whole cap). Every accepted step lowers the energy.
 """
 
 from __future__ import annotations
@@ -22,7 +30,8 @@ import numpy as np
 from .factor_reuse import FactorizationReuse
 from .line_search import accepts_full_step, backtracking
 from .linsolve import NotPositiveDefinite
-from .tolerances import ENERGY_ROUND_OFF, MIN_SAFE_STEP, STALE_RATE_CAP
+from .tolerances import (DEFAULT_MAX_ITERATIONS, ENERGY_ROUND_OFF, MIN_SAFE_STEP,
+                         RATE_WINDOW, STALL_CHECK_AFTER)
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
 
@@ -38,10 +47,13 @@ class NewtonSettings:
     Attributes
     ----------
     tolerance : float
-        Converged when the largest Newton-step entry is below ``tolerance`` times the
-        length scale (the body's bounding-box diagonal).
+        Converged when the distance left to the minimiser (the largest Newton-step entry,
+        over ``1 - theta`` where the convergence is linear at rate ``theta``) is below
+        ``tolerance`` times the length scale (the body's bounding-box diagonal).
     max_iterations : int
-        Iteration cap per solve.
+        Iteration cap per solve (default ``DEFAULT_MAX_ITERATIONS``). Past
+        ``STALL_CHECK_AFTER`` iterations a solve whose observed rate cannot reach the
+        tolerance within the cap stops early (reason ``"max_iterations"``).
     armijo : float
         Sufficient-decrease constant ``c`` of the line search.
     min_step : float
@@ -74,7 +86,7 @@ class NewtonSettings:
     """
 
     tolerance: float = 1e-6
-    max_iterations: int = 50
+    max_iterations: int = DEFAULT_MAX_ITERATIONS
     armijo: float = 1e-4
     min_step: float = 1e-10
     inversion_aware: bool = False
@@ -148,6 +160,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     result = NewtonResult(x=x, iterations=0, converged=False, reason="max_iterations")
     tol = settings.tolerance * length_scale
     reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
+    mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
     for it in range(settings.max_iterations):
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
@@ -173,9 +186,11 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         step = float(np.max(np.abs(d))) if len(d) else 0.0
         result.step_norms.append(step / length_scale)
         rate = reuse.rate(step)
-        # with a stale Hessian contracting at ``rate`` the distance left to the
-        # minimiser is at most step * rate / (1 - rate): ask for a smaller step
-        done = step <= tol * (1.0 - min(rate, STALE_RATE_CAP)) if rate < 1.0 else False
+        theta = _contraction(result.step_norms, reuse.stale, rate, mode)
+        # the distance left from x is at most step / (1 - theta) (a geometric series)
+        done = step <= tol * (1.0 - theta) if theta < 1.0 else False
+        if not done and _hopeless(result.step_norms, settings, it):
+            break
         slope = float(g @ d)
         a = 1.0
         if settings.inversion_aware:
@@ -214,6 +229,43 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     return result
 
 
+def _contraction(step_norms, stale: bool, stale_rate: float, mode: str) -> float:
+    """The rate ``theta`` at which the iterates contract, for the convergence test.
+
+    0 for a fresh exact Hessian (quadratic convergence). A stale Hessian: the contraction
+    of its steps since it was factorised (``stale_rate``; 1, meaning unknown, on its
+    first step). A fresh projected one: the larger of the last two step ratios (one
+    lucky ratio does not stop the solve), 1 when fewer than two steps are known.
+    """
+    if stale:
+        return stale_rate
+    if mode == "none":
+        return 0.0
+    if len(step_norms) < 2 or step_norms[-2] <= 0.0:
+        return 1.0
+    ratios = [b / a for a, b in zip(step_norms[-3:-1], step_norms[-2:]) if a > 0.0]
+    return max(ratios)
+
+
+def _hopeless(step_norms, settings: NewtonSettings, it: int) -> bool:
+    """Past ``STALL_CHECK_AFTER`` iterations: whether the rate observed over the last
+    ``RATE_WINDOW`` steps (their geometric mean ratio) cannot bring the step below the
+    tolerance within the iterations left (or the steps do not shrink at all)."""
+    if it + 1 < STALL_CHECK_AFTER or len(step_norms) <= RATE_WINDOW:
+        return False
+    first, last = step_norms[-1 - RATE_WINDOW], step_norms[-1]
+    if not (first > 0.0 and last > 0.0):
+        return False
+    theta = (last / first) ** (1.0 / RATE_WINDOW)
+    if theta >= 1.0:
+        return True
+    target = settings.tolerance * (1.0 - theta)
+    if last <= target:
+        return False
+    needed = np.log(target / last) / np.log(theta)
+    return needed > settings.max_iterations - (it + 1)
+
+
 def _factor(problem, x, kkt, settings):
     """Factorise the first Hessian of the settings' sequence that is positive definite;
     returns its projection mode, or None when none is."""
@@ -226,6 +278,7 @@ def _factor(problem, x, kkt, settings):
                 raise NotPositiveDefinite("the Hessian has non-finite entries")
             kkt.factor(H)
             return mode
-        except NotPositiveDefinite:
+        except (NotPositiveDefinite, np.linalg.LinAlgError):
+            # LinAlgError: an eigendecomposition of the "mass" projection that failed
             continue
     return None

@@ -5,15 +5,27 @@ Jacobian ``J`` fixed at construction),
 
     u_c = argmin E(u_r + u_c)   subject to   C u_c = 0,   C = J^T M  (or J^T M Phi)
 
-where ``E`` is the backward-Euler incremental potential. Everything that is constant
-over a shot (mass matrix, rest shapes, the orthonormalised constraint, the sparsity
-pattern and symbolic factorisation) is built once here; ``step`` is the cheap part.
+where ``E`` is the incremental potential of a backward-Euler or BDF2 step
+(:mod:`secondary.integrators`). Everything that is constant over a shot (mass matrix,
+rest shapes, the orthonormalised constraint, the sparsity pattern and symbolic
+factorisation) is built once here; ``step`` is the cheap part.
 
-Numerical trouble is handled, not written out: a frame whose Newton solves fail (no
-convergence, NaN, a line search that cannot descend, a secondary displacement larger
-than the body) is re-run from the same state with twice the substeps, up to
-``max_substeps``; a frame that still ends unconverged but finite is kept with a
-warning, one that is not finite or blows up raises :class:`SimulationError`.
+Numerical trouble is handled, not written out, and every intervention is named in the
+frame's :class:`StepResult` (``interventions``):
+
+- ``"rig_cut"``: the rig jumped (a camera cut, a teleport: some sim vertex's rig
+  displacement changed by more than ``rig_cut`` body sizes in one frame); the secondary
+  motion restarts there, at rest on the rig, so that the jump's own velocity does not
+  carry on.
+- ``"substeps"``: a frame whose Newton solves failed (no convergence, NaN, a line search
+  that cannot descend, a blow-up) was re-run from the same state with twice the
+  substeps, up to ``max_substeps``.
+- ``"unconverged"``: at ``max_substeps`` it still did not converge; its last (finite)
+  iterate is kept. One that is not finite or blows up raises :class:`SimulationError`.
+
+A blow-up is a secondary displacement larger than ``max_displacement`` times the rig's
+deformed size in a solve that did not converge (or more than ``BLOW_UP_LIMIT`` times
+that in any solve): a large, smooth, converged motion is kept.
 """
 
 from __future__ import annotations
@@ -27,10 +39,12 @@ import scipy.sparse as sp
 from .constraint import KKTSolver, OrthonormalConstraint
 from .body import MASS_TYPES, make_body
 from .incremental_potential import IncrementalPotential
+from .integrators import INTEGRATORS, step_form
+from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .newton import NewtonSettings, newton
-from .tolerances import ZERO_DISPLACEMENT
+from .tolerances import BLOW_UP_LIMIT, DEFAULT_RIG_CUT, ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
 
@@ -50,9 +64,21 @@ class SolverSettings:
     time_step : float
         Seconds per frame (1 / frames per second).
     substeps : int
-        Backward-Euler steps per frame (the rig is interpolated linearly in between).
+        Time steps per frame (the rig is interpolated linearly in between).
     max_substeps : int
         Substeps are doubled up to this many for a frame that fails.
+    integrator : str
+        ``"backward_euler"`` (default: first order, numerically damped, more so at low
+        frame rates) or ``"bdf2"`` (second order, far less damped; see
+        :mod:`secondary.integrators`).
+    max_time_step : float or None
+        Seconds: take at least ``ceil(time_step / max_time_step)`` substeps a frame, so
+        that the damping of backward Euler does not depend on the frame rate. None: no
+        bound. Retries still double up to ``max_substeps`` (none past it).
+    rig_cut : float or None
+        A rig displacement that changes by more than this many body sizes (bounding-box
+        diagonals at rest) within one frame, at any sim vertex, is a jump: the secondary
+        motion restarts (``"rig_cut"``). None: never.
     newton : NewtonSettings
     linear_solver : str
         ``"auto"``, ``"cholmod"`` or ``"superlu"``.
@@ -67,7 +93,9 @@ class SolverSettings:
     mass_damping, stiffness_damping : float
         Rayleigh damping of the secondary motion: ``alpha`` (1/s), ``beta`` (s).
     max_displacement : float
-        A secondary displacement above this fraction of the body's size is a blow-up.
+        A secondary displacement above this fraction of the rig's deformed size (the
+        bounding-box diagonal of the rig's shape, at least the rest one) in a solve that
+        did not converge is a blow-up; so is one above ``BLOW_UP_LIMIT`` times it.
     rest_shape : str
         ``"rest"`` (default: the paper's) measures strain from the rest shape, so the
         physics also relaxes the rig's own deformation; ``"rig"`` measures it from the
@@ -87,10 +115,20 @@ class SolverSettings:
     stiffness_damping: float = 0.0
     max_displacement: float = 1.0
     rest_shape: str = "rest"
+    integrator: str = "backward_euler"
+    max_time_step: float | None = None
+    rig_cut: float | None = DEFAULT_RIG_CUT
 
     def __post_init__(self):
         if not self.time_step > 0:
             raise ValueError(f"time_step must be positive, got {self.time_step}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got "
+                             f"{self.integrator!r}")
+        if self.max_time_step is not None and not self.max_time_step > 0:
+            raise ValueError(f"max_time_step must be positive, got {self.max_time_step}")
+        if self.rig_cut is not None and not self.rig_cut > 0:
+            raise ValueError(f"rig_cut must be positive (or None), got {self.rig_cut}")
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
@@ -100,6 +138,16 @@ class SolverSettings:
             raise ValueError("damping coefficients must be nonnegative")
         if not np.all(np.asarray(self.density) > 0):
             raise ValueError("density must be positive")
+
+    @property
+    def frame_substeps(self) -> int:
+        """Substeps of a frame's first attempt: ``substeps``, or more where
+        ``max_time_step`` asks for them."""
+        if self.max_time_step is None:
+            return self.substeps
+        # a ratio that is a whole number up to round-off stays that number
+        n = int(np.ceil(self.time_step / self.max_time_step * (1.0 - 1e-12)))
+        return max(self.substeps, n)
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}
@@ -140,6 +188,12 @@ class StepResult:
     seconds : float
         Wall time of the frame.
     warnings : list of str
+    interventions : list of str
+        What the solver did to get the frame through, in order: ``"rig_cut"`` (the
+        secondary motion restarted), ``"substeps"`` (retried with more),
+        ``"unconverged"`` (the last iterate kept), or the name given to
+        :meth:`Solver.reset` (``intervention=``) since the frame before. Each also has a
+        warning.
     """
 
     u_c: np.ndarray
@@ -154,6 +208,7 @@ class StepResult:
     factorizations: int = 0
     flattened: int = 0
     warnings: list = field(default_factory=list)
+    interventions: list = field(default_factory=list)
 
 
 class Solver:
@@ -202,6 +257,7 @@ class Solver:
             mass_damping=settings.mass_damping, stiffness_damping=settings.stiffness_damping,
             element_mass=self.body.element_mass, rest_shape=settings.rest_shape)
         self.size = mesh.diameter
+        self._factored_h = None  # the effective step of the kept factorisation
         self.reset()
 
     @property
@@ -209,14 +265,41 @@ class Solver:
         """Name of the sparse linear solver in use."""
         return self.linear_solver.name
 
-    def reset(self, u_r0: np.ndarray | None = None) -> None:
-        """Start at rest: the body follows the rig pose ``u_r0`` with zero velocity."""
+    def reset(self, u_r0: np.ndarray | None = None, velocity: np.ndarray | None = None,
+              intervention: str | None = None, note: str | None = None) -> None:
+        """Start the secondary motion afresh: the body on the rig pose ``u_r0`` (N,) (m),
+        with no secondary displacement, moving with the rig at ``velocity`` (N,) (m/s;
+        None: at rest). There is no earlier state (BDF2's first step is a
+        backward-Euler one). ``intervention`` (a name) and ``note`` (its warning) are reported
+        with the next frame (:meth:`note_intervention`).
+        """
         N = self.mesh.n_dofs
         u_r0 = np.zeros(N) if u_r0 is None else self._check(u_r0)
+        v0 = np.zeros(N) if velocity is None else self._check(velocity)
         self.u = u_r0.copy()
-        self.v = np.zeros(N)
+        self.v = v0.copy()
         self.u_c = np.zeros(N)
         self.u_r = u_r0.copy()
+        self.u_prev, self.v_prev, self.u_c_prev = self.u.copy(), self.v.copy(), np.zeros(N)
+        self.h_prev = 0.0
+        self._pending, self._pending_notes = [], []
+        self.note_intervention(intervention, note)
+
+    def note_intervention(self, intervention: str | None, note: str | None = None) -> None:
+        """Report ``intervention`` (a name, for :attr:`StepResult.interventions`) and
+        ``note`` (a warning) with the next frame (done by its caller, such as a restart
+        after a rig cut)."""
+        if intervention:
+            self._pending.append(intervention)
+        if note:
+            self._pending_notes.append(note)
+
+    def rig_jump(self, u_r: np.ndarray) -> float:
+        """How far, in body sizes, the rig moves a sim vertex from the last frame to the
+        rig displacement ``u_r`` (N,): ``max_i |u_r - u_r,n|_i / size``. Above
+        ``settings.rig_cut`` :meth:`step` restarts."""
+        off = np.asarray(u_r, dtype=float).ravel() - self.u_r
+        return float(np.max(np.linalg.norm(off.reshape(-1, 3), axis=1))) / self.size
 
     def _check(self, u_r) -> np.ndarray:
         u_r = np.asarray(u_r, dtype=float).ravel()
@@ -228,10 +311,16 @@ class Solver:
         return u_r
 
     def _state(self):
-        return (self.u.copy(), self.v.copy(), self.u_c.copy(), self.u_r.copy())
+        return {name: np.copy(getattr(self, name)) for name in self.STATE_FIELDS}
 
     def _restore(self, state):
-        self.u, self.v, self.u_c, self.u_r = (a.copy() for a in state)
+        for name, a in state.items():
+            setattr(self, name, np.copy(a) if np.ndim(a) else float(a))
+
+    def _rig_size(self, ur: np.ndarray) -> float:
+        """Bounding-box diagonal of the rig's shape ``X + ur``, at least the rest one (m)."""
+        x = self.mesh.X + ur.reshape(-1, 3)
+        return max(self.size, float(np.linalg.norm(x.max(axis=0) - x.min(axis=0))))
 
     def _advance(self, u_r: np.ndarray, substeps: int):
         """Advance one frame in ``substeps`` steps.
@@ -244,8 +333,15 @@ class Solver:
         failure = None
         for s in range(1, substeps + 1):
             ur = u_r0 + (s / substeps) * (u_r - u_r0)
-            u_pred = self.u + h * self.v
-            self.potential.begin_step(h, ur, u_pred, self.u_c)
+            form = step_form(self.settings.integrator, h, self.h_prev)
+            u_pred = form.prediction(self.u, self.v, self.u_prev, self.v_prev)
+            self.potential.begin_step(form.h, ur, u_pred, form.reference(self.u_c, self.u_c_prev))
+            if form.h != self._factored_h:
+                # a kept factorisation is of M + h_e^2 K at another effective step (BDF2
+                # after its backward-Euler start, or other substeps): its steps would
+                # contract slowly (BDF2 at 24 fps: 7 iterations a frame instead of 4)
+                self.kkt.ready = False
+                self._factored_h = form.h
             res = newton(self.potential, self.u_c, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations
             factorizations += res.factorizations
@@ -258,15 +354,16 @@ class Solver:
             u_c = self.constraint.project(res.x) if self.constraint.n_rows else res.x
             if not np.all(np.isfinite(u_c)):
                 return iterations, factorizations, "not_finite", max_dE
-            disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self.size
-            if disp > self.settings.max_displacement:
+            disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self._rig_size(ur)
+            limit = self.settings.max_displacement
+            if disp > BLOW_UP_LIMIT * limit or (disp > limit and not res.converged):
                 return iterations, factorizations, "blow_up", max_dE
             if not res.converged and failure is None:
                 failure = res.reason
             u_new = ur + u_c
-            self.v = (u_new - self.u) / h
-            self.u = u_new
-            self.u_c = u_c
+            v_new = form.velocity(u_new, self.u, self.u_prev)
+            self.u_prev, self.v_prev, self.u_c_prev = self.u, self.v, self.u_c
+            self.u, self.v, self.u_c, self.h_prev = u_new, v_new, u_c, h
         self.u_r = u_r.copy()
         return iterations, factorizations, failure, max_dE
 
@@ -280,9 +377,16 @@ class Solver:
         """
         t0 = time.perf_counter()
         u_r = self._check(u_r)
+        cut = self.settings.rig_cut
+        if cut is not None:
+            jump = self.rig_jump(u_r)
+            if jump > cut:
+                self.reset(u_r, intervention="rig_cut", note=rig_cut_note(jump, cut))
+        interventions, warnings = self._pending, self._pending_notes
+        self._pending, self._pending_notes = [], []
         start = self._state()
-        substeps = self.settings.substeps
-        warnings, total_iterations, factorizations = [], 0, 0
+        substeps = self.settings.frame_substeps
+        total_iterations, factorizations = 0, 0
         while True:
             iterations, n_factor, failure, max_dE = self._advance(u_r, substeps)
             total_iterations += iterations
@@ -291,15 +395,18 @@ class Solver:
                 break
             if 2 * substeps <= self.settings.max_substeps:
                 self._restore(start)
-                warnings.append(f"{_describe(failure)} with {substeps} substep(s): "
+                warnings.append(f"{describe_failure(failure)} with {substeps} substep(s): "
                                 f"retried with {2 * substeps}")
+                if "substeps" not in interventions:
+                    interventions.append("substeps")
                 substeps *= 2
                 continue
             if failure in ("not_finite", "blow_up"):
                 self._restore(start)
-                raise SimulationError(f"{_describe(failure)} even with {substeps} substeps")
-            warnings.append(f"{_describe(failure)} with {substeps} substeps (the most "
+                raise SimulationError(f"{describe_failure(failure)} even with {substeps} substeps")
+            warnings.append(f"{describe_failure(failure)} with {substeps} substeps (the most "
                             "allowed): kept the last iterate")
+            interventions.append("unconverged")
             break
         u_c = self.u_c.copy()
         inverted = len(self.elastic.inverted(self.mesh.X.ravel() + self.u))
@@ -312,19 +419,23 @@ class Solver:
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
             seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations,
-            flattened=int(self.potential.flattened))
+            flattened=int(self.potential.flattened), interventions=interventions)
 
     # -- checkpoints: the state one frame hands to the next ---------------------------
 
-    #: attributes that carry over from one frame to the next, each an (N,) float array:
-    #: total displacement ``u`` (m), velocity ``v`` (m/s), secondary displacement ``u_c``
-    #: and rig displacement ``u_r`` (m) at the end of the last frame. An integrator that
-    #: keeps earlier states adds their names here, so that checkpoints carry them.
-    STATE_FIELDS = ("u", "v", "u_c", "u_r")
+    #: attributes that carry over from one frame to the next, each an (N,) float array
+    #: but ``h_prev``: total displacement ``u`` (m), velocity ``v`` (m/s), secondary
+    #: displacement ``u_c`` and rig displacement ``u_r`` (m) at the end of the last frame;
+    #: BDF2's previous step ``u_prev``, ``v_prev``, ``u_c_prev`` and its length
+    #: ``h_prev`` (s, a 0-d array; 0: none). An integrator that keeps earlier states adds
+    #: their names here, so that checkpoints carry them.
+    STATE_FIELDS = ("u", "v", "u_c", "u_r", "u_prev", "v_prev", "u_c_prev", "h_prev")
+    #: the fields that are scalars (0-d arrays in a state)
+    SCALAR_FIELDS = ("h_prev",)
 
     def get_state(self) -> dict:
         """Everything the next frame depends on, as plain arrays: ``{name: (N,) float}``
-        for each of :attr:`STATE_FIELDS` (copies).
+        for each of :attr:`STATE_FIELDS` (copies; ``h_prev`` a 0-d array).
 
         The factorised Hessian is not part of it: after :meth:`set_state` the next
         Newton solve factorises afresh, and a run that is not resumed gets the same
@@ -351,26 +462,19 @@ class Solver:
         arrays = {}
         for name in self.STATE_FIELDS:
             a = np.array(state[name], dtype=float, copy=True).reshape(-1)
-            if a.shape != (N,):
-                raise ValueError(f"solver state '{name}' has {a.size} values, expected {N}")
+            n = 1 if name in self.SCALAR_FIELDS else N
+            if a.shape != (n,):
+                raise ValueError(f"solver state '{name}' has {a.size} values, expected {n}")
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"solver state '{name}' has NaN or infinite values")
-            arrays[name] = a
+            arrays[name] = float(a[0]) if name in self.SCALAR_FIELDS else a
         for name, a in arrays.items():
             setattr(self, name, a)
+        self._pending, self._pending_notes = [], []
         self.drop_factorization()
 
     def drop_factorization(self) -> None:
         """Forget the factorised Hessian kept for reuse: the next Newton iteration
         factorises afresh (a deterministic point for checkpoints and resumes)."""
         self.kkt.ready = False
-
-
-def _describe(reason: str) -> str:
-    return {
-        "max_iterations": "Newton did not converge within the iteration cap",
-        "line_search": "the line search could not lower the energy",
-        "not_positive_definite": "the Hessian was not positive definite",
-        "not_finite": "the solve produced NaN or infinite values",
-        "blow_up": "the secondary motion grew larger than the body",
-    }.get(reason, reason)
+        self._factored_h = None

@@ -203,6 +203,19 @@ class SpringEnergy:
         """(3n, 3n) Hessian (N/m); ``diagonal`` (3n,) is added in place (a lumped mass)."""
         return self.assembler.assemble(self.element_hessians(x, project), diagonal=diagonal)
 
+    def corotated_rest_hessians(self, x: np.ndarray) -> np.ndarray:
+        """(s, 6, 6) each spring's rest stiffness turned with it: ``k n n^T`` blocks along
+        its direction ``n`` at ``x`` (its rest Hessian is ``k n0 n0^T``), blind to rigid
+        rotations of the spring (N/m)."""
+        _, n, _ = self._geometry(x)
+        K = self.stiffness[:, None, None] * (n[:, :, None] * n[:, None, :])
+        H = np.empty((len(K), 6, 6))
+        H[:, :3, :3] = K
+        H[:, 3:, 3:] = K
+        H[:, :3, 3:] = -K
+        H[:, 3:, :3] = -K
+        return H
+
     def inverted(self, x: np.ndarray) -> np.ndarray:
         """Always empty: springs cannot invert."""
         return np.empty(0, dtype=np.int64)

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP", "STALE_RATE_CAP",
+    "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
     "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
-    "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH",
+    "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
+    "BDF2_MAX_STEP_RATIO", "DEFAULT_RIG_CUT", "BLOW_UP_LIMIT",
 ]
 
 # -- meshes -----------------------------------------------------------------------------
@@ -47,8 +49,42 @@ ENERGY_ROUND_OFF = 1e-13
 MIN_SAFE_STEP = 1e-2
 
 #: the largest contraction rate of a stale (reused) Hessian that the convergence test
-#: corrects for: with rate r the distance left is at most step * r / (1 - r)
+#: used to correct for (kept for callers; the test now corrects for any rate below 1)
 STALE_RATE_CAP = 0.9
+
+#: Newton's iteration cap when the config sets none. A solve with the exact Hessian takes
+#: 3 to 15; one with projected Hessians, converging linearly at rates of 0.9 to 0.96,
+#: can need 60 to 150 to bound its error (on the neo-Hookean bar with rig-inverted
+#: elements of tests/stability). The cap was 50, and a frame reaching it was re-run with
+#: substeps, which changed its answer by 10% from the converged one-substep answer.
+DEFAULT_MAX_ITERATIONS = 200
+#: from this iteration on, a solve whose observed rate cannot reach the tolerance within
+#: the cap stops early (and the frame is retried with substeps): a cap of 200 then costs
+#: little more than 50 did on a frame that does not converge
+STALL_CHECK_AFTER = 50
+#: steps over which that rate is observed (the geometric mean of their ratios)
+RATE_WINDOW = 10
+
+# -- the solver: integrators, rig cuts, blow-ups -----------------------------------------
+
+#: BDF2 takes a backward-Euler step instead where a step is more than this many times
+#: longer than the one before it (after a frame retried with more substeps): variable-step
+#: BDF2 is zero-stable only for ratios below 1 + sqrt(2)
+BDF2_MAX_STEP_RATIO = 2.0
+
+#: ``SolverSettings.rig_cut``'s default: a rig that moves some sim vertex by more than
+#: this many body sizes (bounding-box diagonals at rest) within one frame has jumped (a
+#: camera cut, a teleport): the secondary motion restarts there. A turn about the body's
+#: centre moves no point by more than the diagonal (spins of 180 degrees a frame stay
+#: below it); a body that really travels more than its own size a frame (a thrown prop)
+#: needs a larger value, or none
+DEFAULT_RIG_CUT = 1.0
+
+#: a secondary displacement above ``SolverSettings.max_displacement`` (of the rig's
+#: deformed size) is a blow-up only when the solve also failed to converge; above this
+#: many times ``max_displacement`` it is one whatever the solve says (a converged motion
+#: that large folds the body through itself many times over)
+BLOW_UP_LIMIT = 10.0
 
 # -- the solver's report ----------------------------------------------------------------
 
@@ -77,6 +113,17 @@ FLATTENED_VOLUME_FRACTION = 1e-3
 CUBIC_LEADING_TOL = 1e-14
 #: roots with an imaginary part below this are real
 REAL_ROOT_TOL = 1e-12
+
+# -- materials --------------------------------------------------------------------------
+
+#: the exact Hessians of ARAP and corotated are unbounded where two singular values of F
+#: sum to 0 (an element the rig collapses: a joint scaled to zero gives F = 0, and the
+#: twist eigenvalue 1 - 2 / (sigma_i + sigma_j) is -inf, then NaN); there the sum is
+#: taken at this distance from 0 (dimensionless, like F), which leaves the eigenvalue at
+#: about -2e8 times the stiffness: finite and indefinite, so Newton projects the element,
+#: and small enough that the eigendecomposition of the "mass" projection keeps 8 digits
+#: for its other eigenvalues. No bundled shot has a pair sum below 1e-3.
+PAIR_SUM_FLOOR = 1e-8
 
 # -- performance ------------------------------------------------------------------------
 

@@ -16,6 +16,7 @@ module                    what it does
 ``rendered``              `rendered_points`: what every mesh renders, per frame
 ``tetprim``               `read_tet_mesh_prim`: a UsdGeom.TetMesh's vertices and tets
 ``output``                output paths, customLayerData, atomic export
+``dependencies``          `stage_files`: every file opening a stage reads
 ``layer``                 `write_augmented_layer` and how it switches skinning off
 ``meshcache``             `write_mesh_cache`: a standalone time-sampled mesh
 ``author``                `SkelAsset` and `write_skel_asset`, for the demo and tests
@@ -27,7 +28,8 @@ from .character import Character
 from .characters import read_characters
 from .layer import STALE_ATTRIBUTES, write_augmented_layer
 from .meshcache import write_mesh_cache
-from .output import check_output_path
+from .dependencies import stage_files
+from .output import check_output_path, reload_layer
 from .points import read_points
 from .rendered import rendered_points
 from .skel import WEIGHT_SUM_TOL
@@ -45,7 +47,9 @@ __all__ = [
     "read_characters",
     "read_points",
     "read_tet_mesh_prim",
+    "reload_layer",
     "rendered_points",
+    "stage_files",
     "stage_info",
     "world_to_local",
     "write_augmented_layer",

@@ -60,6 +60,7 @@ def write_augmented_layer(
     custom_data: Mapping | None = None,
     flatten: bool = False,
     block_stale: bool = True,
+    publish_to=None,
 ) -> Path:
     """Write the augmented points of some meshes as a USD layer over the input.
 
@@ -102,6 +103,9 @@ def write_augmented_layer(
         Write a standalone flattened stage instead of a layer over the input.
     block_stale : bool
         Block the `STALE_ATTRIBUTES` of the overridden meshes (default True).
+    publish_to : callable, optional
+        ``publish_to(tmp, out)`` takes the finished temporary file over instead of the
+        rename (see `pipeline.usd.output.write_layer_atomically`).
 
     Returns
     -------
@@ -237,8 +241,8 @@ def write_augmented_layer(
         flat = composed.Flatten()
         if custom_data:
             flat.customLayerData = layer.customLayerData
-        write_layer_atomically(flat, out, fmt)
+        write_layer_atomically(flat, out, fmt, publish_to)
     else:
         layer.subLayerPaths[0] = _relative_asset_path(inp.resolve(), out.resolve().parent)
-        write_layer_atomically(layer, out, fmt)
+        write_layer_atomically(layer, out, fmt, publish_to)
     return out

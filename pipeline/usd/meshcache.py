@@ -27,6 +27,7 @@ def write_mesh_cache(
     custom_data: Mapping | None = None,
     meters_per_unit: float = 1.0,
     up_axis: str = "Y",
+    publish_to=None,
 ) -> Path:
     """Write a standalone point cache: one Mesh with time-sampled points (no input stage).
 
@@ -47,6 +48,9 @@ def write_mesh_cache(
         Time codes; the stage range is their min..max.
     time_codes_per_second, meters_per_unit, up_axis, custom_data
         Stage metadata and customLayerData.
+    publish_to : callable, optional
+        ``publish_to(tmp, out)`` takes the finished temporary file over instead of the
+        rename (see `pipeline.usd.output.write_layer_atomically`).
 
     Returns
     -------
@@ -116,5 +120,5 @@ def write_mesh_cache(
             v = Vt.Vec3fArray.FromNumpy(P[i])
             layer.SetTimeSample(pts.path, float(t), v)
             layer.SetTimeSample(ext.path, float(t), UsdGeom.PointBased.ComputeExtent(v))
-    write_layer_atomically(layer, out, fmt)
+    write_layer_atomically(layer, out, fmt, publish_to)
     return out

@@ -14,7 +14,8 @@ from pxr import Sdf, Tf, Vt
 from pipeline.errors import InputError
 from pipeline.report import publish
 
-__all__ = ["file_format", "check_output_path", "layer_data_value", "write_layer_atomically"]
+__all__ = ["file_format", "check_output_path", "layer_data_value", "write_layer_atomically",
+           "reload_layer"]
 
 
 def file_format(out: Path) -> str:
@@ -71,11 +72,14 @@ def layer_data_value(v):
     return str(v)
 
 
-def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
+def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str, publish_to=None) -> None:
     """Export `layer` to a temporary file beside `out`, then rename it over `out`.
 
     On any failure the temporary file is removed and `out` is left as it was; OS and USD
-    write errors become an InputError naming `out`."""
+    write errors become an InputError naming `out`. ``publish_to(tmp, out)``, when given,
+    takes the finished temporary file over instead of the rename (a
+    :class:`pipeline.publish.OutputPair` publishes the cache with its report; it then
+    calls :func:`reload_layer` after its rename)."""
     tmp = None
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -89,6 +93,10 @@ def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
             raise OSError(" ".join(str(exc).split())) from None
         if not ok:
             raise OSError("USD could not export the layer")
+        if publish_to is not None:
+            publish_to(tmp, out)
+            tmp = None
+            return
         publish(tmp, out)
         tmp = None
     except OSError as exc:
@@ -99,7 +107,12 @@ def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str) -> None:
                 os.unlink(tmp)
             except FileNotFoundError:
                 pass
-    # A layer of that name already open in this process would be stale.
-    existing = Sdf.Layer.Find(str(out))
+    reload_layer(out)
+
+
+def reload_layer(path) -> None:
+    """Reload a layer of that name already open in this process (it would be stale
+    after its file was replaced)."""
+    existing = Sdf.Layer.Find(str(path))
     if existing:
         existing.Reload(force=True)

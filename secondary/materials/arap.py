@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..tolerances import PAIR_SUM_FLOOR
 from .base import Material
-from .eigensystem import eigensystem_hessian
+from .eigensystem import eigensystem_hessian, floored_pair_sum
 from .parameters import as_parameter, check_F, per_element
 from .svd import svd_rv
 
@@ -24,8 +25,11 @@ class ARAP(Material):
 
     The Hessian is ``k (I - dR/dF)``: eigenvalue k on the three scaling and three flip
     modes and ``k (1 - 2 / (sigma_i + sigma_j))`` on the twist modes. It is unbounded where
-    sigma_i + sigma_j = 0 (R is not differentiable there); the projected Hessian is finite
-    everywhere (those twist eigenvalues clamp to 0).
+    sigma_i + sigma_j = 0 (R is not differentiable there: an element the rig collapses,
+    a joint scaled to zero); there the exact Hessian takes its value at
+    ``|sigma_i + sigma_j| = PAIR_SUM_FLOOR`` (finite, strongly indefinite, so Newton's
+    projection handles it), and the projected Hessian is finite everywhere (those twist
+    eigenvalues clamp to 0).
 
     Parameters
     ----------
@@ -66,5 +70,5 @@ class ARAP(Material):
             safe = np.maximum(pair_sum, 2.0)
             twist = k[:, None] * (1.0 - 2.0 / safe)
         else:
-            twist = k[:, None] * (1.0 - 2.0 / pair_sum)
+            twist = k[:, None] * (1.0 - 2.0 / floored_pair_sum(pair_sum, PAIR_SUM_FLOOR))
         return eigensystem_hessian(U, Vt, A, twist, flip, project)

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..tolerances import PAIR_SUM_FLOOR
 from .base import Material
 from .determinant import cofactor, det3
-from .eigensystem import eigensystem_hessian
+from .eigensystem import eigensystem_hessian, floored_pair_sum
 from .parameters import as_parameter, check_F, per_element
 from .svd import svd_rv
 
@@ -30,8 +31,9 @@ class FixedCorotated(Material):
     of the other two singular values: scaling block ``A_ii = 2 mu + lam p_i^2``,
     ``A_ij = lam p_i p_j + lam (J - 1) sigma_k``; twist
     ``2 mu (1 - 2 / (sigma_i + sigma_j)) + lam (J - 1) sigma_k``; flip
-    ``2 mu - lam (J - 1) sigma_k``. Like ARAP it is unbounded where sigma_i + sigma_j = 0;
-    the projected Hessian is finite everywhere.
+    ``2 mu - lam (J - 1) sigma_k``. Like ARAP it is unbounded where sigma_i + sigma_j = 0
+    (a collapsed element); the exact Hessian takes its value at ``|sigma_i + sigma_j| =
+    PAIR_SUM_FLOOR`` there, and the projected Hessian is finite everywhere.
 
     Parameters
     ----------
@@ -90,6 +92,8 @@ class FixedCorotated(Material):
             # the ARAP part 2 mu (1 - 2/s) -> -inf as s -> 0+: keep it finite, the clamp
             # then gives 0 (it is only negative-infinite where the Hessian is unbounded)
             pair_sum = np.maximum(pair_sum, _TINY_PAIR)
+        else:
+            pair_sum = floored_pair_sum(pair_sum, PAIR_SUM_FLOOR)
         twist = mu2 * (1.0 - 2.0 / pair_sum) + volume
         flip = mu2 - volume
         return eigensystem_hessian(U, Vt, A, twist, flip, project)

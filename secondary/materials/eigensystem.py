@@ -14,12 +14,23 @@ import numpy as np
 from .parameters import chunked
 from .psd import project_psd3
 
-__all__ = ["eigensystem_hessian", "PAIRS"]
+__all__ = ["eigensystem_hessian", "floored_pair_sum", "PAIRS"]
 
 #: The three twist/flip pairs (i, j), indexed by the complementary singular value k:
 #: pair k couples sigma_i and sigma_j with (i, j) = ((k + 1) % 3, (k + 2) % 3).
 PAIRS = ((1, 2), (2, 0), (0, 1))
 SQRT_HALF = float(np.sqrt(0.5))
+
+
+def floored_pair_sum(pair_sum: np.ndarray, floor: float) -> np.ndarray:
+    """``sigma_i + sigma_j`` (t, 3) kept at least ``floor`` away from 0, sign kept (an
+    exact 0 becomes ``+floor``): the ARAP-like twist eigenvalue ``1 - 2 / (sigma_i +
+    sigma_j)`` is then finite, its value at that distance, where the exact one is
+    unbounded (a collapsed element: a joint scaled to zero)."""
+    small = np.abs(pair_sum) < floor
+    if not np.any(small):
+        return pair_sum
+    return np.where(small, np.where(pair_sum < 0, -floor, floor), pair_sum)
 
 
 def eigensystem_hessian(U, Vt, A, twist, flip, project):
