@@ -1,0 +1,253 @@
+"""The backward-Euler step energy in a skinning-eigenmode subspace, with cluster cubature.
+
+With ``u_c = B z``, ``B = kron(Y, I_3)`` M-orthonormal and ``Z = z.reshape(q, 3)``, the
+incremental potential of :class:`secondary.IncrementalPotential` becomes
+
+    E(Z) = 1/2 |Z - Zp|^2 + h alpha/2 |Z - Z_n|^2 + h beta/2 |z - z_n|^2_{B^T K0 B}
+           + h^2 [ 1/2 tr(Z^T Lq Z) + tr(Z^T (l - g)) + sum_c s_c r(Fbar_c(Z)) ]
+
+(constants dropped): ``Zp = B^T M (u_n + h v_n - u_r)`` the inertial prediction, ``Lq``
+the exact quadratic part of the elastic energy, ``l`` its coupling to the rig,
+``g = B^T M gravity``, and the cluster remainder of :class:`ClusterCubature`, with
+``Sigma_c(Z) = Sigma0_c + Z^T H_c`` (``Fbar = Sigma / s``). Everything the rig enters
+(``Zp``'s ``B^T M u_r``, ``l``, ``Sigma0``) is linear in the rig's positions
+``x_r = X + u_r`` and comes from one ``(2q + 3K) x n`` operator, or from the rig's
+parameters when ``x_r = J p``. Only ``q x q``, ``12m`` and ``K``-sized arrays are
+touched per iteration: the cost of a frame does not depend on the tet count.
+
+``rest_shape="rig"``: each cluster measures strain from the rig's shape through its
+mean rig deformation gradient, ``F -> I + F(u_c) Fbar_r,c^-1`` (exactly zero elastic
+energy at ``u_c = 0``); ``Lq`` is then rebuilt per step from stored cluster moments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from secondary import ElasticEnergy
+from secondary.materials import ARAP
+
+from .cubature import ClusterCubature
+from .rotations import closest_rotations, ritz_rotations
+
+__all__ = ["ClusteredEnergy"]
+
+#: a cluster whose mean rig deformation gradient has |det| below this is flattened
+FLAT_DETERMINANT = 1e-3
+
+
+class ClusteredEnergy:
+    """Reduced step energy of a skinning-eigenmode subspace (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    material : Material
+    subspace : Subspace
+        Skinning eigenmodes (``subspace.Y``, ``subspace.labels``).
+    M : (3n, 3n) sparse
+        The solver's mass matrix (``kron(Mv, I_3)``).
+    settings : SolverSettings
+    J : (3n, p) rig Jacobian, optional
+        For :meth:`rig_terms_from_parameters`.
+    """
+
+    def __init__(self, mesh, material, subspace, M, settings, J=None):
+        Y = subspace.Y
+        self.q = Y.shape[1]
+        self.n = mesh.n_vertices
+        self.cub = cub = ClusterCubature(mesh, Y, subspace.labels, material)
+        self.K = cub.K
+        self.rest_shape = settings.rest_shape
+        Mv = sp.csr_matrix(M)[0::3, 0::3]
+        self.YtM = np.ascontiguousarray((Mv @ Y).T)
+        YtL = (cub.La @ Y).T if cub.La is not None else np.zeros_like(self.YtM)
+        self._rig_op = np.ascontiguousarray(np.vstack([self.YtM, YtL]))  # (2q, n)
+        self.X = np.ascontiguousarray(mesh.X)
+        self.YtMX = self.YtM @ self.X
+        self.g = np.zeros((self.q, 3))
+        if settings.gravity is not None:
+            self.g = np.outer(self.YtM.sum(axis=1), np.asarray(settings.gravity, float))
+        self.alpha = float(settings.mass_damping)
+        self.beta = float(settings.stiffness_damping)
+        self.K0r = None
+        if self.beta > 0:
+            K0 = ElasticEnergy(mesh, material).hessian(mesh.X.ravel(), project=True)
+            B = sp.csr_matrix(np.kron(Y, np.eye(3)))
+            self.K0r = np.asarray((B.T @ (K0 @ B)).todense())
+        HHs = (cub.Hc_flat.reshape(self.q, self.K, 3) / cub.s[None, :, None]).reshape(self.q, -1)
+        self.D0_rest = cub.Lq - cub.c * (HHs @ cub.Hc_flat.T)
+        self._J_terms = None
+        if J is not None:
+            self._J_terms = self._parameter_operator(J)
+        self.lg_ready = _is_arap(material) and cub.c == 1.0
+        if self.rest_shape == "rig":
+            cub.moments()  # the per-cluster moments, once (not in the first frame)
+        self._h = None
+        self.reset()
+
+    # ------------------------------------------------------------------ rig terms
+
+    def rig_terms(self, u_r: np.ndarray):
+        """The rig's terms (B^T M x_r (q, 3), l (q, 3), Sigma0 (K, 3, 3)) for ``u_r`` (3n,)."""
+        x = self.X + np.asarray(u_r, dtype=float).reshape(self.n, 3)
+        ML = self._rig_op @ x
+        return ML[:self.q], ML[self.q:], self.cub.sigma(x)
+
+    def _parameter_operator(self, J):
+        J = sp.csr_matrix(J)
+        P = J.shape[1]
+        mr = np.empty((self.q, 3, P))
+        lin = np.empty((self.q, 3, P))
+        sig = np.empty((self.K, 3, 3, P))
+        for r in range(3):
+            Jr = J[r::3]  # (n, P): coordinate r of the rig positions
+            ML = np.asarray((Jr.T @ self._rig_op.T).T)  # (2q, P)
+            mr[:, r], lin[:, r] = ML[:self.q], ML[self.q:]
+            S = (Jr.T @ self.cub.Gc).toarray().T.reshape(self.K, 3, P)  # [c, j, P]
+            sig[:, r] = S
+        return mr.reshape(-1, P), lin.reshape(-1, P), sig.reshape(-1, P)
+
+    def rig_terms_from_parameters(self, p: np.ndarray):
+        """The same terms for rig positions ``x_r = J p`` (costs O(p (q + K)))."""
+        if self._J_terms is None:
+            raise ValueError("rig parameters need the rig Jacobian at construction")
+        mr, lin, sig = self._J_terms
+        return ((mr @ p).reshape(self.q, 3), (lin @ p).reshape(self.q, 3),
+                (sig @ p).reshape(self.K, 3, 3))
+
+    # ------------------------------------------------------------------ state
+
+    def reset(self, terms=None):
+        """At rest on the rig pose of ``terms`` (from :meth:`rig_terms`), zero velocity."""
+        self.Z = np.zeros((self.q, 3))
+        self.Z_prev = np.zeros((self.q, 3))
+        self.bu = np.zeros((self.q, 3)) if terms is None else terms[0] - self.YtMX
+        self.bv = np.zeros((self.q, 3))
+        self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (self.K, 1))
+
+    def state(self):
+        return tuple(a.copy() for a in (self.Z, self.Z_prev, self.bu, self.bv, self.quat))
+
+    def restore(self, state):
+        self.Z, self.Z_prev, self.bu, self.bv, self.quat = (a.copy() for a in state)
+
+    def begin_step(self, h: float, terms) -> np.ndarray:
+        """Fix one step's rig terms; returns the warm start ``Z`` (velocity extrapolation)."""
+        mrx, lin, sigma0 = terms
+        cub = self.cub
+        self.mr = mrx - self.YtMX
+        self.Zp = self.bu + h * self.bv - self.mr
+        self.Zn = self.Z
+        if self.rest_shape == "rig":
+            Fr = sigma0 / cub.s[:, None, None]
+            det = np.linalg.det(Fr)
+            ok = np.abs(det) > FLAT_DETERMINANT
+            Gref = np.zeros_like(Fr)
+            Gref[ok] = np.linalg.inv(Fr[ok])
+            self.flattened = int(np.sum(~ok))
+            Heff = np.einsum("cqj,cjk->cqk", cub.Hc, Gref)
+            self.Heff_flat = np.ascontiguousarray(Heff.transpose(1, 0, 2).reshape(self.q, -1))
+            self.sigma0 = np.where(ok[:, None, None], cub.s[:, None, None] * np.eye(3), 0.0)
+            self.lin = Heff.sum(axis=0)
+            Lq = cub.rig_quadratic(Gref)
+            HHs = (self.Heff_flat.reshape(self.q, self.K, 3)
+                   / cub.s[None, :, None]).reshape(self.q, -1)
+            self.D0 = Lq - cub.c * (HHs @ self.Heff_flat.T)
+            self.Lq = Lq
+            self._system = None
+        else:
+            self.flattened = 0
+            self.Heff_flat, self.sigma0, self.lin = cub.Hc_flat, sigma0, lin
+            self.Lq, self.D0 = cub.Lq, self.D0_rest
+            if h != self._h:
+                self._system = None
+        self._h = h
+        if self._system is None:
+            self._system = self._system_inverse(h)
+        self.rhs0 = self.Zp + h * self.alpha * self.Zn - h * h * (self.lin - self.g)
+        if self.K0r is not None:
+            self.rhs0 = self.rhs0 + h * self.beta * (self.K0r @ self.Zn.ravel()).reshape(self.q, 3)
+        return 2.0 * self.Z - self.Z_prev
+
+    def _system_inverse(self, h):
+        """Inverse of the local-global system matrix (q, q), or (3q, 3q) with beta."""
+        A = (1.0 + h * self.alpha) * np.eye(self.q) + h * h * self.Lq
+        if self.K0r is not None:
+            A = np.kron(A, np.eye(3)) + h * self.beta * self.K0r
+        return sla.cho_solve(sla.cho_factor(A), np.eye(len(A)))
+
+    def end_step(self, Z: np.ndarray, h: float) -> None:
+        bu = self.mr + Z
+        self.bv = (bu - self.bu) / h
+        self.bu = bu
+        self.Z_prev = self.Z
+        self.Z = Z
+
+    # ------------------------------------------------------------------ the energy
+
+    def sigma(self, Z):
+        """(K, 3, 3) cluster sums ``Sigma_c(Z)``."""
+        S = (Z.T @ self.Heff_flat).reshape(3, self.K, 3).transpose(1, 0, 2)
+        return self.sigma0 + S
+
+    def energy(self, Z) -> float:
+        h = self._h
+        d = Z - self.Zp
+        E = 0.5 * np.sum(d * d)
+        dn = Z - self.Zn
+        E += 0.5 * h * self.alpha * np.sum(dn * dn)
+        if self.K0r is not None:
+            E += 0.5 * h * self.beta * dn.ravel() @ (self.K0r @ dn.ravel())
+        Fbar = self.sigma(Z) / self.cub.s[:, None, None]
+        E += h * h * (0.5 * np.sum(Z * (self.Lq @ Z)) + np.sum(Z * (self.lin - self.g))
+                      + self.cub.remainder(Fbar))
+        return float(E)
+
+    def gradient(self, Z, Fbar=None) -> np.ndarray:
+        """(q, 3) dE/dZ."""
+        h = self._h
+        if Fbar is None:
+            Fbar = self.sigma(Z) / self.cub.s[:, None, None]
+        P = self.cub.remainder_gradient(Fbar)  # (K, 3, 3) [c, i, j]
+        Pf = P.transpose(0, 2, 1).reshape(-1, 3)  # [(c, j), i]
+        g = (1.0 + h * self.alpha) * Z + h * h * (self.Lq @ Z) - self.rhs0
+        g += h * h * (self.Heff_flat @ Pf)
+        if self.K0r is not None:
+            g += h * self.beta * (self.K0r @ Z.ravel()).reshape(self.q, 3)
+        return g
+
+    def hessian(self, Z, Fbar=None, project=True) -> np.ndarray:
+        """(3q, 3q) d2E/dz2 on ``z = Z.ravel()`` (PSD when ``project``)."""
+        h, q, K = self._h, self.q, self.K
+        if Fbar is None:
+            Fbar = self.sigma(Z) / self.cub.s[:, None, None]
+        Hr = self.cub.remainder_hessian(Fbar, project).reshape(K, 3, 3, 3, 3)  # c,i,j,i',j'
+        He = self.Heff_flat.reshape(q, K, 3)  # k, c, j
+        T = np.einsum("cijab,kcb->cjiak", Hr, He, optimize=True)  # c, j, i, i', k'
+        Hz = (He.reshape(q, -1) @ T.reshape(3 * K, -1)).reshape(q, 3, 3, q)  # k, i, i', k'
+        H = h * h * Hz.transpose(0, 1, 3, 2).reshape(3 * q, 3 * q)
+        H += np.kron((1.0 + h * self.alpha) * np.eye(q) + h * h * self.D0, np.eye(3))
+        if self.K0r is not None:
+            H += h * self.beta * self.K0r
+        return 0.5 * (H + H.T)
+
+    # ------------------------------------------------------------------ local-global
+
+    def local_global(self, Z, exact_rotations=False, rotation_steps=1):
+        """One local-global iteration (ARAP): cluster rotations, then the linear solve."""
+        S = self.sigma(Z)
+        if exact_rotations:
+            R = closest_rotations(S)
+        else:
+            R, self.quat = ritz_rotations(S, self.quat, rotation_steps)
+        rhs = self.rhs0 + (self._h ** 2) * (self.Heff_flat @ R.transpose(0, 2, 1).reshape(-1, 3))
+        if self._system.shape[0] == self.q:
+            return self._system @ rhs
+        return (self._system @ rhs.ravel()).reshape(self.q, 3)
+
+
+def _is_arap(material) -> bool:
+    return isinstance(material, ARAP)

@@ -1,0 +1,466 @@
+"""``ReducedSolver``: complementary dynamics in a subspace, with ``Solver``'s interface.
+
+Per frame ``u_c = B z`` with ``z`` minimising the backward-Euler step energy restricted
+to the subspace; ``C B = 0``, so the constraint holds by construction (no KKT solve).
+Two energies (:class:`ReducedSettings` ``cubature``):
+
+``"clusters"`` (skinning eigenmodes)
+    :class:`ClusteredEnergy`: the exact quadratic part plus one cubature point per
+    cluster; a frame costs ``O(d^2 + K)`` per iteration, independent of the tet count.
+``"all_tets"``
+    :class:`ProjectedEnergy`: every tet, exact, ``O(t d + n d^2)`` per iteration.
+
+and two solves (``method``): ``"local_global"`` (ARAP with clusters: cluster rotations,
+then one prefactored ``q x q`` solve with three right-hand sides) and ``"newton"``
+(projected Newton with a backtracking line search, any material). The iteration
+policy is a fixed count (``iterations``) or a threshold on the change of the reduced
+coordinates (``tolerance``: the root-mean-square change of ``u_c`` over the body's
+size, ``|dz| / sqrt(mass) / size`` since ``B`` is M-orthonormal).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from secondary import ElasticEnergy, SimulationError, StepResult
+
+from .basis import Subspace, SubspaceError, constraint_matrix
+from .projected_energy import ProjectedEnergy
+from .reduced_energy import ClusteredEnergy
+
+__all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult"]
+
+#: secondary displacements below this fraction of the body's size are round-off of zero
+ROUND_OFF = 1e-13
+
+
+@dataclass(frozen=True)
+class ReducedSettings:
+    """How the reduced problem of each step is solved.
+
+    Attributes
+    ----------
+    method : str
+        ``"local_global"`` (ARAP with cluster cubature only) or ``"newton"``.
+    cubature : str
+        ``"clusters"`` (skinning eigenmodes) or ``"all_tets"`` (any subspace, exact).
+    iterations : int or None
+        A fixed number of iterations per step; None iterates to ``tolerance``.
+    tolerance : float
+        Stop when an iteration changes ``u_c`` by at most this fraction of the body's
+        size (root mean square over the mass).
+    max_iterations : int
+        Cap when iterating to the tolerance.
+    exact_rotations : bool
+        Local-global: cluster rotations by SVD at every iteration instead of the
+        warm-started Rayleigh-Ritz step (same fixed point, slower).
+    acceleration : int
+        Local-global: Anderson acceleration over this many past iterates (0: plain).
+    armijo : float
+        Newton's sufficient-decrease constant.
+    """
+
+    method: str = "local_global"
+    cubature: str = "clusters"
+    iterations: int | None = None
+    tolerance: float = 1e-6
+    max_iterations: int = 200
+    exact_rotations: bool = False
+    acceleration: int = 5
+    armijo: float = 1e-4
+
+    def __post_init__(self):
+        if self.method not in ("local_global", "newton"):
+            raise ValueError(f"method must be 'local_global' or 'newton', got {self.method!r}")
+        if self.cubature not in ("clusters", "all_tets"):
+            raise ValueError(f"cubature must be 'clusters' or 'all_tets', got {self.cubature!r}")
+        if self.iterations is not None and self.iterations < 1:
+            raise ValueError(f"iterations must be positive or None, got {self.iterations}")
+        if not self.tolerance > 0 or self.max_iterations < 1:
+            raise ValueError("tolerance must be positive and max_iterations at least 1")
+
+    @property
+    def policy(self) -> str:
+        """The iteration policy as the report says it."""
+        if self.iterations is not None:
+            return f"fixed {self.iterations} iterations"
+        return (f"until change <= {self.tolerance:g} of the body size "
+                f"(at most {self.max_iterations})")
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__} | {"policy": self.policy}
+
+
+@dataclass
+class ReducedFrame:
+    """What one frame's reduced solve did (the cheap result of :meth:`ReducedSolver.advance`).
+
+    Attributes
+    ----------
+    z : (d,) float
+        Reduced coordinates of ``u_c`` at the end of the frame.
+    iterations : int
+        Local-global or Newton iterations, summed over substeps.
+    converged : bool
+        Every substep reached the tolerance (always True with a fixed count).
+    change : float
+        The last iteration's change of ``u_c``, relative to the body's size.
+    max_energy_change : float
+        Newton: the largest energy change of an accepted step (<= 0); 0 otherwise.
+    flattened : int
+        Clusters (or tets) the rig flattens, with ``rest_shape="rig"``.
+    seconds : float
+    """
+
+    z: np.ndarray
+    iterations: int
+    converged: bool
+    change: float
+    max_energy_change: float
+    flattened: int
+    seconds: float
+
+
+class ReducedStepResult(StepResult):
+    """A :class:`secondary.StepResult` of a reduced frame, plus its reduced solve.
+
+    ``inverted`` (a pass over every tet, the one O(t) part of a result) is counted when
+    first read. Extra attributes: ``z`` (d,) and ``change`` (the last iteration's change
+    of ``u_c`` over the body's size).
+    """
+
+    def __init__(self, *, z, change, inverted_count, **fields):
+        self.z = z
+        self.change = change
+        self._count = inverted_count
+        super().__init__(inverted=None, **fields)
+
+    @property
+    def inverted(self) -> int:
+        if self._inverted is None:
+            self._inverted = int(self._count())
+        return self._inverted
+
+    @inverted.setter
+    def inverted(self, value):
+        self._inverted = value
+
+
+class ReducedSolver:
+    """Complementary dynamics of a tet mesh in a reduced subspace.
+
+    :meth:`step` (``u_r`` and/or the rig parameters ``p``) returns a
+    :class:`ReducedStepResult` like :meth:`secondary.Solver.step` (``u_c`` in full
+    space); :meth:`advance` is the same frame without any full-space vector (a
+    :class:`ReducedFrame` with ``z``; map it with :class:`RenderMap`). Given ``p`` with
+    ``u_r = J p - X`` (an LBS rig with affine handles), a frame costs ``O(p (d + K))`` for
+    the rig's terms; given ``u_r`` alone, ``O(n d)``.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    material : secondary.materials.Material
+    J : (3n, p) array or sparse matrix
+        Rig Jacobian (also lets :meth:`step` take the rig's parameters).
+    settings : SolverSettings
+        As for :class:`secondary.Solver` (``newton`` and ``linear_solver`` unused).
+    subspace : Subspace
+        Built for this mesh, rig and settings (checked: ``C B = 0``).
+    reduced : ReducedSettings
+
+    Raises
+    ------
+    SubspaceError
+        When the subspace does not fit the mesh or violates this rig's constraint.
+    """
+
+    def __init__(self, mesh, material, J, settings, subspace: Subspace,
+                 reduced: ReducedSettings = ReducedSettings()):
+        if (subspace.n_vertices, subspace.n_tets) != (mesh.n_vertices, mesh.n_tets):
+            raise SubspaceError(f"the subspace was built on a mesh of {subspace.n_vertices} "
+                                f"vertices and {subspace.n_tets} tets, this one has "
+                                f"{mesh.n_vertices} and {mesh.n_tets}: rebuild it")
+        integrator = getattr(settings, "integrator", "backward_euler")
+        if integrator != "backward_euler":
+            raise ValueError(f"the reduced solve integrates with backward Euler only, the "
+                             f"settings ask for {integrator!r}")
+        self.mesh, self.material, self.settings = mesh, material, settings
+        self.subspace, self.reduced = subspace, reduced
+        self.substeps = settings.substeps
+        max_h = getattr(settings, "max_time_step", None)
+        if max_h is not None:
+            self.substeps = max(self.substeps, int(np.ceil(settings.time_step / max_h - 1e-9)))
+        C, self.M, masses = constraint_matrix(mesh, J, settings)
+        self.basis_residual = subspace.check_constraint(C)
+        self.J = sp.csr_matrix(J)
+        self._X = mesh.X.ravel()
+        clusters = reduced.cubature == "clusters"
+        if clusters and not subspace.kron:
+            raise SubspaceError("cluster cubature needs a skinning-eigenmode subspace: use "
+                                "cubature 'all_tets' with linear modes")
+        if clusters:
+            self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J)
+        else:
+            self.energy = ProjectedEnergy(mesh, material, subspace, self.M, settings)
+        if reduced.method == "local_global" and not self.energy.lg_ready:
+            raise ValueError("local-global steps need the ARAP material and cluster cubature: "
+                             "use method 'newton'")
+        self.size = mesh.diameter
+        self._scale = np.sqrt(masses.sum()) * self.size  # |dz| -> rms change / size
+        Cd = np.asarray(C)
+        self._C_norm = float(np.linalg.norm(Cd, 2))
+        if subspace.kron:
+            Y = subspace.Y
+            CB = np.einsum("kvr,vq->kqr", Cd.reshape(len(Cd), -1, 3), Y).reshape(len(Cd), -1)
+            self._gram = Y.T @ Y
+        else:
+            CB = Cd @ subspace.B
+            self._gram = subspace.B.T @ subspace.B
+        self._CB = CB
+        self._elastic = None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+
+    def _rig(self, u_r, rig_params):
+        """The rig's terms for the energy, from ``u_r`` or from ``J p - X``."""
+        if rig_params is not None:
+            p = np.asarray(rig_params, dtype=float).ravel()
+            if p.shape != (self.J.shape[1],):
+                raise ValueError(f"rig parameters have {p.size} values, the rig Jacobian has "
+                                 f"{self.J.shape[1]} columns")
+            if u_r is not None and not self._checked:
+                ur = self._check(u_r)
+                dev = np.linalg.norm(self.J @ p - self._X - ur)
+                if dev > 1e-9 * (np.linalg.norm(ur) + self.size):
+                    raise ValueError("the rig parameters do not give the rig displacement "
+                                     f"(|J p - X - u_r| = {dev:.3e}): pass u_r alone")
+                self._checked = True
+            if isinstance(self.energy, ClusteredEnergy):
+                return self.energy.rig_terms_from_parameters(p)
+            u_r = self.J @ p - self._X
+        return self.energy.rig_terms(self._check(u_r))
+
+    def _check(self, u_r) -> np.ndarray:
+        u_r = np.asarray(u_r, dtype=float).ravel()
+        if u_r.shape != (self.mesh.n_dofs,):
+            raise ValueError(f"rig displacement has {u_r.size} values, expected "
+                             f"{self.mesh.n_dofs}")
+        if not np.all(np.isfinite(u_r)):
+            raise ValueError("rig displacement contains NaN or infinite values")
+        return u_r
+
+    def reset(self, u_r0=None, rig_params=None) -> None:
+        """Start at rest on the rig pose (``u_r0`` or ``J p - X``), zero velocity."""
+        self._checked = False
+        if u_r0 is None and rig_params is None:
+            u_r0 = np.zeros(self.mesh.n_dofs)
+        terms = self._rig(u_r0, rig_params)
+        self.energy.reset(terms)
+        self._terms = terms
+
+    # ------------------------------------------------------------------ stepping
+
+    def advance(self, u_r=None, rig_params=None) -> ReducedFrame:
+        """Simulate one frame in reduced coordinates only (no full-space vector)."""
+        t0 = time.perf_counter()
+        if u_r is None and rig_params is None:
+            raise ValueError("give the rig displacement u_r or the rig parameters")
+        terms = self._rig(u_r, rig_params)
+        substeps = self.substeps
+        h = self.settings.time_step / substeps
+        its, converged, change, max_dE, flattened = 0, True, 0.0, -np.inf, 0
+        for s in range(1, substeps + 1):
+            w = s / substeps
+            step_terms = terms if s == substeps else _lerp(self._terms, terms, w)
+            z0 = self.energy.begin_step(h, step_terms)
+            flattened = max(flattened, self.energy.flattened)
+            if self.reduced.method == "local_global":
+                z, k, ok, change = self._local_global(z0)
+                dE = None
+            else:
+                z, k, ok, change, dE = self._newton(z0)
+            if not np.all(np.isfinite(z)):
+                raise SimulationError("the reduced solve produced NaN or infinite values")
+            self.energy.end_step(z, h)
+            its += k
+            converged &= ok
+            if dE is not None:
+                max_dE = max(max_dE, dE)
+        self._terms = terms
+        z = self.energy.Z.ravel().copy() if isinstance(self.energy, ClusteredEnergy) \
+            else self.energy.z.copy()
+        return ReducedFrame(z=z, iterations=its, converged=bool(converged), change=change,
+                            max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
+                            flattened=flattened, seconds=time.perf_counter() - t0)
+
+    def _local_global(self, Z):
+        """Local-global iterations, Anderson-accelerated (window ``acceleration``): the
+        fixed point is the same; the history restarts whenever the residual grows."""
+        r = self.reduced
+        n = r.iterations or r.max_iterations
+        m = r.acceleration
+        change = np.inf
+        G_hist, F_hist = [], []  # images and residuals of the last iterates
+        prev = np.inf
+        for k in range(1, n + 1):
+            G = self.energy.local_global(Z, exact_rotations=r.exact_rotations)
+            F = G - Z
+            res = float(np.linalg.norm(F))
+            change = res / self._scale
+            if r.iterations is None and change <= r.tolerance:
+                return G, k, True, change
+            if m and res > prev:
+                G_hist, F_hist = [], []
+            prev = res
+            if m:
+                G_hist.append(G.ravel())
+                F_hist.append(F.ravel())
+                if len(F_hist) > m + 1:
+                    G_hist.pop(0)
+                    F_hist.pop(0)
+            if m and len(F_hist) > 1:
+                dF = np.diff(np.array(F_hist), axis=0)  # (j, d)
+                dG = np.diff(np.array(G_hist), axis=0)
+                gamma, *_ = np.linalg.lstsq(dF.T, F.ravel(), rcond=None)
+                Z = (G.ravel() - gamma @ dG).reshape(Z.shape)
+            else:
+                Z = G
+        return Z, n, r.iterations is not None, change
+
+    def _newton(self, z):
+        r = self.reduced
+        n = r.iterations or r.max_iterations
+        shape = z.shape
+        change, max_dE = np.inf, -np.inf
+        E = self.energy
+        for k in range(1, n + 1):
+            g = E.gradient(z)
+            H = E.hessian(z)
+            try:
+                d = -sla.cho_solve(sla.cho_factor(H), g.ravel()).reshape(shape)
+            except np.linalg.LinAlgError:
+                d = -sla.solve(H + 1e-12 * np.trace(H) * np.eye(len(H)), g.ravel(),
+                               assume_a="sym").reshape(shape)
+            slope = float(np.sum(g * d))
+            step_norm = float(np.linalg.norm(d)) / self._scale
+            if step_norm <= r.tolerance * 1e-3 or slope >= 0:
+                return z, k, True, step_norm, max_dE if np.isfinite(max_dE) else None
+            a = 1.0
+            E0 = None if hasattr(E, "difference") else E.energy(z)
+            while True:
+                dE = E.difference(z, d, a) if E0 is None else E.energy(z + a * d) - E0
+                # a decrease lost in the round-off of the energy is not tested
+                lost = E0 is not None and -slope <= ROUND_OFF * (abs(E0) + 1.0)
+                if lost or dE <= r.armijo * a * slope or a < 1e-10:
+                    break
+                a *= 0.5
+            z = z + a * d
+            max_dE = max(max_dE, dE)
+            change = a * step_norm
+            if r.iterations is None and change <= r.tolerance:
+                return z, k, True, change, max_dE
+        return z, n, r.iterations is not None, change, max_dE
+
+    def step(self, u_r=None, rig_params=None):
+        """Simulate one frame; a :class:`secondary.StepResult` with ``u_c`` (3n,).
+
+        Raises
+        ------
+        SimulationError
+            When the reduced solve gives NaN or a displacement larger than allowed.
+        """
+        t0 = time.perf_counter()
+        frame = self.advance(u_r, rig_params)
+        u_c = self.subspace.displacement(frame.z)
+        disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1))) / self.size
+        if not disp <= self.settings.max_displacement:
+            raise SimulationError("the secondary motion grew larger than the body "
+                                  f"({disp:.3g} of its size) in the subspace")
+        residual = self.constraint_residual(frame.z) if disp > ROUND_OFF else 0.0
+        rig = (u_r, rig_params)
+        warnings = [] if frame.converged else [
+            f"the reduced solve did not reach its tolerance within {frame.iterations} "
+            f"iterations (last change {frame.change:.2e} of the body size)"]
+        return ReducedStepResult(
+            z=frame.z, change=frame.change, inverted_count=lambda: self._inverted(u_c, rig),
+            u_c=u_c, iterations=frame.iterations, converged=frame.converged,
+            substeps=self.substeps, constraint_residual=residual,
+            secondary_displacement=disp, max_energy_change=frame.max_energy_change,
+            seconds=time.perf_counter() - t0, factorizations=0, flattened=frame.flattened,
+            warnings=warnings)
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def get_state(self) -> dict:
+        """Everything the next frame depends on, ``{name: array}`` (copies)."""
+        arrays = self.energy.state()
+        terms = self._terms if isinstance(self._terms, tuple) else (self._terms,)
+        state = {f"energy_{i}": a for i, a in enumerate(arrays)}
+        state.update({f"rig_{i}": np.array(a, dtype=float) for i, a in enumerate(terms)})
+        return state
+
+    def set_state(self, state: dict) -> None:
+        """Continue from a state of :meth:`get_state` (of a solver built the same way).
+
+        Raises
+        ------
+        ValueError
+            A field is missing, has the wrong shape or non-finite values.
+        """
+        current = self.get_state()
+        for name, a in current.items():
+            if name not in state:
+                raise ValueError(f"reduced solver state: missing {name!r}")
+            b = np.asarray(state[name], dtype=float)
+            if b.shape != a.shape or not np.all(np.isfinite(b)):
+                raise ValueError(f"reduced solver state: {name!r} has shape {b.shape} "
+                                 f"(expected {a.shape}) or non-finite values")
+        n_energy = sum(1 for k in current if k.startswith("energy_"))
+        self.energy.restore([np.asarray(state[f"energy_{i}"], float) for i in range(n_energy)])
+        terms = [np.array(state[k], dtype=float) for k in current if k.startswith("rig_")]
+        self._terms = tuple(terms) if isinstance(self._terms, tuple) else terms[0]
+
+    def drop_factorization(self) -> None:
+        """Nothing to drop: the reduced system is refactorised only when ``h`` changes."""
+
+    def constraint_residual(self, z) -> float:
+        """``|C B z| / (|C| |B z|)`` from small precomputed matrices."""
+        nb = float(np.sqrt(max(self._quadratic_gram(z), 0.0)))
+        if nb == 0.0 or self._C_norm == 0.0:
+            return 0.0
+        return float(np.linalg.norm(self._CB @ z) / (self._C_norm * nb))
+
+    def _quadratic_gram(self, z):
+        if self.subspace.kron:
+            Z = z.reshape(-1, 3)
+            return float(np.sum(Z * (self._gram @ Z)))
+        return float(z @ (self._gram @ z))
+
+    def _inverted(self, u_c, rig) -> int:
+        u_r, p = rig
+        if u_r is None:
+            u_r = self.J @ np.asarray(p, dtype=float) - self._X
+        if self._elastic is None:
+            self._elastic = ElasticEnergy(self.mesh, self.material)
+        return len(self._elastic.inverted(self._X + np.asarray(u_r).ravel() + u_c))
+
+    def describe(self) -> dict:
+        """What the report should say about this solver."""
+        return self.subspace.describe() | {
+            "solve": self.reduced.as_dict(),
+            "energy": ("exact quadratic part over all tets, remainder at one point per "
+                       "cluster" if self.reduced.cubature == "clusters"
+                       else "every tet (exact)"),
+            "basis_constraint_residual": self.basis_residual}
+
+
+def _lerp(a, b, w):
+    if isinstance(a, tuple):
+        return tuple((1.0 - w) * x + w * y for x, y in zip(a, b))
+    return (1.0 - w) * a + w * b
