@@ -1,8 +1,9 @@
 """``secondary check``: validate a shot config and its inputs without simulating.
 
-Everything up to the solve is done for real (the config, the input file, every prim,
-the sim meshes, the embedding, the rig and its constraint), so a check that passes means
-``secondary run`` will start simulating.
+Everything up to the solve is done for real (the config, the input file and every file
+it opens, the output path, every prim, the sim meshes, the embedding, the rig, the
+material's range for the body, the solver with its constraint), so a check that passes
+means ``secondary run`` will start simulating and can write its output.
 """
 
 from __future__ import annotations
@@ -27,9 +28,13 @@ def check_config(shot) -> list[str]:
         from .refshot import reference_character
 
         scene, ch, _ = reference_character(shot)
-        sims = [ch]
+        enabled = (shot.characters[0] if shot.characters else shot.defaults).enabled
+        sims = [ch] if enabled else []
         lines.append(f"reference scene {scene.name}: {scene.n_frames} frames, "
                      f"{scene.n_handles} {scene.kind}")
+        lines += [f"warning: {w}" for w in ch.warnings]
+        if not enabled:
+            lines.append(f"{ch.prim}: secondary motion off (enabled: false)")
     else:
         from .usdshot import usd_characters
 
@@ -40,7 +45,19 @@ def check_config(shot) -> list[str]:
         lines += [f"note: {n}" for n in notes]
         lines += [f"{c.prim}: secondary motion off (enabled: false)"
                   for c, _, s, _ in chars if s is None]
+    from .provenance import provenance_of
+    from .simulate import make_solver, setup_warnings
+
+    provenance_of(shot)  # every file the shot reads can be read (run hashes them first)
     for s in sims:
+        # the mass, the constraint and the linear solver (and a subspace's precompute,
+        # which is cached for the run)
+        solver, sub = make_solver(s)
+        lines += [f"{s.prim}: warning: {w}" for w in setup_warnings(s, solver)]
+        if sub is not None:
+            lines.append(f"{s.prim}: subspace {sub['type']}, {sub.get('modes')} modes, "
+                         f"{sub.get('clusters')} clusters ({sub['cache']}, "
+                         f"{sub['precompute_s']:.2f} s)")
         lines.append(
             f"{s.prim}: {len(s.frames)} frames [{s.frames[0]:g}, {s.frames[-1]:g}], sim mesh "
             f"{s.mesh.n_vertices} vertices / "

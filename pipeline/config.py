@@ -8,7 +8,7 @@ A shot config (every key, its type, default and unit: ``docs/config.md``)::
     characters:                            # optional: default every skinned mesh
       - prim: /Root/Body
         material: {model: arap, youngs_modulus: 1.0e5, poisson_ratio: 0.4, density: 1000}
-        subspace: {modes: 16, clusters: 100}   # optional: absent means full space
+        subspace: {type: skinning_eigenmodes, modes: 16, clusters: 100}   # optional: absent means full space
 
 Relative paths resolve against the YAML file. Unknown keys are errors that name the file
 and the key and suggest the nearest valid one. Defaults model only what a scene needs:
@@ -23,12 +23,11 @@ import json
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
-import yaml
-
 from secondary.linsolve import SOLVER_NAMES
 from secondary.tolerances import DEFAULT_RIG_CUT
 
 from .errors import InputError
+from .yamlload import echo, load_yaml, measure
 
 __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
@@ -70,10 +69,17 @@ class _Reader:
     def key(self, name: str) -> str:
         return f"{self.where}.{name}" if self.where else name
 
-    def check_keys(self, valid) -> None:
+    def check_keys(self, valid, nullable=()) -> None:
+        """Refuse unknown keys, and ``null`` for a key that gives it no meaning (only
+        the ``nullable`` ones do: leaving a key out takes its default)."""
         for k in self.data:
             if k not in valid:
-                raise InputError(f"unknown key{_nearest(str(k), valid)}", self.path, self.key(str(k)))
+                name = str(k) if len(str(k)) <= 60 else echo(str(k), 60)
+                raise InputError(f"unknown key{_nearest(name, valid)}", self.path,
+                                 self.key(name))
+            if self.data[k] is None and k not in nullable:
+                raise InputError("null is not a value of this key: leave the key out to "
+                                 "take its default", self.path, self.key(str(k)))
 
     def error(self, name, message):
         return InputError(message, self.path, self.key(name))
@@ -89,9 +95,9 @@ class _Reader:
             try:
                 v = float(v)
             except ValueError:
-                raise self.error(name, f"expected a number, got {v!r}") from None
+                raise self.error(name, f"expected a number, got {echo(v)}") from None
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.error(name, f"expected a number, got {v!r}")
+            raise self.error(name, f"expected a number, got {echo(v)}")
         v = float(v)
         if v != v or v in (float("inf"), float("-inf")):
             raise self.error(name, f"expected a finite number, got {v}")
@@ -108,7 +114,7 @@ class _Reader:
         if v is None:
             return None
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(name, f"expected a whole number, got {v!r}")
+            raise self.error(name, f"expected a whole number, got {echo(v)}")
         if minimum is not None and v < minimum:
             raise self.error(name, f"must be at least {minimum}, got {v}")
         return v
@@ -116,7 +122,7 @@ class _Reader:
     def boolean(self, name, default):
         v = self.data.get(name, default)
         if not isinstance(v, bool):
-            raise self.error(name, f"expected true or false, got {v!r}")
+            raise self.error(name, f"expected true or false, got {echo(v)}")
         return v
 
     def string(self, name, default=None, choices=None):
@@ -124,9 +130,9 @@ class _Reader:
         if v is None:
             return None
         if not isinstance(v, str):
-            raise self.error(name, f"expected a string, got {v!r}")
+            raise self.error(name, f"expected a string, got {echo(v)}")
         if choices is not None and v not in choices:
-            raise self.error(name, f"must be one of {', '.join(choices)}, got {v!r}"
+            raise self.error(name, f"must be one of {', '.join(choices)}, got {echo(v)}"
                              + _nearest(v, choices).replace("valid keys", "choices"))
         return v
 
@@ -136,7 +142,9 @@ class _Reader:
             return None
         if (not isinstance(v, (list, tuple)) or len(v) != 3
                 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
-            raise self.error(name, f"expected three numbers [x, y, z], got {v!r}")
+            raise self.error(name, f"expected three numbers [x, y, z], got {echo(v)}")
+        if not all(abs(float(c)) < float("inf") for c in v):
+            raise self.error(name, f"expected three finite numbers, got {echo(v)}")
         return tuple(float(c) for c in v)
 
     def path_value(self, name, required=False):
@@ -146,7 +154,7 @@ class _Reader:
                 raise InputError(f"missing required key '{name}'", self.path, self.key(name) if self.where else None)
             return None
         if not isinstance(v, str) or not v:
-            raise self.error(name, f"expected a file path, got {v!r}")
+            raise self.error(name, f"expected a file path, got {echo(v)}")
         p = Path(v).expanduser()
         if not p.is_absolute() and self.path is not None:
             p = Path(self.path).resolve().parent / p
@@ -181,11 +189,15 @@ class MaterialConfig:
     @classmethod
     def read(cls, r: _Reader, base: "MaterialConfig") -> "MaterialConfig":
         r.check_keys(cls.KEYS)
+        model = r.string("model", base.model, MODELS)
+        density = r.number("density", None, positive=True)
+        if density is None and (model == "mass_spring") == (base.model == "mass_spring"):
+            density = base.density  # a volume density never becomes an areal one
         return cls(
-            model=r.string("model", base.model, MODELS),
+            model=model,
             youngs_modulus=r.number("youngs_modulus", base.youngs_modulus, positive=True),
             poisson_ratio=r.number("poisson_ratio", base.poisson_ratio, lo=-1.0, hi=0.5),
-            density=r.number("density", base.density, positive=True),
+            density=density,
             stretch_stiffness=r.number("stretch_stiffness", base.stretch_stiffness, positive=True),
             bending_stiffness=r.number("bending_stiffness", base.bending_stiffness,
                                        nonnegative=True))
@@ -239,18 +251,51 @@ class SimMeshConfig:
 
 @dataclass(frozen=True)
 class SubspaceConfig:
-    """Modal reduction (Fast Complementary Dynamics): ``modes`` and cubature ``clusters``."""
+    """Modal reduction (Fast Complementary Dynamics, docs/config.md "subspace").
 
+    ``type``: ``skinning_eigenmodes`` (scalar modes that skin 12 affine dofs each, with
+    ``clusters`` cubature clusters: one rotation per cluster) or ``linear_modes``
+    (constrained displacement modes, exact energy over all tets; no clusters).
+    ``method``: ``local_global`` (ARAP with clusters) or ``newton``; None picks
+    local-global for ARAP skinning eigenmodes and Newton otherwise. ``iterations``: a
+    fixed count per frame, or None to iterate until an iteration moves ``u_c`` by at most
+    ``tolerance`` of the body's size (``max_iterations`` the cap). ``cache``: the folder
+    of the precompute cache (None: ``$SECONDARY_CACHE``, else ``.secondary_cache`` beside
+    the output).
+    """
+
+    type: str = "skinning_eigenmodes"
     modes: int = 16
-    clusters: int = 100
+    clusters: int | None = 100
+    method: str | None = None
+    iterations: int | None = None
+    tolerance: float = 1e-6
+    max_iterations: int = 200
+    cache: Path | None = None
 
-    KEYS = ("modes", "clusters")
+    KEYS = ("type", "modes", "clusters", "method", "iterations", "tolerance",
+            "max_iterations", "cache")
+    TYPES = ("skinning_eigenmodes", "linear_modes")
+    METHODS = ("local_global", "newton")
 
     @classmethod
     def read(cls, r: _Reader) -> "SubspaceConfig":
         r.check_keys(cls.KEYS)
-        return cls(modes=r.integer("modes", 16, minimum=1),
-                   clusters=r.integer("clusters", 100, minimum=1))
+        kind = r.string("type", "skinning_eigenmodes", cls.TYPES)
+        if kind == "linear_modes" and r.get("clusters") is not None:
+            raise r.error("clusters", "clusters belong to skinning_eigenmodes: linear_modes "
+                                      "use the exact energy over all tets")
+        method = r.string("method", None, cls.METHODS)
+        if kind == "linear_modes" and method == "local_global":
+            raise r.error("method", "linear_modes are solved by Newton (local_global needs "
+                                    "skinning eigenmodes with clusters)")
+        return cls(type=kind, modes=r.integer("modes", 16, minimum=1),
+                   clusters=r.integer("clusters", 100, minimum=1)
+                   if kind == "skinning_eigenmodes" else None,
+                   method=method, iterations=r.integer("iterations", None, minimum=1),
+                   tolerance=r.number("tolerance", 1e-6, positive=True),
+                   max_iterations=r.integer("max_iterations", 200, minimum=1),
+                   cache=r.path_value("cache"))
 
 
 @dataclass(frozen=True)
@@ -305,22 +350,24 @@ class CharacterConfig:
     KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
             "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace",
             "integrator", "max_time_step", "preroll", "initial_velocity", "rig_cut")
+    #: the keys whose ``null`` means something (off, never, no bound)
+    NULLABLE = ("gravity", "rig_cut", "max_time_step")
     INTEGRATORS = ("backward_euler", "bdf2")      # secondary.INTEGRATORS
     INITIAL_VELOCITIES = ("rest", "rig")          # pipeline.startup.INITIAL_VELOCITIES
 
     @classmethod
     def read(cls, r: _Reader, base: "CharacterConfig") -> "CharacterConfig":
-        r.check_keys(cls.KEYS)
+        r.check_keys(cls.KEYS, nullable=cls.NULLABLE)
         damping = base.damping
-        if "damping" in r.data:
+        if "damping" in r.data:  # merged key by key, as material: unset keys are base's
             d = r.get("damping")
-            if isinstance(d, (int, float)) and not isinstance(d, bool):
-                damping = (r.number("damping", nonnegative=True), 0.0)
+            if isinstance(d, (int, float, str)) and not isinstance(d, bool):
+                damping = (r.number("damping", nonnegative=True), base.damping[1])
             else:
                 dr = r.sub("damping")
                 dr.check_keys(("mass", "stiffness"))
-                damping = (dr.number("mass", 0.0, nonnegative=True),
-                           dr.number("stiffness", 0.0, nonnegative=True))
+                damping = (dr.number("mass", base.damping[0], nonnegative=True),
+                           dr.number("stiffness", base.damping[1], nonnegative=True))
         gravity = base.gravity
         if "gravity" in r.data:
             g = r.get("gravity")
@@ -341,7 +388,7 @@ class CharacterConfig:
         max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps)
         leaking = r.get("momentum_leaking", base.momentum_leaking)
         if leaking is not None and not isinstance(leaking, bool):
-            raise r.error("momentum_leaking", f"expected true or false, got {leaking!r}")
+            raise r.error("momentum_leaking", f"expected true or false, got {echo(leaking)}")
         rig_cut = base.rig_cut
         if "rig_cut" in r.data:  # null or false: never restart
             cut = r.get("rig_cut")
@@ -454,16 +501,22 @@ class ShotConfig:
 
 def shot_from_dict(data, path=None) -> ShotConfig:
     """Validate a shot config already loaded as data (``path`` for messages and paths)."""
+    try:
+        measure(data)  # an alias bomb, merged into a batch's shot, is refused here too
+    except ValueError as err:
+        raise InputError(f"not a usable shot config: {err}", path) from None
     r = _Reader(data, path, "")
-    r.check_keys(ShotConfig.KEYS)
+    r.check_keys(ShotConfig.KEYS, nullable=("frames",))
     inp = r.path_value("input", required=True)
     out = r.path_value("output", required=True)
     frames = r.get("frames")
     if frames is not None:
         if (not isinstance(frames, list) or len(frames) != 2
-                or not all(isinstance(f, (int, float)) and not isinstance(f, bool) for f in frames)
-                or frames[0] > frames[1]):
-            raise r.error("frames", f"expected [first, last] with first <= last, got {frames!r}")
+                or not all(isinstance(f, (int, float)) and not isinstance(f, bool)
+                           and abs(f) < float("inf") for f in frames)
+                or not frames[0] <= frames[1]):
+            raise r.error("frames", "expected [first, last], finite time codes with first "
+                                    f"<= last, got {echo(frames)}")
         frames = (float(frames[0]), float(frames[1]))
     defaults = CharacterConfig()
     if r.get("defaults") is not None:
@@ -490,14 +543,4 @@ def shot_from_dict(data, path=None) -> ShotConfig:
 def load_shot(path) -> ShotConfig:
     """Read and validate a shot YAML file (``yaml.safe_load`` only)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError("shot config not found", path) from None
-    except OSError as err:
-        raise InputError(f"cannot read shot config: {err.strerror}", path) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise InputError(f"not valid YAML: {err}", path) from None
-    return shot_from_dict(data, path)
+    return shot_from_dict(load_yaml(path, "shot config"), path)

@@ -15,20 +15,69 @@ import numpy as np
 
 from secondary.tetmesh import TetMesh
 
+import logging
+
 from . import usd
-from .config import MaterialConfig, ShotConfig
+from .config import TET_MODELS, MaterialConfig, ShotConfig
 from .errors import InputError
 from .refscene import read_reference_scene
-from .report import finish_report
+from .report import CharacterReport, finish_report
 from .shotrun import ShotRun
+from .subspace import cache_dir
 from .simulate import SimCharacter, make_material, simulate, solver_settings
 from .simmesh import embed
+from .stiffness import material_range_error
 
-__all__ = ["run_reference_shot", "reference_character"]
+__all__ = ["run_reference_shot", "reference_character", "ignored_keys", "IGNORED_KEYS"]
+
+log = logging.getLogger(__name__)
+
+#: character keys a reference scene does not use: it brings its own tets, handles,
+#: weights and animation, and has one body with no prim of its own
+IGNORED_KEYS = ("prim", "rig", "handles", "sim_mesh")
 
 #: time codes per second of the written cache when the scene's dt is 0.01 s
 def _fps(dt: float) -> float:
     return 1.0 / dt
+
+
+def ignored_keys(shot: ShotConfig) -> list:
+    """One warning for each key of the shot that a reference scene does not use."""
+    raw = shot.raw if isinstance(shot.raw, dict) else {}
+    out = []
+    if "flatten" in raw:
+        out.append("flatten is not used by a reference scene: its output is always a "
+                   "standalone cache")
+    chars = raw.get("characters") if isinstance(raw.get("characters"), list) else []
+    if len(chars) > 1:
+        extra = len(chars) - 1
+        out.append(f"characters[1:] ({extra} {'entry' if extra == 1 else 'entries'}) are not "
+                   "used: a reference scene has one body, and the first entry applies to it")
+    entries = [("defaults", raw.get("defaults"))] + ([("characters[0]", chars[0])]
+                                                     if chars else [])
+    for where, entry in entries:
+        if isinstance(entry, dict):
+            for key in IGNORED_KEYS:
+                if key in entry:
+                    out.append(f"{where}.{key} is not used by a reference scene (it brings "
+                               "its own tets, handles, weights and animation)")
+    return out
+
+
+def _material(shot: ShotConfig, char, scene) -> MaterialConfig:
+    """The body's material: the config's keys over the scene's own."""
+    base = MaterialConfig(model=scene.model, youngs_modulus=scene.youngs_modulus,
+                          poisson_ratio=scene.poisson_ratio, density=1000.0)
+    material_cfg = char.material.over(base)
+    if material_cfg.model not in TET_MODELS:
+        if char.material.model is None:
+            raise InputError(f"unknown material model {scene.model!r}: a reference scene's "
+                             f"model is one of {', '.join(TET_MODELS)} (or set "
+                             "material.model in the shot config)", shot.input, "model")
+        raise InputError(f"a reference scene simulates its own tets: material.model must be "
+                         f"one of {', '.join(TET_MODELS)}, got {material_cfg.model!r}",
+                         shot.path, "material.model")
+    return material_cfg
 
 
 def reference_character(shot: ShotConfig, scene=None):
@@ -36,9 +85,7 @@ def reference_character(shot: ShotConfig, scene=None):
     scene = scene or read_reference_scene(shot.input)
     usd.check_output_path(shot.output, shot.input)
     char = shot.characters[0] if shot.characters else shot.defaults
-    base = MaterialConfig(model=scene.model, youngs_modulus=scene.youngs_modulus,
-                          poisson_ratio=scene.poisson_ratio, density=1000.0)
-    material_cfg = char.material.over(base)
+    material_cfg = _material(shot, char, scene)
     material = make_material(material_cfg, arap_modulus="lambda")
     n_frames = scene.n_frames
     if shot.frames is None:
@@ -67,10 +114,18 @@ def reference_character(shot: ShotConfig, scene=None):
         render = scene.X
         faces = mesh.surface_faces
     size = float(np.linalg.norm(render.max(axis=0) - render.min(axis=0)))
+    bad = material_range_error(vars(material_cfg), size, scene.dt)
+    if bad is not None:
+        raise InputError(bad[1] + " (a reference scene's lengths are normalised: its "
+                         "largest coordinate is 1)", shot.path, bad[0])
+    warnings = ignored_keys(shot)
+    for w in warnings:  # said in the report (and by check and run)
+        log.info("%s: %s", shot.path or shot.input, w)
     ch = SimCharacter(
-        prim=f"/{scene.name}", mesh=mesh, material=material, J=scene.J,
+        prim=f"/{usd.valid_prim_name(scene.name)}", mesh=mesh, warnings=warnings, material=material, J=scene.J,
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
+        subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
               "material": {k: v for k, v in vars(material_cfg).items() if v is not None}
               | {"arap_modulus": "lambda"},
@@ -84,18 +139,27 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | N
     run = run or ShotRun()
     scene, ch, faces = reference_character(shot)
     run.set_last_frame(shot, scene.n_frames - 1)
-    progress = progress_factory(ch.prim) if progress_factory else None
-    u_c, rep, solver = simulate(ch, progress, run.checkpoint)
     n = ch.mesh.n_vertices
+    enabled = (shot.characters[0] if shot.characters else shot.defaults).enabled
+    solver_info = ch.settings.as_dict()
+    if enabled:
+        progress = progress_factory(ch.prim) if progress_factory else None
+        u_c, rep, solver = simulate(ch, progress, run.checkpoint)
+        solver_info["linear_solver_backend"] = solver.backend
+    else:  # the rig's motion alone, as a USD shot's character with enabled: false
+        u_c = np.zeros((len(ch.frames), n, 3))
+        rep = CharacterReport(ch.prim, enabled=False)
+        rep.warnings.extend(ch.warnings)
+        for t in ch.frames:
+            rep.add_idle(t)
     points = np.empty((len(ch.frames), ch.embedding.shape[0], 3))
     for i in range(len(ch.frames)):
         x = scene.X + ch.rig_displacement(i).reshape(n, 3) + u_c[i]
         points[i] = scene.to_original_units(ch.embedding @ x)
     fps = _fps(scene.dt)
     usd.write_mesh_cache(
-        shot.output, f"/{scene.name}/render", points, faces, ch.frames,
+        shot.output, f"{ch.prim}/render", points, faces, ch.frames,
         time_codes_per_second=fps, custom_data=run.layer_data(shot), publish_to=run.publish_to)
-    return finish_report(shot, ch.frames, [rep], solver_info=ch.settings.as_dict()
-                         | {"linear_solver_backend": solver.backend},
+    return finish_report(shot, ch.frames, [rep], solver_info=solver_info,
                          extra=run.report_data(), pair=run.pair)
 

@@ -81,6 +81,7 @@ class CharacterReport:
         self.factorizations = []
         self.flattened = []
         self.interventions = []   # per frame: what the solver did to get it through
+        self.reduced_change = []  # per frame, in a subspace: the last iteration's change
         self.frame_numbers = []   # the time code of each frame (for the warnings)
         self.warnings = []        # about the setup, said before the frames' warnings
         self.frame_warnings = []  # "frame 12: ..."
@@ -97,6 +98,8 @@ class CharacterReport:
         self.factorizations.append(int(result.factorizations))
         self.flattened.append(int(result.flattened))
         self.interventions.append([str(k) for k in getattr(result, "interventions", ())])
+        change = getattr(result, "change", None)
+        self.reduced_change.append(None if change is None else float(change))
         self.frame_numbers.append(float(frame))
         self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
@@ -112,6 +115,7 @@ class CharacterReport:
         self.factorizations.append(0)
         self.flattened.append(0)
         self.interventions.append([])
+        self.reduced_change.append(None)
         self.frame_numbers.append(float(frame))
 
     def frame_records(self) -> dict:
@@ -155,6 +159,8 @@ class CharacterReport:
              "factorizations": self.factorizations,
              "flattened_elements": self.flattened,
              "interventions": self.interventions}
+        if any(c is not None for c in self.reduced_change):  # the character ran in a subspace
+            d["reduced_change"] = self.reduced_change
         d.update(self.info)
         return d
 

@@ -30,9 +30,11 @@ from .report import CharacterReport
 from .signals import Terminated
 from . import startup
 from .startup import ShotSolverSettings
+from .constraint_rows import dropped_rows_warning
 from .stiffness import stiffness_warning
 
-__all__ = ["SimCharacter", "make_material", "solver_settings", "simulate", "STANDARD_GRAVITY"]
+__all__ = ["SimCharacter", "make_material", "solver_settings", "make_solver", "setup_warnings",
+           "simulate", "STANDARD_GRAVITY"]
 
 log = logging.getLogger(__name__)
 
@@ -92,7 +94,15 @@ class SimCharacter:
     warnings : list of str
         Said in the report before the frames' warnings (defaults that were changed).
     subspace : SubspaceConfig or None
-        The modal reduction asked for (not built yet: the solve is full space).
+        The modal reduction asked for (None: the full space).
+    subspace_cache : Path or None
+        The folder of the subspace's precompute cache (:func:`pipeline.subspace.cache_dir`);
+        None keeps it in memory.
+    handle_names : tuple of str
+        The rig's handles or joints in J's column order (named in warnings).
+    finer_mesh : str or None
+        What to change on the sim mesh when it is too coarse for the rig (said in the
+        dropped-rows warning); None: nothing to say.
     """
 
     prim: str
@@ -107,6 +117,9 @@ class SimCharacter:
     info: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     subspace: object = None
+    subspace_cache: object = None
+    handle_names: tuple = ()
+    finer_mesh: str | None = None
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
@@ -132,6 +145,42 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
         preroll=char.preroll, initial_velocity=char.initial_velocity)
 
 
+def make_solver(ch: SimCharacter):
+    """The character's solver and what the report says of its subspace (None in the
+    full space): a :class:`secondary.Solver` (everything before the first frame: mass,
+    constraint, linear solver), or with ``ch.subspace`` a
+    :class:`secondary.subspace.ReducedSolver` (its precompute loaded from the cache or
+    built); :class:`InputError` naming the prim if the solver refuses its settings."""
+    if ch.subspace is not None:
+        from .subspace import make_reduced_solver
+
+        key = f"{ch.prim}: subspace"
+        if getattr(ch.mesh, "element_kind", "tet") != "tet":
+            raise InputError("a subspace needs a tet sim mesh (mass_spring surfaces run in "
+                             "the full space): remove 'subspace'", key=key)
+        if getattr(ch.settings, "initial_velocity", "rest") == "rig":
+            raise InputError("the reduced solve starts at rest: use 'preroll' instead of "
+                             "initial_velocity 'rig' with a subspace", key=key)
+        setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
+                                    ch.subspace, ch.subspace_cache)
+        return setup.solver, setup.info
+    try:
+        return Solver(ch.mesh, ch.material, ch.J, ch.settings), None
+    except ValueError as err:
+        raise InputError(str(err), key=ch.prim) from None
+
+
+def setup_warnings(ch: SimCharacter, solver: Solver) -> list:
+    """What the report says about the setup before any frame (``secondary check`` says
+    it too)."""
+    out = []
+    c = solver.constraint
+    if c.dropped:
+        out.append(dropped_rows_warning(ch.J, solver.leaking, int(c.dropped), int(c.n_rows),
+                                        ch.handle_names, ch.finer_mesh))
+    return out
+
+
 def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None):
     """Step a solver over every frame of ``ch``.
 
@@ -152,22 +201,14 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     NumericalError
         When a frame cannot be simulated even with the most substeps.
     """
-    try:
-        solver = Solver(ch.mesh, ch.material, ch.J, ch.settings)
-    except ValueError as err:
-        raise InputError(str(err), key=ch.prim) from None
+    solver, subspace_info = make_solver(ch)
+    extra = {} if subspace_info is None else {"subspace": subspace_info}
     rep = CharacterReport(ch.prim, linear_solver=solver.backend,
                           constraint_rows=int(solver.constraint.Q.shape[1]),
-                          constraint_rows_dropped=int(solver.constraint.dropped), **ch.info)
+                          constraint_rows_dropped=int(solver.constraint.dropped),
+                          **ch.info, **extra)
     rep.warnings.extend(ch.warnings)
-    if ch.subspace is not None:
-        rep.warnings.append("a subspace was asked for, but modal reduction is not built yet: "
-                            "simulated in the full space (the same answer, more slowly)")
-    if solver.constraint.dropped:
-        rep.warnings.append(
-            f"{solver.constraint.dropped} of {solver.constraint.dropped + solver.constraint.n_rows}"
-            " constraint rows depend on the others (handles that move too few sim vertices)"
-            " and were dropped")
+    rep.warnings.extend(setup_warnings(ch, solver))
     n = ch.mesh.n_vertices
     F = len(ch.frames)
     out = np.empty((F, n, 3))

@@ -32,7 +32,9 @@ from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
 from .report import CharacterReport, finish_report
 from .shotrun import ShotRun
+from .subspace import cache_dir
 from .simulate import SimCharacter, make_material, simulate, solver_settings
+from .stiffness import material_range_error
 from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
                       voxel_tet_mesh)
 
@@ -53,7 +55,12 @@ def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: st
         except ValueError as err:
             raise InputError(str(err), shot.path, key) from None
     if sm.type == "voxel":
-        X, T = voxel_tet_mesh(ch.rest_points * to_m, ch.faces, sm.resolution)
+        try:
+            X, T = voxel_tet_mesh(ch.rest_points * to_m, ch.faces, sm.resolution)
+        except InputError as err:  # too large for its resolution: the config's key
+            if err.key is None:
+                raise
+            raise InputError(err.message, shot.path, f"{ch.prim}: {err.key}") from None
     elif sm.type == "file":
         X, T = tet_mesh_from_file(sm.path)
         X = X * to_m
@@ -104,6 +111,7 @@ def usd_characters(shot: ShotConfig):
     indices of the simulated frames in the Character's frames), notes).
     """
     info = usd.stage_info(shot.input)
+    _check_stage(info)
     usd.check_output_path(shot.output, shot.input)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
@@ -120,8 +128,6 @@ def usd_characters(shot: ShotConfig):
         raise InputError("no skinned meshes found: name the meshes to simulate under "
                          "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
     by_prim = {c.prim: c for c in configs}
-    to_m = info.meters_per_unit
-    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
     out = []
     for ch in chars:
         cfg = by_prim.get(ch.prim) or _with_prim(shot.defaults, ch.prim)
@@ -134,68 +140,120 @@ def usd_characters(shot: ShotConfig):
         if not cfg.enabled:
             out.append((cfg, ch, None, sel))
             continue
-        material_cfg = cfg.material.over(DEFAULT_MATERIAL)
-        material = make_material(material_cfg)
-        mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model)
-        rest_m = ch.rest_points * to_m
-        surface = isinstance(mesh, SurfaceMesh)
-        E = sp.identity(len(rest_m), format="csr") if surface else \
-            embed(mesh.X, mesh.T, rest_m).matrix
-        rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
-        if rig == "skel":
-            if ch.kind != "skel":
-                raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
-                                 shot.path, f"{ch.prim}: rig")
-            W = ch.weights if surface else transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
-            S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
-            S[..., 3, :3] *= to_m
-            # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
-            A = np.transpose(S[..., :, :3], (0, 1, 3, 2))  # (F, m, 3, 4)
-            J = lbs_jacobian(mesh.X, W)
-            X0 = mesh.X.ravel()
-            A = A[sel]
-            rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
-        else:
-            W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
-            J = lbs_jacobian(mesh.X, W)
-            U = ch.primary_points[sel] * to_m - rest_m[None]
-            if surface:
-                rig_u = (lambda U: (lambda i: U[i].ravel()))(U)
-            else:
-                transfer = DisplacementTransfer(mesh.X, mesh.T, E, rest_m)
-                rig_u = (lambda f, U: (lambda i: f(U[i]).ravel()))(transfer, U)
-        fps = info.time_codes_per_second
-        steps = np.diff(ch.frames[sel])
-        if len(steps) and not np.allclose(steps, steps[0]):
-            raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
-        dt = (steps[0] if len(steps) else 1.0) / fps
-        # a tet-mesh character: strain from the rig's shape (the physics never undoes the
-        # rig's deformation; a stiff material follows the rig exactly) and momentum
-        # leaking (which, with it, is where a linear rig's inertia shows); a surface:
-        # strain from rest, and no interior to leak from
-        default_leak, default_rest = (False, "rest") if surface else (True, "rig")
-        leaking = default_leak if cfg.momentum_leaking is None else cfg.momentum_leaking
-        warnings = []
-        if leaking and cfg.momentum_leaking is None and \
-                len(mesh.surface_vertices) == mesh.n_vertices:
-            leaking = False
-            warnings.append(f"momentum leaking is off: the sim mesh ({mesh.n_vertices} "
-                            "vertices) has no interior vertex; a finer sim_mesh resolution "
-                            "turns it on")
-        rest_shape = cfg.rest_shape or default_rest
-        settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
-        size = ch.extent_diagonal * to_m
-        sim = SimCharacter(
-            prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
-            frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
-            warnings=warnings, subspace=cfg.subspace,
-            info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
-                                            "vertices": mesh.n_vertices,
-                                            "elements": mesh.n_faces if surface else mesh.n_tets},
-                  "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
-                  "render_points": int(ch.n_points)})
-        out.append((cfg, ch, sim, sel))
+        try:
+            out.append((cfg, ch, _sim_character(cfg, shot, ch, info, sel), sel))
+        except InputError as err:
+            if err.path is None and err.key is None:  # from a helper that knows no file
+                raise InputError(err.message, shot.input, ch.prim) from None
+            raise
     return info, out, notes
+
+
+def _check_stage(info) -> None:
+    """The stage metadata the time step and the units come from must make sense."""
+    for key, v in (("timeCodesPerSecond", info.time_codes_per_second),
+                   ("metersPerUnit", info.meters_per_unit)):
+        if not (v > 0 and v < float("inf")):
+            raise InputError(f"{key} is {v:g}: it must be a positive number (the time step "
+                             "is the time codes' spacing over timeCodesPerSecond, lengths are "
+                             "converted to metres by metersPerUnit)", info.path, key)
+
+
+def _check_surface(shot: ShotConfig, ch, rig: str) -> None:
+    """A character with no size, or a skeleton that moves none of its points, has no
+    secondary motion to simulate."""
+    if not ch.extent_diagonal > 0:
+        raise InputError(f"all {ch.n_points} points of the mesh coincide at rest (frame "
+                         f"{ch.frames[0]:g}): it has no size to simulate; check its points "
+                         "or leave it out of 'characters'", shot.input, ch.prim)
+    if rig == "skel" and ch.weights is not None and not np.any(ch.weights > 0):
+        raise InputError(f"the skinning weights of all {ch.n_points} points are zero "
+                         "(primvars:skel:jointWeights): no joint moves the mesh; fix the "
+                         "weights, or give a point-cache rig (rig: handles)", shot.input,
+                         ch.prim)
+
+
+def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel) -> SimCharacter:
+    """The :class:`SimCharacter` of one enabled character of a USD shot."""
+    rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
+    _check_surface(shot, ch, rig)
+    to_m = info.meters_per_unit
+    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
+    material_cfg = cfg.material.over(DEFAULT_MATERIAL)
+    material = make_material(material_cfg)
+    steps = np.diff(ch.frames[sel])
+    if len(steps) and not np.allclose(steps, steps[0]):
+        raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
+    dt = (steps[0] if len(steps) else 1.0) / info.time_codes_per_second
+    size = ch.extent_diagonal * to_m
+    bad = material_range_error(vars(material_cfg), size, dt)
+    if bad is not None:
+        raise InputError(bad[1], shot.path, f"{ch.prim}: {bad[0]}")
+    mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model)
+    rest_m = ch.rest_points * to_m
+    surface = isinstance(mesh, SurfaceMesh)
+    E = sp.identity(len(rest_m), format="csr") if surface else \
+        embed(mesh.X, mesh.T, rest_m).matrix
+    if rig == "skel":
+        if ch.kind != "skel":
+            raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
+                             shot.path, f"{ch.prim}: rig")
+        W = ch.weights if surface else transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
+        S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
+        S[..., 3, :3] *= to_m
+        # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
+        A = np.transpose(S[..., :, :3], (0, 1, 3, 2))  # (F, m, 3, 4)
+        J = lbs_jacobian(mesh.X, W)
+        X0 = mesh.X.ravel()
+        A = A[sel]
+        rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
+    else:
+        W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
+        J = lbs_jacobian(mesh.X, W)
+        U = ch.primary_points[sel] * to_m - rest_m[None]
+        if surface:
+            rig_u = (lambda U: (lambda i: U[i].ravel()))(U)
+        else:
+            transfer = DisplacementTransfer(mesh.X, mesh.T, E, rest_m)
+            rig_u = (lambda f, U: (lambda i: f(U[i]).ravel()))(transfer, U)
+    # a tet-mesh character: strain from the rig's shape (the physics never undoes the
+    # rig's deformation; a stiff material follows the rig exactly) and momentum
+    # leaking (which, with it, is where a linear rig's inertia shows); a surface:
+    # strain from rest, and no interior to leak from
+    default_leak, default_rest = (False, "rest") if surface else (True, "rig")
+    leaking = default_leak if cfg.momentum_leaking is None else cfg.momentum_leaking
+    warnings = []
+    if leaking and cfg.momentum_leaking is None and \
+            len(mesh.surface_vertices) == mesh.n_vertices:
+        leaking = False
+        warnings.append(f"momentum leaking is off: the sim mesh ({mesh.n_vertices} "
+                        "vertices) has no interior vertex; a finer sim_mesh resolution "
+                        "turns it on")
+    rest_shape = cfg.rest_shape or default_rest
+    settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
+    return SimCharacter(
+        prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
+        frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
+        warnings=warnings, subspace=cfg.subspace,
+        subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),
+        info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
+                                        "vertices": mesh.n_vertices,
+                                        "elements": mesh.n_faces if surface else mesh.n_tets},
+              "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
+              "render_points": int(ch.n_points)},
+        handle_names=tuple(ch.joint_names) if rig == "skel" else
+        tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
+        finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+
+
+def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:
+    """What to change when the sim mesh is too coarse for the rig."""
+    if cfg.sim_mesh.type != "voxel":
+        return (f"a finer sim mesh (type {cfg.sim_mesh.type}) gives each of them more "
+                "vertices")
+    r = cfg.sim_mesh.resolution
+    return (f"the sim mesh is too coarse for the rig: a finer sim_mesh.resolution (now {r}; "
+            f"try {2 * r}) gives each of them more vertices")
 
 
 def _with_prim(defaults: CharacterConfig, prim: str) -> CharacterConfig:

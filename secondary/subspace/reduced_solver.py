@@ -27,7 +27,10 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from secondary import ElasticEnergy, SimulationError, StepResult
+from ..constraint import OrthonormalConstraint
+from ..elastic import ElasticEnergy
+from ..leaking import leaking_weights
+from ..solver import SimulationError, StepResult
 
 from .basis import Subspace, SubspaceError, constraint_matrix
 from .projected_energy import ProjectedEnergy
@@ -223,7 +226,15 @@ class ReducedSolver:
             self._gram = subspace.B.T @ subspace.B
         self._CB = CB
         self._elastic = None
+        # the constraint as the full-space solver reports it (rows kept, rows dropped)
+        self.constraint = OrthonormalConstraint.from_matrix(C)
+        self.leaking = leaking_weights(mesh) if settings.momentum_leaking else None
         self.reset()
+
+    @property
+    def backend(self) -> str:
+        """What solves each step: a dense solve in the reduced coordinates."""
+        return f"dense {self.subspace.dim}-dof subspace ({self.reduced.method})"
 
     # ------------------------------------------------------------------ state
 
@@ -255,8 +266,25 @@ class ReducedSolver:
             raise ValueError("rig displacement contains NaN or infinite values")
         return u_r
 
-    def reset(self, u_r0=None, rig_params=None) -> None:
-        """Start at rest on the rig pose (``u_r0`` or ``J p - X``), zero velocity."""
+    def reset(self, u_r0=None, rig_params=None, velocity=None, intervention=None,
+              note=None) -> None:
+        """Start at rest on the rig pose (``u_r0`` or ``J p - X``), zero velocity;
+        ``intervention`` and ``note`` are reported with the next frame (as
+        :meth:`secondary.Solver.reset`).
+
+        Raises
+        ------
+        ValueError
+            For a ``velocity``: the subspace starts at rest only (use ``preroll``).
+        """
+        if velocity is not None and np.any(np.asarray(velocity) != 0):
+            raise ValueError("the reduced solve starts at rest only: use preroll instead of "
+                             "initial_velocity 'rig' with a subspace")
+        self._pending, self._pending_notes = [], []
+        self.note_intervention(intervention, note)
+        self._u_r_last = (np.zeros(self.mesh.n_dofs) if u_r0 is None and rig_params is None
+                          else (self._check(u_r0) if u_r0 is not None
+                                else self.J @ np.asarray(rig_params, float) - self._X))
         self._checked = False
         if u_r0 is None and rig_params is None:
             u_r0 = np.zeros(self.mesh.n_dofs)
@@ -367,6 +395,18 @@ class ReducedSolver:
                 return z, k, True, change, max_dE
         return z, n, r.iterations is not None, change, max_dE
 
+    def note_intervention(self, intervention, note=None) -> None:
+        """Report ``intervention`` (a name) and ``note`` (a warning) with the next frame."""
+        if intervention:
+            self._pending.append(intervention)
+        if note:
+            self._pending_notes.append(note)
+
+    def rig_jump(self, u_r) -> float:
+        """How far, in body sizes, the rig moves a sim vertex since the last frame."""
+        off = np.asarray(u_r, dtype=float).ravel() - self._u_r_last
+        return float(np.max(np.linalg.norm(off.reshape(-1, 3), axis=1))) / self.size
+
     def step(self, u_r=None, rig_params=None):
         """Simulate one frame; a :class:`secondary.StepResult` with ``u_c`` (3n,).
 
@@ -384,16 +424,22 @@ class ReducedSolver:
                                   f"({disp:.3g} of its size) in the subspace")
         residual = self.constraint_residual(frame.z) if disp > ROUND_OFF else 0.0
         rig = (u_r, rig_params)
-        warnings = [] if frame.converged else [
-            f"the reduced solve did not reach its tolerance within {frame.iterations} "
-            f"iterations (last change {frame.change:.2e} of the body size)"]
+        self._u_r_last = (self._check(u_r) if u_r is not None
+                          else self.J @ np.asarray(rig_params, float) - self._X)
+        interventions, warnings = self._pending, self._pending_notes
+        self._pending, self._pending_notes = [], []
+        if not frame.converged and self.reduced.iterations is None:
+            interventions.append("unconverged")
+            warnings.append(
+                f"the reduced solve did not reach its tolerance within {frame.iterations} "
+                f"iterations (last change {frame.change:.2e} of the body size)")
         return ReducedStepResult(
             z=frame.z, change=frame.change, inverted_count=lambda: self._inverted(u_c, rig),
             u_c=u_c, iterations=frame.iterations, converged=frame.converged,
             substeps=self.substeps, constraint_residual=residual,
             secondary_displacement=disp, max_energy_change=frame.max_energy_change,
             seconds=time.perf_counter() - t0, factorizations=0, flattened=frame.flattened,
-            warnings=warnings)
+            warnings=warnings, interventions=interventions)
 
     # ------------------------------------------------------------------ checkpoints
 

@@ -1,0 +1,168 @@
+"""A character's reduced subspace: built once, cached on disk, never trusted blindly.
+
+The precompute of a subspace (eigenmodes, clusters) depends on the sim mesh, the rig's
+Jacobian, the material (and any per-element stiffness), the mass type and density,
+momentum leaking, the subspace's own parameters and the code's version. All of them go
+into one sha256 key; the file is ``<cache>/<prim>-<key>.npz``, where ``<cache>`` is the
+config's ``subspace.cache``, else ``$SECONDARY_CACHE``, else ``.secondary_cache`` beside
+the output. A file whose key, format, digest or shapes do not match (stale, foreign,
+truncated or corrupt) is rebuilt and rewritten, never used (:mod:`secondary.subspace.storage`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import time
+from dataclasses import dataclass, fields, is_dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from secondary.subspace import ReducedSettings, ReducedSolver, SubspaceSpec, build_subspace
+from secondary.subspace.storage import FORMAT, SubspaceCacheError, load_subspace, save_subspace
+
+from .config import SubspaceConfig
+from .errors import InputError
+from .report import tool_version
+
+__all__ = ["CACHE_ENV", "cache_dir", "subspace_key", "make_reduced_solver", "ReducedSetup"]
+
+log = logging.getLogger(__name__)
+
+#: the environment variable naming the cache folder (when the config names none)
+CACHE_ENV = "SECONDARY_CACHE"
+#: the cache folder's name beside the output when neither the config nor the
+#: environment names one
+DEFAULT_CACHE_NAME = ".secondary_cache"
+
+
+def cache_dir(cfg: SubspaceConfig, output) -> Path:
+    """Where a character's subspace is cached (see the module docstring)."""
+    if cfg.cache is not None:
+        return Path(cfg.cache)
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    return Path(output).resolve().parent / DEFAULT_CACHE_NAME
+
+
+def _update(h, value) -> None:
+    """Feed ``value`` (arrays, sparse matrices, dataclasses, plain data) into ``h``."""
+    if sp.issparse(value):
+        m = sp.csr_matrix(value)
+        m.sort_indices()
+        h.update(f"csr{m.shape}".encode())
+        for a in (m.indptr, m.indices, m.data):
+            _update(h, a)
+    elif isinstance(value, np.ndarray):
+        a = np.ascontiguousarray(value)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    elif is_dataclass(value):
+        h.update(type(value).__name__.encode())
+        for f in fields(value):
+            h.update(f.name.encode())
+            _update(h, getattr(value, f.name))
+    elif isinstance(value, (list, tuple)):
+        h.update(f"seq{len(value)}".encode())
+        for v in value:
+            _update(h, v)
+    else:
+        h.update(repr(value).encode())
+
+
+def subspace_key(mesh, J, material, settings, spec: SubspaceSpec) -> str:
+    """sha256 of everything a subspace's precompute depends on."""
+    h = hashlib.sha256()
+    for part in (FORMAT, tool_version(), mesh.X, mesh.T, J, material,
+                 np.asarray(settings.density, dtype=float), settings.mass,
+                 bool(settings.momentum_leaking), spec):
+        _update(h, part)
+    return h.hexdigest()
+
+
+def _file_name(prim: str, key: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", prim.strip("/")) or "character"
+    return f"{stem}-{key[:20]}.npz"
+
+
+@dataclass
+class ReducedSetup:
+    """What the report says about a character's subspace."""
+
+    solver: ReducedSolver
+    info: dict
+
+
+def _spec(cfg: SubspaceConfig, n_tets: int) -> SubspaceSpec:
+    clusters = cfg.clusters if cfg.clusters is not None else n_tets
+    return SubspaceSpec(type=cfg.type, modes=cfg.modes, clusters=min(clusters, n_tets))
+
+
+def _reduced_settings(cfg: SubspaceConfig, material) -> ReducedSettings:
+    clusters = cfg.type == "skinning_eigenmodes"
+    method = cfg.method
+    if method is None:
+        method = "local_global" if clusters and type(material).__name__ == "ARAP" else "newton"
+    return ReducedSettings(method=method, cubature="clusters" if clusters else "all_tets",
+                           iterations=cfg.iterations, tolerance=cfg.tolerance,
+                           max_iterations=cfg.max_iterations)
+
+
+def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
+                        folder: Path | None) -> ReducedSetup:
+    """Load the character's subspace from the cache (or build and cache it) and return
+    its :class:`ReducedSolver` with what the report says of it.
+
+    ``folder`` None keeps the subspace in memory only.
+
+    Raises
+    ------
+    InputError
+        Naming the prim, when the subspace cannot be built for these settings.
+    """
+    spec = _spec(cfg, mesh.n_tets)
+    key = subspace_key(mesh, J, material, settings, spec)
+    t0 = time.perf_counter()
+    sub, status = None, "built"
+    path = None if folder is None else Path(folder) / _file_name(prim, key)
+    if path is not None and path.exists():
+        try:
+            sub = load_subspace(path, key, mesh)
+            status = "loaded"
+        except SubspaceCacheError as err:
+            log.warning("%s: %s", prim, err)
+            status = "rebuilt (the cached file was not usable)"
+    try:
+        if sub is None:
+            sub = build_subspace(mesh, J, settings, spec, material)
+        solver = ReducedSolver(mesh, material, J, settings, sub,
+                               _reduced_settings(cfg, material))
+    except ValueError as err:
+        raise InputError(f"the subspace cannot be built: {err}", key=f"{prim}: subspace") \
+            from None
+    if path is not None and status != "loaded":
+        try:
+            save_subspace(sub, path, key)
+        except OSError as err:  # a read-only cache slows later runs, it does not fail this one
+            log.warning("%s: could not write the subspace cache %s: %s", prim, path, err)
+            status += "; not cached"
+    seconds = time.perf_counter() - t0
+    info = solver.describe() | {"cache": status, "cache_file": None if path is None
+                                else str(path), "key": key, "precompute_s": round(seconds, 4)}
+    return ReducedSetup(solver=solver, info=json.loads(json.dumps(info, default=_plain)))
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    return str(value)
