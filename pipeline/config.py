@@ -261,7 +261,9 @@ class SubspaceConfig:
     fixed count per frame, or None to iterate until an iteration moves ``u_c`` by at most
     ``tolerance`` of the body's size (``max_iterations`` the cap). ``cache``: the folder
     of the precompute cache (None: ``$SECONDARY_CACHE``, else ``.secondary_cache`` beside
-    the output).
+    the output). ``error``: instead of ``modes`` and ``clusters``, the smallest
+    configuration whose error against the full solve stays under this fraction on the
+    first ``calibration_frames`` frames (:func:`pipeline.subspace.choose_by_error`).
     """
 
     type: str = "skinning_eigenmodes"
@@ -272,9 +274,11 @@ class SubspaceConfig:
     tolerance: float = 1e-6
     max_iterations: int = 200
     cache: Path | None = None
+    error: float | None = None
+    calibration_frames: int = 48
 
     KEYS = ("type", "modes", "clusters", "method", "iterations", "tolerance",
-            "max_iterations", "cache")
+            "max_iterations", "cache", "error", "calibration_frames")
     TYPES = ("skinning_eigenmodes", "linear_modes")
     METHODS = ("local_global", "newton")
 
@@ -289,13 +293,20 @@ class SubspaceConfig:
         if kind == "linear_modes" and method == "local_global":
             raise r.error("method", "linear_modes are solved by Newton (local_global needs "
                                     "skinning eigenmodes with clusters)")
+        error = r.number("error", None, positive=True)
+        if error is not None:
+            for name in ("modes", "clusters"):
+                if r.get(name) is not None:
+                    raise r.error(name, "'error' picks the modes and clusters itself: give "
+                                        "either 'error' or 'modes'/'clusters'")
         return cls(type=kind, modes=r.integer("modes", 16, minimum=1),
                    clusters=r.integer("clusters", 100, minimum=1)
                    if kind == "skinning_eigenmodes" else None,
                    method=method, iterations=r.integer("iterations", None, minimum=1),
                    tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", 200, minimum=1),
-                   cache=r.path_value("cache"))
+                   cache=r.path_value("cache"), error=error,
+                   calibration_frames=r.integer("calibration_frames", 48, minimum=2))
 
 
 @dataclass(frozen=True)

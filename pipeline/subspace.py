@@ -166,3 +166,99 @@ def _plain(value):
     if isinstance(value, Path):
         return str(value)
     return str(value)
+
+
+#: the configurations ``subspace: {error: ...}`` tries, cheapest first: (modes, clusters)
+#: for skinning eigenmodes (modes alone for linear modes)
+CANDIDATES = ((4, 20), (8, 50), (16, 100), (32, 200), (64, 400))
+#: Newton's tolerance of the full-space calibration solve (fraction of the body's size)
+CALIBRATION_TOLERANCE = 1e-8
+
+
+def _render_error(E, U, ref) -> float:
+    """``sqrt(sum_f |E u_f - E ref_f|^2 / sum_f |E ref_f|^2)`` over the frames."""
+    num = sum(float(np.sum((E @ (u - r)) ** 2)) for u, r in zip(U, ref))
+    den = sum(float(np.sum((E @ r) ** 2)) for r in ref)
+    return float(np.sqrt(num / den)) if den > 0 else 0.0
+
+
+def _run(solver, rig_displacement, frames: int):
+    solver.reset(rig_displacement(0))
+    n = solver.mesh.n_vertices
+    return [solver.step(rig_displacement(i)).u_c.reshape(n, 3) for i in range(frames)]
+
+
+def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
+                    rig_displacement, n_frames: int, embedding, folder: Path | None):
+    """The smallest configuration whose error against the full solve stays within
+    ``cfg.error`` on the first ``cfg.calibration_frames`` frames.
+
+    The error is the one ``secondary bench`` reports, on the render vertices:
+    ``sqrt(sum_f |u_c,f - u_c,f^ref|^2 / sum_f |u_c,f^ref|^2)``. The choice is cached in
+    the subspace folder (keyed by everything the calibration depends on, including the
+    rig's motion over the window), so later runs of the shot reuse it without
+    calibrating. Where no candidate meets the budget the most accurate is taken and the
+    returned note says so.
+
+    Returns
+    -------
+    (SubspaceConfig with ``modes``/``clusters`` set and ``error`` None, info dict)
+    """
+    from dataclasses import replace
+
+    from secondary import Solver
+
+    frames = min(cfg.calibration_frames, n_frames)
+    h = hashlib.sha256()
+    for part in ("choice/1", tool_version(), mesh.X, mesh.T, J, material, settings.density,
+                 settings.mass, bool(settings.momentum_leaking), settings.rest_shape,
+                 settings.time_step, cfg.type, cfg.error, frames,
+                 [rig_displacement(i) for i in range(frames)]):
+        _update(h, part)
+    key = h.hexdigest()
+    path = None if folder is None else Path(folder) / _file_name(prim, "choice-" + key)
+    path = None if path is None else path.with_suffix(".json")
+    if path is not None and path.exists():
+        try:
+            saved = json.loads(path.read_text())
+            if saved.get("key") == key:
+                chosen = replace(cfg, modes=int(saved["modes"]), clusters=saved["clusters"],
+                                 error=None)
+                return chosen, saved["info"] | {"choice": "reused from " + str(path)}
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # a damaged choice file: calibrate again
+    t0 = time.perf_counter()
+    full_settings = replace(settings, newton=replace(settings.newton,
+                                                     tolerance=CALIBRATION_TOLERANCE))
+    try:
+        ref = _run(Solver(mesh, material, J, full_settings), rig_displacement, frames)
+    except ValueError as err:
+        raise InputError(f"calibration: {err}", key=f"{prim}: subspace.error") from None
+    tried, best = [], None
+    for modes, clusters in CANDIDATES:
+        trial = replace(cfg, modes=modes, error=None,
+                        clusters=clusters if cfg.type == "skinning_eigenmodes" else None)
+        setup = make_reduced_solver(prim, mesh, material, J, settings, trial, folder)
+        err = _render_error(embedding, _run(setup.solver, rig_displacement, frames), ref)
+        tried.append({"modes": modes, "clusters": trial.clusters, "error": round(err, 6)})
+        if best is None or err < best[1]:
+            best = (trial, err)
+        if err <= cfg.error:
+            break
+    chosen, err = best
+    info = {"error_budget": cfg.error, "calibration_frames": frames,
+            "calibration_error": round(err, 6), "tried": tried,
+            "calibration_s": round(time.perf_counter() - t0, 3),
+            "met": err <= cfg.error,
+            "note": "the error is measured on the calibration window; over a whole shot it "
+                    "can be larger"}
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps({"key": key, "modes": chosen.modes,
+                                       "clusters": chosen.clusters, "info": info}))
+            os.replace(tmp, path)
+        except OSError as err_:
+            log.warning("%s: could not write the subspace choice %s: %s", prim, path, err_)
+    return chosen, info | {"choice": "calibrated"}

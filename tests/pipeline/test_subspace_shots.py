@@ -151,3 +151,25 @@ def test_usd_shot_in_a_subspace(tmp_path):
     c = _character(run_shot(load_shot(shot)))
     assert c["subspace"]["modes"] == 4 and max(c["constraint_residual"]) < RESIDUAL_TOL
     assert (tmp_path / "out.usdc").exists()
+
+
+def test_an_error_budget_picks_the_smallest_configuration_that_meets_it(tmp_path):
+    src = require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")
+    shot = write_shot(tmp_path / "budget.yaml", input=src, output=tmp_path / "b.usdc",
+                      frames=[0, 19],
+                      characters=[{"subspace": {"error": 0.15, "calibration_frames": 12}}])
+    sub = _character(run_shot(load_shot(shot)))["subspace"]
+    chosen = sub["chosen_by_error"]
+    assert chosen["choice"] == "calibrated" and chosen["met"]
+    assert chosen["calibration_error"] <= 0.15 and chosen["calibration_frames"] == 12
+    tried = chosen["tried"]
+    assert all(t["error"] > 0.15 for t in tried[:-1]) and tried[-1]["error"] <= 0.15
+    assert (sub["modes"], sub["clusters"]) == (tried[-1]["modes"], tried[-1]["clusters"])
+    again = _character(run_shot(load_shot(shot)))["subspace"]
+    assert again["chosen_by_error"]["choice"].startswith("reused")
+    assert again["modes"] == sub["modes"] and again["cache"] == "loaded"
+
+
+def test_error_and_modes_are_exclusive(tmp_path):
+    with pytest.raises(InputError, match="either 'error' or 'modes'"):
+        load_shot(_sphere_shot(tmp_path, error=0.1))
