@@ -15,14 +15,18 @@ def _sphere_shot(tmp_path, **extra):
     return load_shot(write_shot(tmp_path / "shot.yaml", **data))
 
 
-def test_a_subspace_that_is_not_built_is_reported_not_silently_ignored(tmp_path):
+def test_a_subspace_under_defaults_is_used_not_silently_ignored(tmp_path):
     rep = run_shot(_sphere_shot(tmp_path, defaults={"subspace": {"modes": 8}}))
     (c,) = rep["characters"]
-    assert any("subspace" in w and "full space" in w for w in c["warnings"])
+    assert c["subspace"]["modes"] == 8 and "subspace" in c["linear_solver"]
     (tmp_path / "full").mkdir()
     full = run_shot(_sphere_shot(tmp_path / "full"))
-    assert full["characters"][0]["secondary_displacement"] == c["secondary_displacement"]
-    assert not any("subspace" in w for w in full["characters"][0]["warnings"])
+    (f,) = full["characters"]
+    assert "subspace" not in f and "reduced_change" not in f
+    # a reduced answer: close to the full one's size of motion, not equal to it
+    assert f["secondary_displacement"] != c["secondary_displacement"]
+    assert abs(max(c["secondary_displacement"]) - max(f["secondary_displacement"])) \
+        < max(f["secondary_displacement"])
 
 
 def test_report_on_disk_has_one_entry_per_frame_for_every_list(tmp_path):
