@@ -51,6 +51,17 @@ __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
 
 
 
+def check_rig_displacement(u_r, n_dofs: int) -> np.ndarray:
+    """``u_r`` as a float (N,) vector, or ValueError naming what is wrong (its size, or
+    NaN / infinite values)."""
+    u_r = np.asarray(u_r, dtype=float).ravel()
+    if u_r.shape != (n_dofs,):
+        raise ValueError(f"rig displacement has {u_r.size} values, expected {n_dofs}")
+    if not np.all(np.isfinite(u_r)):
+        raise ValueError("rig displacement contains NaN or infinite values")
+    return u_r
+
+
 class SimulationError(RuntimeError):
     """A frame could not be simulated (NaN or blow-up even with the most substeps)."""
 
@@ -302,13 +313,7 @@ class Solver:
         return float(np.max(np.linalg.norm(off.reshape(-1, 3), axis=1))) / self.size
 
     def _check(self, u_r) -> np.ndarray:
-        u_r = np.asarray(u_r, dtype=float).ravel()
-        if u_r.shape != (self.mesh.n_dofs,):
-            raise ValueError(f"rig displacement has {u_r.size} values, expected "
-                             f"{self.mesh.n_dofs}")
-        if not np.all(np.isfinite(u_r)):
-            raise ValueError("rig displacement contains NaN or infinite values")
-        return u_r
+        return check_rig_displacement(u_r, self.mesh.n_dofs)
 
     def _state(self):
         return {name: np.copy(getattr(self, name)) for name in self.STATE_FIELDS}

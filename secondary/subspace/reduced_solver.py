@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from ..constraint import OrthonormalConstraint
 from ..elastic import ElasticEnergy
 from ..leaking import leaking_weights
-from ..solver import SimulationError, StepResult
+from ..solver import SimulationError, StepResult, check_rig_displacement
 
 from .basis import Subspace, SubspaceError, constraint_matrix
 from .projected_energy import ProjectedEnergy
@@ -258,13 +258,7 @@ class ReducedSolver:
         return self.energy.rig_terms(self._check(u_r))
 
     def _check(self, u_r) -> np.ndarray:
-        u_r = np.asarray(u_r, dtype=float).ravel()
-        if u_r.shape != (self.mesh.n_dofs,):
-            raise ValueError(f"rig displacement has {u_r.size} values, expected "
-                             f"{self.mesh.n_dofs}")
-        if not np.all(np.isfinite(u_r)):
-            raise ValueError("rig displacement contains NaN or infinite values")
-        return u_r
+        return check_rig_displacement(u_r, self.mesh.n_dofs)
 
     def reset(self, u_r0=None, rig_params=None, velocity=None, intervention=None,
               note=None) -> None:
