@@ -1,125 +1,218 @@
-"""``secondary bench``: speed against error on the reference scenes.
+"""``secondary bench``: speed against error, in the full space and in reduced subspaces.
 
-For each scene and material model: a converged reference solve (Newton tolerance
-``reference_tolerance``), then solves at looser tolerances, each reported as ms per
-frame, Newton iterations per frame and the error against the reference,
+Targets are reference scenes by name (default sphere and elephant) and shot files (a
+USD shot, every enabled character, or a reference-scene shot). For each character of a
+target and each material model (a :class:`pipeline.bench_cases.BenchCase`), limited to
+its first ``frames`` frames and started at rest:
 
-    error = max_frames |u_c - u_c_ref|_inf / max_frames |u_c_ref|_inf
+1. the converged full-space reference (:func:`pipeline.bench_full.reference_solve`,
+   Newton to ``reference_tolerance``; cached in ``<out>/cache/``, so a rerun skips it);
+2. the full-space tolerance table: the same character at Newton tolerances
+   ``tolerances`` and at the shot's own settings (:func:`pipeline.bench_full.tolerance_rows`);
+3. every subspace configuration, types x modes x clusters
+   (:mod:`pipeline.bench_subspace`).
 
-(the largest deviation of the secondary motion relative to its largest amplitude). The
-table goes to ``echo``, the numbers to ``<out>/bench.json`` and, when matplotlib is
-installed, a plot of ms per frame against error to ``<out>/bench.png``.
+Each row has its ms per frame (median and p90, the solve alone and with the map to the
+render vertices) and its error against the reference (:mod:`pipeline.bench_error`). The
+tables go to ``echo``, the numbers to ``<out>/bench_<target>.json`` and, when matplotlib
+is installed, a log-log plot of ms per frame against error to ``<out>/bench_<target>.png``
+(:mod:`pipeline.bench_plot`).
 """
 
 from __future__ import annotations
 
+import math
+import tempfile
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .config import ShotConfig, shot_from_dict
-from .refscene import reference_scene_path, read_reference_scene
-from .refshot import reference_character
+from secondary.solver import SimulationError
+from secondary.subspace import SUBSPACE_TYPES
+
+from .bench_cases import BenchCase, scene_cases, shot_cases, target_name
+from .bench_error import ERROR_DEFINITION
+from .bench_full import (FULL_HEADER, TOLERANCES, full_line, reference_row, reference_solve,
+                         tolerance_rows)
+from .bench_plot import MISSING_MATPLOTLIB, plot_cases
+from .bench_subspace import (SUBSPACE_HEADER, configurations, failure_row, run_configuration,
+                             subspace_line)
+from .errors import InputError
 from .report import versions, write_json_atomic
-from .simulate import simulate
 
-__all__ = ["run_bench", "bench_case"]
+__all__ = ["run_bench", "measure_case", "BenchSettings", "pareto_front", "DEFAULT_SCENES",
+           "TOLERANCES"]
 
-TOLERANCES = (1e-2, 1e-3, 1e-4, 1e-6)
-
-
-def _shot(scene: str, model: str, frames: int, tolerance: float,
-          reference: bool = False) -> ShotConfig:
-    path = reference_scene_path(scene)
-    # the reference: exact Newton (no reused factorisations) with room to converge
-    solver = {"tolerance": tolerance, "max_iterations": 200 if reference else 50,
-              "reuse_factorization": not reference}
-    return shot_from_dict({
-        "input": str(path), "output": "unused.usdc", "frames": [0, frames - 1],
-        "defaults": {"material": {"model": model}}, "solver": solver}, None)
+#: the reference scenes measured when neither a scene nor a shot is given
+DEFAULT_SCENES = ("sphere", "elephant")
 
 
-def bench_case(scene: str, model: str, frames: int, reference_tolerance: float,
-               tolerances=TOLERANCES, echo=None) -> dict:
-    """One scene and model: the reference solve and the looser ones, as a dict."""
-    sc = read_reference_scene(reference_scene_path(scene))
-    frames = min(frames, sc.n_frames)
-    runs = []
-    ref = None
-    for tol in (reference_tolerance,) + tuple(tolerances):
-        _, ch, _ = reference_character(
-            _shot(scene, model, frames, tol, reference=ref is None), sc)
-        t0 = time.perf_counter()
-        u_c, rep, solver = simulate(ch)
-        wall = time.perf_counter() - t0
-        d = rep.as_dict()
-        if ref is None:
-            ref = u_c
-            scale = float(np.max(np.abs(ref))) or 1.0
-        err = float(np.max(np.abs(u_c - ref))) / scale
-        row = {"tolerance": tol, "reference": tol == reference_tolerance,
-               "ms_per_frame": 1000.0 * wall / frames,
-               "ms_per_frame_median": float(np.median(d["ms_per_frame"])),
-               "newton_iterations_per_frame": float(np.mean(d["newton_iterations"])),
-               "max_newton_iterations": int(max(d["newton_iterations"])),
-               "converged_frames": int(sum(d["converged"])), "frames": frames,
-               "error": err, "max_constraint_residual": float(max(d["constraint_residual"])),
-               "substeps_added": int(sum(s - 1 for s in d["substeps"])),
-               "max_secondary_displacement": float(max(d["secondary_displacement"])),
-               "backend": solver.backend}
-        runs.append(row)
+@dataclass(frozen=True)
+class BenchSettings:
+    """What ``secondary bench`` runs on each case.
+
+    Attributes
+    ----------
+    frames : int or None
+        The first ``frames`` frames of each target (None: all).
+    models : tuple of str or None
+        Material models (None: the target's own).
+    types : tuple of str
+        Subspace types (``skinning_eigenmodes``, ``linear_modes``).
+    modes, clusters : tuple of int
+        Subspace sizes (clusters for skinning eigenmodes only; capped at one per tet).
+    tolerances : tuple of float
+        Newton tolerances of the full-space table (besides the shot's own).
+    reference_tolerance : float
+        Newton tolerance of the converged reference.
+    repeats : int
+        Subspace timings: each frame the best of this many runs.
+    """
+
+    frames: int | None = None
+    models: tuple = (None,)
+    types: tuple = SUBSPACE_TYPES
+    modes: tuple = (4, 8, 16, 32, 64)
+    clusters: tuple = (10, 50, 100, 400)
+    tolerances: tuple = TOLERANCES
+    reference_tolerance: float = 1e-9
+    repeats: int = 3
+
+    def __post_init__(self):
+        bad = [t for t in self.types if t not in SUBSPACE_TYPES]
+        if bad:
+            raise InputError(f"unknown subspace type {bad[0]!r}: one of "
+                             f"{', '.join(SUBSPACE_TYPES)}", key="--subspace-type")
+        for name in ("modes", "clusters"):
+            if any(int(v) < 1 for v in getattr(self, name)):
+                raise InputError(f"{name} must be whole numbers of at least 1",
+                                 key=f"--{name}")
+        if self.frames is not None and self.frames < 1:
+            raise InputError("frames must be at least 1", key="--frames")
+        if self.repeats < 1:
+            raise InputError("repeats must be at least 1", key="--repeats")
+        if not all(t > 0 for t in self.tolerances) or not self.reference_tolerance > 0:
+            raise InputError("Newton tolerances must be positive", key="--tolerances")
+
+
+def pareto_front(rows: list) -> list:
+    """Names of the rows no other row beats on both error and ms per frame (with the map),
+    fastest first."""
+    ok = [r for r in rows if "err" in r and not r.get("reference")]
+    front = [r for r in ok if not any(
+        o["err"] <= r["err"] and o["ms_with_map_median"] <= r["ms_with_map_median"]
+        and (o["err"] < r["err"] or o["ms_with_map_median"] < r["ms_with_map_median"])
+        for o in ok)]
+    return [r["config"] for r in sorted(front, key=lambda r: r["ms_with_map_median"])]
+
+
+def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print) -> dict:
+    """Every row of one case (see the module docstring), as the results file has it."""
+    t0 = time.perf_counter()
+    ch = case.character
+    data = case.describe()
+    if echo:
+        tets = f"{data['tets']} tets, " if data["tets"] else ""
+        echo(f"\n{case.label}: {data['vertices']} sim vertices, {tets}"
+             f"{data['render_vertices']} render vertices, {data['frames']} frames, "
+             f"momentum leaking {'on' if data['momentum_leaking'] else 'off'}, rest shape "
+             f"{data['rest_shape']}, rig given as {data['rig_input']}")
+        for note in case.notes:
+            echo(f"  note: {note}")
+    ref = reference_solve(case, settings.reference_tolerance, Path(out) / "cache", echo)
+    ref_render = np.stack([ch.embedding @ u for u in ref["u_c"]])
+    data["reference"] = {"tolerance": settings.reference_tolerance, "cached": ref["cached"],
+                         "file": ref["path"],
+                         "unconverged_frames": int(np.sum(~ref["converged"]))}
+    if echo:
+        echo(FULL_HEADER)
+    rows = [reference_row(case, ref, settings.reference_tolerance)]
+    if echo:
+        echo(full_line(rows[0]) + ("   (timing of the cached run)" if ref["cached"] else ""))
+    rows += tolerance_rows(case, ref, ref_render, settings.tolerances, echo)
+    failed = []
+    if not case.tet_mesh:
+        data["notes"].append("a surface (mass-spring) body: subspaces need a tet mesh; "
+                             "full space only")
+    else:
+        configs = configurations(settings.types, settings.modes, settings.clusters,
+                                 ch.mesh.n_tets, case.shot_subspace)
         if echo:
-            echo(f"{scene:9s} {model:11s} {ch.mesh.n_vertices:6d} {ch.mesh.n_tets:6d} "
-                 f"{tol:9.0e} {row['ms_per_frame']:9.1f} {row['newton_iterations_per_frame']:6.2f} "
-                 f"{row['converged_frames']:4d}/{frames:<4d} {err:9.2e} "
-                 f"{row['max_constraint_residual']:9.1e}")
-    return {"scene": scene, "model": model, "vertices": ch.mesh.n_vertices,
-            "tets": ch.mesh.n_tets, "frames": frames, "runs": runs}
-
-
-def run_bench(scenes=None, models=None, frames: int = 30, out: Path = Path("bench/results"),
-              reference_tolerance: float = 1e-9, echo=print) -> dict:
-    """Run the benchmark and write ``bench.json`` (and ``bench.png``) under ``out``."""
-    scenes = scenes or ["elephant", "fish"]
-    models = models or ["arap", "neohookean"]
+            echo(SUBSPACE_HEADER)
+        with tempfile.TemporaryDirectory(prefix="secondary-bench-") as work:
+            for cfg in configs:
+                try:
+                    row = run_configuration(case, cfg, ref_render, settings.repeats,
+                                            Path(work))
+                except (ValueError, SimulationError) as err:
+                    failed.append(failure_row(cfg, err))
+                    if echo:
+                        echo(f"  {cfg.name:12s} {failed[-1]['status']}: {err}")
+                    continue
+                rows.append(row)
+                if echo:
+                    echo(subspace_line(row))
+    data["rows"] = rows
+    data["failed"] = failed
+    data["pareto"] = pareto_front(rows)
+    data["seconds"] = time.perf_counter() - t0
     if echo:
-        echo("scene     model       verts   tets  tolerance  ms/frame  iters  converged     error  residual")
-    cases = [bench_case(s, m, frames, reference_tolerance, echo=echo) for s in scenes for m in models]
-    data = {"cases": cases, "error": "max |u_c - u_c_ref| / max |u_c_ref| over frames",
-            "versions": versions()}
-    out = Path(out)
-    write_json_atomic(out / "bench.json", data)
-    if echo:
-        echo(f"wrote {out / 'bench.json'}")
-    png = _plot(cases, out / "bench.png")
-    if echo:
-        echo(f"wrote {png}" if png else "matplotlib is not installed: no plot "
-             "(pip install 'secondary[plot]')")
+        echo(f"  fastest for its error (Pareto front): {'; '.join(data['pareto'])}")
     return data
 
 
-def _plot(cases, path: Path):
-    try:
-        import matplotlib
+def _finite(obj):
+    """The results with non-finite floats as None (JSON has no inf or NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for c in cases:
-        runs = [r for r in c["runs"] if not r["reference"]]
-        ax.loglog([max(r["error"], 1e-16) for r in runs], [r["ms_per_frame"] for r in runs],
-                  "o-", label=f"{c['scene']} {c['model']}")
-    ax.set_xlabel("error against converged solve (relative)")
-    ax.set_ylabel("ms per frame")
-    ax.set_title("secondary: speed against error (full space)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+
+def _targets(scenes, shots, settings: BenchSettings):
+    """(name, cases, notes) of each target, read when its turn comes."""
+    for scene in scenes:
+        yield scene, scene_cases(scene, settings.frames, settings.models), []
+    for shot in shots:
+        yield shot_cases(shot, settings.frames, settings.models)
+
+
+def run_bench(scenes=None, shots=(), settings: BenchSettings = BenchSettings(),
+              out: Path = Path("bench/results"), echo=print) -> dict:
+    """Run the benchmark on reference scenes (names) and shot files; write
+    ``bench_<target>.json`` (and ``.png``) under ``out``. Returns {target: results}."""
+    shots = [Path(s) for s in (shots or ())]
+    scenes = list(scenes) if scenes else ([] if shots else list(DEFAULT_SCENES))
+    out = Path(out)
+    results = {}
+    for name, cases, notes in _targets(scenes, shots, settings):
+        name = target_name(name)
+        for note in notes:
+            if echo:
+                echo(f"note: {note}")
+        data = {"target": name, "source": cases[0].source if cases else None,
+                "error": ERROR_DEFINITION,
+                "error_sim_vertices": "error (full-space rows): max_f |u_c - u_c_ref|_inf / "
+                                      "max_f |u_c_ref|_inf on the sim vertices",
+                "timing": (f"one BLAS thread; subspace rows: each frame the best of "
+                           f"{settings.repeats} runs (configurations slower than 50 ms a "
+                           "frame run once); full-space rows: one run"),
+                "start": "every solve starts at rest on the first frame's rig pose (no "
+                         "preroll, no initial velocity, no restart at rig cuts)",
+                "settings": asdict(settings), "notes": notes,
+                "cases": [measure_case(c, settings, out, echo) for c in cases],
+                "versions": versions()}
+        js = out / f"bench_{name}.json"
+        write_json_atomic(js, _finite(data))
+        png = plot_cases(data["cases"], out / f"bench_{name}.png")
+        if echo:
+            echo(f"wrote {js}" + (f" and {png}" if png else ""))
+            if png is None and data["cases"]:
+                echo(MISSING_MATPLOTLIB)
+        results[name] = data
+    return results

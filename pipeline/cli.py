@@ -28,6 +28,8 @@ def _frames(text: str):
         first, last = float(a), float(b)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected FIRST:LAST, got {text!r}") from None
+    if not (abs(first) < float("inf") and abs(last) < float("inf")):
+        raise argparse.ArgumentTypeError(f"frames must be finite time codes, got {text!r}")
     if first > last:
         raise argparse.ArgumentTypeError(f"first frame {first:g} is after last {last:g}")
     return (first, last)
@@ -137,12 +139,43 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _write_json(path, data) -> None:
+    from .errors import InputError
+    from .report import write_json_atomic
+
+    try:
+        write_json_atomic(path, data)
+    except OSError as exc:
+        raise InputError(f"cannot write the JSON file ({exc.strerror or exc})", path) from None
+    print(f"wrote {path}")
+
+
 def cmd_compare(args) -> int:
+    from .errors import InputError
+
+    if args.report:
+        from .compare_report import compare_reports
+
+        for name in ("tol", "prim", "plot"):
+            if getattr(args, name) is not None:
+                raise InputError(f"--{name} compares caches, not reports: leave it out "
+                                 "with --report", key=f"--{name}")
+        res = compare_reports(args.a, args.b, ratio=args.ratio)
+        for line in res.lines():
+            print(line)
+        if args.json:
+            _write_json(args.json, res.as_dict())
+        if not res.passed:
+            raise CheckFailed(f"the reports differ: {'; '.join(res.failures[:3])}"
+                              + (" ..." if len(res.failures) > 3 else ""))
+        return 0
     from .compare import compare_caches
 
     result = compare_caches(args.a, args.b, prims=args.prim)
     for line in result.lines():
         print(line)
+    if args.json:
+        _write_json(args.json, result.as_dict(args.tol))
     if args.plot:
         from . import usd
         from .compare_plot import plot_deviation
@@ -188,11 +221,37 @@ def cmd_preview(args) -> int:
     return 0
 
 
-def cmd_bench(args) -> int:
-    from .bench import run_bench
+def _list_of(kind, what: str, choices=None):
+    """An argparse type: comma-separated values (``none``: an empty list)."""
+    def parse(text: str) -> tuple:
+        if text.strip().lower() == "none":
+            return ()
+        try:
+            values = tuple(kind(v) for v in text.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected comma-separated {what}, got {text!r}") from None
+        for v in values:
+            if choices is not None and v not in choices:
+                raise argparse.ArgumentTypeError(f"{v!r} is not one of {', '.join(choices)}")
+            if choices is None and not v > 0:
+                raise argparse.ArgumentTypeError(f"{what} must be positive, got {v}")
+        return values
+    return parse
 
-    run_bench(scenes=args.scene, models=args.model, frames=args.frames, out=Path(args.out),
-              reference_tolerance=args.reference_tolerance, echo=print)
+
+def cmd_bench(args) -> int:
+    import functools
+
+    from .bench import BenchSettings, run_bench
+
+    settings = BenchSettings(
+        frames=args.frames, models=tuple(args.model) if args.model else (None,),
+        types=args.subspace_type, modes=args.modes, clusters=args.clusters,
+        tolerances=args.tolerances, reference_tolerance=args.reference_tolerance,
+        repeats=args.repeats)
+    run_bench(scenes=args.scene, shots=[args.shot] if args.shot else (), settings=settings,
+              out=Path(args.out), echo=functools.partial(print, flush=True))
     return 0
 
 
@@ -258,9 +317,17 @@ def build_parser() -> argparse.ArgumentParser:
                         "motion; needs the preview extra)")
     d.set_defaults(func=cmd_demo)
 
-    m = sub.add_parser("compare", help="per-frame deviation between two caches")
-    m.add_argument("a")
-    m.add_argument("b")
+    m = sub.add_parser("compare", help="per-frame deviation between two caches, or two "
+                                       "reports of a shot (--report)")
+    m.add_argument("a", help="the first cache (or report, with --report)")
+    m.add_argument("b", help="the second cache (or report, with --report)")
+    m.add_argument("--report", action="store_true",
+                   help="A and B are reports (.report.json): compare their frames, "
+                        "convergence, residuals, iterations and timings")
+    m.add_argument("--ratio", type=float, default=2.0,
+                   help="with --report: how much larger B's residuals, iterations and "
+                        "ms/frame may be than A's (default 2)")
+    m.add_argument("--json", metavar="PATH", help="also write the comparison as JSON")
     m.add_argument("--tol", type=float, help="exit 1 if the largest deviation is above this "
                                              "(stage units)")
     m.add_argument("--prim", action="append", help="compare only this mesh prim (repeatable)")
@@ -299,17 +366,38 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_preview)
 
-    b = sub.add_parser("bench", help="speed against error on the reference scenes: a table, "
-                                     "a JSON file and a plot")
+    from secondary.subspace import SUBSPACE_TYPES
+
+    b = sub.add_parser("bench", help="speed against error, in the full space and in reduced "
+                                     "subspaces: a table, a JSON file and a plot")
+    b.add_argument("shot", nargs="?",
+                   help="a shot config (YAML): every enabled character of a USD shot, or a "
+                        "reference-scene shot (default: the reference scenes)")
     b.add_argument("--scene", action="append", choices=list(REFERENCE_SCENES),
-                   help="scene (repeatable; default: elephant and fish)")
+                   help="reference scene (repeatable; default: sphere and elephant when no "
+                        "shot is given)")
     b.add_argument("--model", action="append",
                    choices=list(TET_MODELS),
-                   help="material model (repeatable; default: arap and neohookean)")
-    b.add_argument("--frames", type=int, default=30, help="frames per scene (default 30)")
+                   help="material model (repeatable; default: the scene's or shot's own)")
+    b.add_argument("--frames", type=_positive, metavar="N",
+                   help="the first N frames of each scene or shot (default: all)")
+    b.add_argument("--modes", type=_list_of(int, "whole numbers"), default="4,8,16,32,64",
+                   metavar="LIST", help="subspace modes to measure (default 4,8,16,32,64)")
+    b.add_argument("--clusters", type=_list_of(int, "whole numbers"), default="10,50,100,400",
+                   metavar="LIST", help="cubature clusters of skinning eigenmodes (default "
+                                        "10,50,100,400; at most one per tet)")
+    b.add_argument("--subspace-type", type=_list_of(str, "types", SUBSPACE_TYPES),
+                   default=",".join(SUBSPACE_TYPES), metavar="LIST",
+                   help="subspace types (default: both; none: the full space only)")
+    b.add_argument("--tolerances", type=_list_of(float, "numbers"), default="1e-2,1e-3,1e-4,1e-6",
+                   metavar="LIST", help="Newton tolerances of the full-space table, besides "
+                                        "the shot's own (none: only the shot's)")
     b.add_argument("--reference-tolerance", type=float, default=1e-9,
-                   help="Newton tolerance of the converged reference solve")
-    b.add_argument("--out", default="bench/results", help="folder for the JSON and the plot")
+                   help="Newton tolerance of the converged reference solve (default 1e-9)")
+    b.add_argument("--repeats", type=_positive, default=3, metavar="N",
+                   help="subspace timings: each frame the best of N runs (default 3)")
+    b.add_argument("--out", default="bench/results",
+                   help="folder for the JSON, the plot and the reference cache")
     b.set_defaults(func=cmd_bench)
     return p
 

@@ -16,7 +16,10 @@ show motion.
 
 from __future__ import annotations
 
-__all__ = ["stiffness_warning", "STILL_MOTION", "STIFF_RESPONSE", "VISIBLE_MOTION"]
+import math
+
+__all__ = ["stiffness_warning", "material_range_error", "STILL_MOTION", "STIFF_RESPONSE",
+           "VISIBLE_MOTION", "STIFFNESS_RANGE", "SCALE_RANGE"]
 
 #: a largest secondary displacement below this fraction of the body's size is no motion
 STILL_MOTION = 1e-6
@@ -58,3 +61,88 @@ def stiffness_warning(displacements, material: dict, size: float, time_step: flo
             f"density {rho:.3g} kg/m^3, rho L^2 / (E dt^2) = {response:.2g}); a "
             f"youngs_modulus near {target:.2g} Pa would show motion (check the stage's "
             "metersPerUnit if the character is meant to be larger)")
+
+
+#: the range of the dimensionless stiffness ``S = E dt^2 / (rho L^2) = (omega dt)^2``
+#: (``1 / R`` above) a material must lie in. Above: the mass term of the Hessian is below
+#: 1e-12 of the elastic one, so the secondary motion (about ``1 / S`` of the rig's
+#: acceleration times dt^2) is lost in round-off and the solve loses the inertia that
+#: makes it well posed (steel of 1 mm at 24 fps has S = 4e10). Below: the elastic forces
+#: are under 1e-12 of the inertia, so the body does not hold its shape at all (E = 10 Pa
+#: on a 100 m body at 240 fps has S = 2e-11).
+STIFFNESS_RANGE = (1e-12, 1e12)
+#: the range of the body's elastic energy scale ``E L^3`` (J) and of its mass ``rho L^3``
+#: (kg) (``k L^2`` and ``rho_a L^2`` for mass_spring): beyond, energies and their squares
+#: overflow or underflow double precision
+SCALE_RANGE = (1e-100, 1e100)
+
+
+def material_range_error(material: dict, size: float, time_step: float):
+    """Why a material cannot be simulated on a body of this size and time step, or None.
+
+    The test is dimensionless, so that it scales with the body: a 1 mm body rightly needs
+    E near 0.1 Pa where a 1 m one needs 1e5 Pa.
+
+    Parameters
+    ----------
+    material : dict
+        The resolved material: ``model``, ``youngs_modulus`` (Pa) and ``density``
+        (kg/m^3), or for ``mass_spring`` ``stretch_stiffness`` (N/m) and ``density``
+        (kg/m^2).
+    size : float
+        The body's size (bounding-box diagonal at rest, m; a reference scene's
+        normalised units).
+    time_step : float
+        Seconds per frame.
+
+    Returns
+    -------
+    (key, message) or None
+        The material key at fault (``"material"`` when it is the combination) and a
+        message that gives ``S`` and its bound, and a value in range.
+    """
+    spring = material.get("model") == "mass_spring"
+    name, unit = ("stretch_stiffness", "N/m") if spring else ("youngs_modulus", "Pa")
+    E, rho = material.get(name), material.get("density")
+    rho_unit, power = ("kg/m^2", 2) if spring else ("kg/m^3", 3)
+    if not E or not rho or not size > 0 or not time_step > 0:
+        return None
+    L, dt = float(size), float(time_step)
+    facts = (f"{name} {E:.3g} {unit}, density {rho:.3g} {rho_unit}, a body of {L:.3g} m, "
+             f"a frame of {dt:.3g} s")
+    # in logarithms: the products themselves may overflow
+    lE, lrho, lL, ldt = (math.log10(v) for v in (E, rho, L, dt))
+    lS = lE + 2 * ldt - lrho - 2 * lL
+    s_lo, s_hi = STIFFNESS_RANGE
+    if math.log10(s_lo) <= lS <= math.log10(s_hi):
+        return _scale_error(lE, lrho, lL, spring, name, power, facts)
+    ring = _power_of_ten(lrho + 2 * lL - 2 * ldt)  # the stiffness that rings once a frame
+    S = _power_of_ten(lS)
+    if lS > 0:
+        return ("material", f"too stiff for the body: {name} dt^2 / (density L^2) = {S}, "
+                f"above {s_hi:.0e}, so its secondary motion would be lost in round-off "
+                f"({facts}); a {name} near {ring} {unit} (or a density near "
+                f"{_power_of_ten(lE + 2 * ldt - 2 * lL)} {rho_unit}) shows motion (check the "
+                "stage's metersPerUnit and the density's unit)")
+    return ("material", f"too soft for the body: {name} dt^2 / (density L^2) = {S}, below "
+            f"{s_lo:.0e}, so the body would not hold its shape ({facts}); a {name} near "
+            f"{ring} {unit} (or a density near {_power_of_ten(lE + 2 * ldt - 2 * lL)} "
+            f"{rho_unit}) rings about once a frame")
+
+
+def _scale_error(lE, lrho, lL, spring, name, power, facts):
+    """The message for an energy or mass scale that double precision cannot hold."""
+    lo, hi = (math.log10(v) for v in SCALE_RANGE)
+    for what, lv, key in ((f"{name} x L^{power - 1}" if spring else f"{name} x L^3",
+                           lE + (power - 1 if spring else 3) * lL, name),
+                          (f"density x L^{power}", lrho + power * lL, "density")):
+        if not lo <= lv <= hi:
+            return (f"material.{key}", f"{what} = 1e{lv:.0f} is outside "
+                    f"[{SCALE_RANGE[0]:.0e}, {SCALE_RANGE[1]:.0e}], beyond what double "
+                    f"precision simulates ({facts})")
+    return None
+
+
+def _power_of_ten(lx: float) -> str:
+    """``10 ** lx`` written with 3 digits (as ``1eN`` where a float cannot hold it)."""
+    return f"{10 ** lx:.3g}" if abs(lx) < 300 else f"1e{lx:.0f}"

@@ -37,6 +37,38 @@ def sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def assert_refused(capsys, argv, names=(), inputs=(), absent=(), code: int = 2,
+                   command=None) -> str:
+    """Run ``secondary argv``; assert that it exits with ``code``, that its message names
+    every string of ``names`` with no traceback, that no path of ``absent`` exists
+    afterwards (outputs, reports, temporaries: pass folders to check they gained no file),
+    and that every file of ``inputs`` has its bytes unchanged. Returns the message.
+
+    ``command`` (default :func:`pipeline.cli.main`) runs the argument list.
+    """
+    from pipeline.cli import main
+
+    command = command or main
+    before = {Path(p): sha256(p) for p in inputs}
+    listing = {Path(p): sorted(Path(p).iterdir()) for p in absent
+               if Path(p).is_dir()}
+    capsys.readouterr()
+    rc = command([str(a) for a in argv])
+    err = capsys.readouterr().err
+    assert rc == code, f"exit {rc}, expected {code}: {err}"
+    assert "Traceback" not in err, err
+    for name in names:
+        assert str(name) in err, f"{name!r} not in the message {err!r}"
+    for p in map(Path, absent):
+        if p in listing:
+            assert sorted(p.iterdir()) == listing[p], f"{p} gained files"
+        else:
+            assert not p.exists(), f"{p} was written"
+    for p, digest in before.items():
+        assert sha256(p) == digest, f"{p} was modified"
+    return err
+
+
 def write_shot(path: Path, **data) -> Path:
     """A shot YAML file (``None`` values left out; paths made strings)."""
     import yaml

@@ -9,7 +9,10 @@ import numpy as np
 from pipeline.errors import InputError
 from secondary.mesh import DEGENERATE_RTOL, degenerate_tets, signed_volumes
 
-__all__ = ["points_array", "cells_array", "check_tets"]
+__all__ = ["points_array", "cells_array", "check_tets", "MAX_COORDINATE"]
+
+#: largest coordinate accepted: squared distances of larger ones overflow double precision
+MAX_COORDINATE = 1e150
 
 
 def points_array(a, name: str, path=None) -> np.ndarray:
@@ -26,6 +29,11 @@ def points_array(a, name: str, path=None) -> np.ndarray:
         raise InputError(
             f"{name} has {bad.size} non-finite rows (first: {bad[:5].tolist()})", path=path
         )
+    if a.size and np.abs(a).max() > MAX_COORDINATE:
+        bad = np.flatnonzero(np.abs(a).max(axis=1) > MAX_COORDINATE)
+        raise InputError(
+            f"{name} has {bad.size} rows with coordinates beyond {MAX_COORDINATE:g}, too "
+            f"large to compute distances with (first: {bad[:5].tolist()})", path=path)
     return a
 
 

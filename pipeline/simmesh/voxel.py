@@ -18,13 +18,25 @@ from pipeline.errors import InputError
 
 from .checks import cells_array, points_array
 
-__all__ = ["voxel_tet_mesh", "OVERLAP_TOL"]
+__all__ = ["voxel_tet_mesh", "OVERLAP_TOL", "MAX_LATTICE_CELLS", "MAX_VOXEL_TETS",
+           "BYTES_PER_TET"]
 
 #: Relative tolerance of the triangle / cell overlap test: a triangle that touches a cell
 #: within this fraction of the cell size counts as touching it (conservative on purpose).
 OVERLAP_TOL = 1e-7
 #: Most (triangle, cell) pairs tested at once, to bound memory.
 _CHUNK = 1 << 20
+#: Most cells of the lattice (kept or not): flooding it takes about 8 bytes a cell.
+MAX_LATTICE_CELLS = 20_000_000
+#: Most tets of a voxel sim mesh. Simulating takes about :data:`BYTES_PER_TET` each and
+#: grows in time about with their number (measured on the demo: 78k tets, 1.0 GB and
+#: 2.5 s a frame; 248k tets, 3.0 GB and 9 s a frame), so this is about 12 GB and
+#: a minute a frame.
+MAX_VOXEL_TETS = 1_000_000
+#: Memory a simulated tet takes (peak resident memory over tets, measured as above).
+BYTES_PER_TET = 12_000
+#: The resolution whose lattice estimates how much of a finer one a surface fills.
+_PROBE_RESOLUTION = 16
 
 # The six tets of the Kuhn (Freudenthal) split of the unit cube, as corner numbers
 # ``c = i + 2 j + 4 k`` of the corner (i, j, k). Each walks from corner 0 to corner 7 along
@@ -152,6 +164,41 @@ def _surface_cells(vertices, faces, origin, h, shape) -> np.ndarray:
     return occ
 
 
+def _kept_cells(vertices, faces, origin, h, shape):
+    """(surface cells, kept cells), each (nx, ny, nz) bool: the cells the surface
+    touches, and those with every cell the outside flood does not reach."""
+    surf = _surface_cells(vertices, faces, origin, h, shape)
+    # flood the outside through untouched cells from a padding layer around the lattice
+    empty = np.pad(~surf, 1, constant_values=True)
+    labels, _ = ndimage.label(empty)  # default structure: 6-connectivity
+    outside = labels == labels[0, 0, 0]
+    return surf, ~outside[1:-1, 1:-1, 1:-1]
+
+
+def _estimated_tets(vertices, faces, resolution: int, n_cells: int) -> int:
+    """Tets of the voxel mesh at ``resolution``: its lattice's cells times the fraction
+    of a coarse lattice that the surface fills (an overestimate: surface cells fill more
+    of a coarse lattice)."""
+    probe = min(resolution, _PROBE_RESOLUTION)
+    origin, h, shape = _lattice(vertices, probe)
+    _, keep = _kept_cells(vertices, faces, origin, h, shape)
+    fraction = np.count_nonzero(keep) / float(np.prod(shape))
+    return int(6 * fraction * n_cells)
+
+
+def _refuse(resolution: int, shape, n_tets: int, how: str) -> None:
+    """The InputError of a voxel mesh too large to simulate (its size and memory)."""
+    gib = n_tets * BYTES_PER_TET / 2 ** 30
+    fit = max(1, int(resolution * (MAX_VOXEL_TETS / max(n_tets, 1)) ** (1.0 / 3.0)))
+    grid = " x ".join(str(int(k)) for k in shape)
+    raise InputError(
+        f"resolution {resolution} makes a {grid} lattice and a sim mesh of "
+        f"{'about ' if how else ''}{n_tets:.3g} tets{f' ({how})' if how else ''}, which "
+        f"would take about {gib:.3g} GiB to simulate; the limit is {MAX_VOXEL_TETS:,} tets "
+        f"(about {MAX_VOXEL_TETS * BYTES_PER_TET / 2 ** 30:.0f} GiB): use a resolution of "
+        f"at most about {fit}", key="sim_mesh.resolution")
+
+
 def voxel_tet_mesh(vertices, faces, resolution: int, *, return_cells: bool = False):
     """A tet mesh of the voxel cells a surface touches or encloses.
 
@@ -170,7 +217,10 @@ def voxel_tet_mesh(vertices, faces, resolution: int, *, return_cells: bool = Fal
     faces : (f, 3) int
         Triangles (orientation does not matter).
     resolution : int
-        Cells along the longest bounding-box axis, >= 1.
+        Cells along the longest bounding-box axis, >= 1. A lattice of more than
+        :data:`MAX_LATTICE_CELLS` cells, or a mesh of more than :data:`MAX_VOXEL_TETS`
+        tets, is refused (an :class:`InputError` with key ``sim_mesh.resolution`` that
+        gives the size and the memory it would take).
     return_cells : bool
         Also return the kept cells' lattice indices and the lattice (see Returns).
 
@@ -196,13 +246,16 @@ def voxel_tet_mesh(vertices, faces, resolution: int, *, return_cells: bool = Fal
     resolution = int(resolution)
 
     origin, h, shape = _lattice(vertices, resolution)
-    surf = _surface_cells(vertices, faces, origin, h, shape)
-
-    # flood the outside through untouched cells from a padding layer around the lattice
-    empty = np.pad(~surf, 1, constant_values=True)
-    labels, _ = ndimage.label(empty)  # default structure: 6-connectivity
-    outside = labels == labels[0, 0, 0]
-    keep = ~outside[1:-1, 1:-1, 1:-1]
+    n_cells = int(np.prod(shape, dtype=object))
+    if n_cells > MAX_LATTICE_CELLS:
+        estimate = _estimated_tets(vertices, faces, resolution, n_cells)
+        _refuse(resolution, shape, estimate, "estimated from the fraction of a coarser "
+                f"lattice it fills; the lattice alone has {n_cells:.3g} cells, at most "
+                f"{MAX_LATTICE_CELLS:.3g}")
+    surf, keep = _kept_cells(vertices, faces, origin, h, shape)
+    n_tets = 6 * int(np.count_nonzero(keep))
+    if n_tets > MAX_VOXEL_TETS:
+        _refuse(resolution, shape, n_tets, "")
 
     cells = np.argwhere(keep)  # (c, 3), C order
     nv = shape + 1

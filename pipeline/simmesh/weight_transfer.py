@@ -61,6 +61,9 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     if len(P) == 0:
         raise InputError("no render points to carry weights from")
     Wr = np.clip(Wr, 0.0, None)
+    top = float(Wr.max()) if Wr.size else 0.0
+    if top > 1.0:  # the averages are scale-free; huge weights would overflow in them
+        Wr = Wr / top
     if not np.any(Wr.sum(axis=1) > 0):
         raise InputError("every render vertex has zero total weight")
     k = int(min(max(1, k), len(P)))
@@ -103,7 +106,9 @@ def _inverse_distance_average(tree, P, Wr, Q, k: int, power: float) -> np.ndarra
     a coincident render point wins outright."""
     d, idx = tree.query(Q, k=k)
     d, idx = d.reshape(len(Q), k), idx.reshape(len(Q), k)
-    scale = max(float(np.ptp(P, axis=0).max()), 1e-300)
+    # the lengths' scale: of the render points, or of the queries when those coincide
+    scale = max(float(np.ptp(P, axis=0).max()), float(np.ptp(Q, axis=0).max()) if len(Q)
+                else 0.0, 1e-300)
     exact = d[:, 0] <= 1e-12 * scale
     with np.errstate(divide="ignore"):
         w = 1.0 / np.maximum(d, 1e-12 * scale) ** power

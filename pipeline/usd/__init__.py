@@ -27,7 +27,7 @@ from .author import JointAnimation, SkelAsset, write_skel_asset
 from .character import Character
 from .characters import read_characters
 from .layer import STALE_ATTRIBUTES, write_augmented_layer
-from .meshcache import write_mesh_cache
+from .meshcache import valid_prim_name, write_mesh_cache
 from .dependencies import stage_files
 from .output import check_output_path, reload_layer
 from .points import read_points
@@ -51,6 +51,7 @@ __all__ = [
     "rendered_points",
     "stage_files",
     "stage_info",
+    "valid_prim_name",
     "world_to_local",
     "write_augmented_layer",
     "write_mesh_cache",

@@ -83,13 +83,16 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
         for p in prims:
             sp = str(p)
             if not Sdf.Path.IsValidPathString(sp) or not Sdf.Path(sp).IsAbsolutePath():
-                raise InputError("not a valid absolute prim path", path=path, key=sp)
+                raise InputError("not a valid absolute prim path" + _meshes_it_has(stage, bound),
+                                 path=path, key=sp)
             prim = stage.GetPrimAtPath(sp)
             if not prim or not prim.IsValid():
-                raise InputError("no such prim in the stage", path=path, key=sp)
+                raise InputError("no such prim in the stage" + _meshes_it_has(stage, bound),
+                                 path=path, key=sp)
             if not prim.IsA(UsdGeom.Mesh):
                 raise InputError(
-                    f"is a {prim.GetTypeName() or 'untyped prim'}, not a Mesh", path=path, key=sp
+                    f"is a {prim.GetTypeName() or 'untyped prim'}, not a Mesh"
+                    + _meshes_it_has(stage, bound), path=path, key=sp
                 )
             selected.append((prim, bound.get(sp)))
 
@@ -120,6 +123,28 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
     for note in notes:
         log.debug("%s: %s", path, note)
     return chars, notes
+
+
+#: meshes named in a message at most
+_LISTED = 8
+
+
+def _meshes_it_has(stage, bound: dict) -> str:
+    """``"; the stage's skinned meshes: /A, /B (other meshes: /C)"``, for a message about
+    a prim path that is wrong."""
+    def names(paths):
+        paths = list(paths)
+        more = f" and {len(paths) - _LISTED} more" if len(paths) > _LISTED else ""
+        return ", ".join(paths[:_LISTED]) + more
+
+    skinned = [p for p, b in bound.items() if b.prim.IsA(UsdGeom.Mesh)]
+    others = [str(p.GetPath()) for p in stage.Traverse()
+              if p.IsA(UsdGeom.Mesh) and str(p.GetPath()) not in bound]
+    text = f"; the stage's skinned meshes: {names(skinned)}" if skinned else \
+        "; the stage has no skinned mesh"
+    if others:
+        text += f" (meshes no skeleton deforms, point caches: {names(others)})"
+    return text
 
 
 def read_point_cache(stage, prim, frames, path, xf_cache, notes) -> Character:

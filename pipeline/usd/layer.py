@@ -26,6 +26,7 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 
 from pipeline.errors import InputError
 
+from .bounds import skel_root_extents
 from .output import file_format, layer_data_value, write_layer_atomically
 from .skel import under_skel_root
 from .stage import check_finite, check_frames, open_stage
@@ -68,7 +69,9 @@ def write_augmented_layer(
     ``over`` specs: per frame ``points`` and ``extent`` of each overridden mesh.
     For a mesh under a SkelRoot it also authors an empty ``skel:skeleton``
     relationship, which binds it to no skeleton, so that UsdSkel and Hydra stop
-    skinning it and the baked points render (see the module docstring).  Where
+    skinning it and the baked points render (see the module docstring), and the
+    SkelRoot's ``extent`` per frame (UsdSkel would bound it by its joints alone:
+    :mod:`pipeline.usd.bounds`).  Where
     authored, ``normals``, ``primvars:normals``, ``velocities`` and
     ``accelerations`` of the mesh are blocked (`STALE_ATTRIBUTES`): they describe
     the primary motion, and renderers recompute normals from the points.
@@ -194,6 +197,8 @@ def write_augmented_layer(
                     stale.append((name, a.GetTypeName()))
         plan.append((sp, arr, type_name, double, under_skel_root(prim), stale))
 
+    # UsdSkel would bound a SkelRoot by its joints alone once skinning is off
+    root_extents = skel_root_extents(stage, {p[0]: p[1] for p in plan if p[4]}, fr)
     layer = Sdf.Layer.CreateAnonymous("secondary" + out.suffix.lower())
     root = stage.GetRootLayer()
     layer.timeCodesPerSecond = in_tcps
@@ -235,6 +240,12 @@ def write_augmented_layer(
                 v = make(arr[i])
                 layer.SetTimeSample(pp, float(t), v)
                 layer.SetTimeSample(ep, float(t), extent(v))
+        for sp, ext in root_extents.items():
+            spec = Sdf.CreatePrimInLayer(layer, sp)
+            ep = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent,
+                                   Sdf.ValueTypeNames.Float3Array).path
+            for i, t in enumerate(fr):
+                layer.SetTimeSample(ep, float(t), vec(ext[i].astype(np.float32)))
 
     if flatten:
         composed = Usd.Stage.Open(layer)

@@ -14,7 +14,20 @@ from pipeline.errors import InputError
 from .output import file_format, layer_data_value, write_layer_atomically
 from .stage import check_finite, check_frames
 
-__all__ = ["write_mesh_cache"]
+__all__ = ["write_mesh_cache", "valid_prim_name"]
+
+
+def valid_prim_name(name: str) -> str:
+    """``name`` made a valid USD prim name: each character that is not a letter, digit
+    or underscore becomes ``_``, and a name that starts with a digit gets a leading
+    ``_`` (``"sphere.v2"`` -> ``"sphere_v2"``, ``"01_sphere"`` -> ``"_01_sphere"``,
+    ``"sphere copy"`` -> ``"sphere_copy"``, ``""`` -> ``"_"``)."""
+    out = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in name)
+    if not out or out[0].isdigit():
+        out = "_" + out
+    if not Sdf.Path.IsValidIdentifier(out):  # cannot happen; USD's own check decides
+        raise ValueError(f"cannot make a prim name of {name!r}")
+    return out
 
 
 def write_mesh_cache(

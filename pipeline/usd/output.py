@@ -32,20 +32,54 @@ def file_format(out: Path) -> str:
 
 def check_output_path(out_path, input_path=None) -> None:
     """Raise InputError now, before any simulating, for an output that cannot be written:
-    an unsupported extension, the input itself, or a folder that cannot be made."""
+    an unsupported extension, the input itself or any layer the input stage opens
+    (sublayers, references, payloads, value clips: overwriting one would destroy part of
+    the input), an existing folder at the output's or its report's path, or a folder
+    that cannot be made."""
+    from pipeline.report import report_path
+
     out = Path(out_path)
     file_format(out)
     if input_path is not None:
         inp = Path(input_path)
-        if out.resolve() == inp.resolve() or (out.exists() and inp.exists()
-                                              and os.path.samefile(out, inp)):
+        if _same_file(out, inp):
             raise InputError("the output would overwrite the input; choose another output "
                              "path", path=out)
+        if inp.suffix.lower() in USD_EXTENSIONS:
+            from .dependencies import stage_files
+
+            layer = next((f for f in stage_files(inp) if _same_file(out, f)), None)
+            if layer is not None:
+                raise InputError(
+                    f"the output is a layer that the input {inp} opens (a sublayer, "
+                    "reference, payload or value clip): writing it would overwrite part of "
+                    "the input; choose another output path", path=out)
+    for p, what in ((out, "the output"), (report_path(out), "its report")):
+        if p.is_dir():
+            raise InputError(f"{what} would go where a folder is ({p}); name a file",
+                             path=out)
     parent = out.resolve().parent
     while not parent.exists():
         parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"cannot make the output's folder: {parent} is a file", path=out)
     if not os.access(parent, os.W_OK):
         raise InputError(f"cannot write the output: {parent} is not writable", path=out)
+
+
+#: extensions of the USD files a stage can be opened from
+USD_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (after symbolic links; hard links too when both
+    exist)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def layer_data_value(v):

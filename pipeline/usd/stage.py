@@ -16,6 +16,7 @@ Conventions (of the whole ``pipeline.usd`` package)
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -73,6 +74,10 @@ def open_stage(path) -> Usd.Stage:
         raise InputError("file not found", path=p)
     if not p.is_file():
         raise InputError("not a file", path=p)
+    try:  # USD says only "failed to open layer": ask the OS why first
+        os.close(os.open(p, os.O_RDONLY))
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror or exc}", path=p) from None
     try:
         stage = Usd.Stage.Open(str(p))
     except Tf.ErrorException as exc:

@@ -79,7 +79,7 @@ def test_a_killed_dask_worker_is_recovered_with_the_same_bytes(tmp_path, cache):
         o=run_batch(batch, backend="dask", workers=2, quiet=True)))
     t.start()
     log = tmp_path / "b.logs" / "long.log"
-    _kill_when_checkpointed(shot.output, log)
+    _kill_when_checkpointed(shot.output, log, t.is_alive)
     t.join(180)
     (e,) = outcome["o"].summary["shots"]
     assert e["status"] == "ok", e

@@ -96,11 +96,14 @@ def test_a_batch_survives_a_bad_shot_and_reruns_only_what_changed(tmp_path, cach
                                   "sh3.yaml": "ok", "sh4.yaml": "ok", "bad.yaml": "failed"}
 
 
-def _kill_when_checkpointed(output: Path, log: Path, sig=signal.SIGKILL, timeout=60.0):
-    """Wait until the shot saved a checkpoint, then signal the worker the log names."""
+def _kill_when_checkpointed(output: Path, log: Path, running, sig=signal.SIGKILL,
+                            timeout=60.0):
+    """Wait until the shot saved a checkpoint, then signal the worker the log names
+    (``running()``: whether the batch still runs)."""
     state = checkpoint_path(output) / "state.npz"
     t0 = time.monotonic()
     while not state.exists():
+        assert running(), f"the batch ended before a checkpoint: {log.read_text()[-2000:]}"
         assert time.monotonic() - t0 < timeout, "the shot never saved a checkpoint"
         time.sleep(0.005)
     pid = worker_pid(log)
@@ -124,7 +127,7 @@ def test_a_killed_worker_is_recovered_with_the_same_bytes(tmp_path, cache):
     outcome = {}
     t = threading.Thread(target=lambda: outcome.update(o=run_batch(batch, quiet=True)))
     t.start()
-    _kill_when_checkpointed(shot.output, tmp_path / "b.logs" / "long.log")
+    _kill_when_checkpointed(shot.output, tmp_path / "b.logs" / "long.log", t.is_alive)
     t.join(120)
     (e,) = outcome["o"].summary["shots"]
     assert e["status"] == "ok", e
