@@ -141,8 +141,9 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | N
     run.set_last_frame(shot, scene.n_frames - 1)
     n = ch.mesh.n_vertices
     enabled = (shot.characters[0] if shot.characters else shot.defaults).enabled
-    solver_info = ch.settings.as_dict()
+    solver_info = {}  # the settings of a simulated body only, as for a USD shot
     if enabled:
+        solver_info = ch.settings.as_dict()
         progress = progress_factory(ch.prim) if progress_factory else None
         u_c, rep, solver = simulate(ch, progress, run.checkpoint)
         solver_info["linear_solver_backend"] = solver.backend

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["stiffness_warning", "material_range_error", "STILL_MOTION", "STIFF_RESPONSE",
-           "VISIBLE_MOTION", "STIFFNESS_RANGE", "SCALE_RANGE"]
+           "VISIBLE_MOTION", "STIFFNESS_RANGE", "SCALE_RANGE", "DENSITIES", "AREAL_DENSITIES"]
 
 #: a largest secondary displacement below this fraction of the body's size is no motion
 STILL_MOTION = 1e-6
@@ -75,6 +75,10 @@ STIFFNESS_RANGE = (1e-12, 1e12)
 #: (kg) (``k L^2`` and ``rho_a L^2`` for mass_spring): beyond, energies and their squares
 #: overflow or underflow double precision
 SCALE_RANGE = (1e-100, 1e100)
+#: densities of real solids (kg/m^3: aerogel to osmium) and of fabrics and sheets
+#: (kg/m^2): outside, a material out of range is the density's slip, named in the message
+DENSITIES = (1.0, 3e4)
+AREAL_DENSITIES = (1e-3, 1e2)
 
 
 def material_range_error(material: dict, size: float, time_step: float):
@@ -116,18 +120,21 @@ def material_range_error(material: dict, size: float, time_step: float):
     s_lo, s_hi = STIFFNESS_RANGE
     if math.log10(s_lo) <= lS <= math.log10(s_hi):
         return _scale_error(lE, lrho, lL, spring, name, power, facts)
-    ring = _power_of_ten(lrho + 2 * lL - 2 * ldt)  # the stiffness that rings once a frame
     S = _power_of_ten(lS)
+    lo_rho, hi_rho = AREAL_DENSITIES if spring else DENSITIES
+    if not lo_rho <= rho <= hi_rho:  # the density is the slip: say what it would need
+        fix = (f"the density is far from any {'fabric' if spring else 'solid'}'s "
+               f"({lo_rho:g} to {hi_rho:g} {rho_unit}); a density near "
+               f"{_power_of_ten(lE + 2 * ldt - 2 * lL)} {rho_unit} rings about once a frame")
+    else:  # the stiffness at which the body rings once a frame
+        fix = (f"a {name} near {_power_of_ten(lrho + 2 * lL - 2 * ldt)} {unit} rings about "
+               "once a frame (check the stage's metersPerUnit)")
     if lS > 0:
         return ("material", f"too stiff for the body: {name} dt^2 / (density L^2) = {S}, "
                 f"above {s_hi:.0e}, so its secondary motion would be lost in round-off "
-                f"({facts}); a {name} near {ring} {unit} (or a density near "
-                f"{_power_of_ten(lE + 2 * ldt - 2 * lL)} {rho_unit}) shows motion (check the "
-                "stage's metersPerUnit and the density's unit)")
+                f"({facts}); {fix}")
     return ("material", f"too soft for the body: {name} dt^2 / (density L^2) = {S}, below "
-            f"{s_lo:.0e}, so the body would not hold its shape ({facts}); a {name} near "
-            f"{ring} {unit} (or a density near {_power_of_ten(lE + 2 * ldt - 2 * lL)} "
-            f"{rho_unit}) rings about once a frame")
+            f"{s_lo:.0e}, so the body would not hold its shape ({facts}); {fix}")
 
 
 def _scale_error(lE, lrho, lL, spring, name, power, facts):

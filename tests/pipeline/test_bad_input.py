@@ -17,7 +17,7 @@ import pytest
 
 from pipeline.cli import main
 from pipeline.report import report_path
-from tests.conftest import assert_refused, sha256, write_shot
+from tests.conftest import assert_refused, write_shot
 from tests.pipeline.inputs import (DEMO_PRIM, coincident_points, opening_stage, sphere_copy,
                                    with_time_codes_per_second, write_demo, zero_weights)
 
@@ -74,16 +74,19 @@ def test_an_output_that_is_a_layer_of_the_input_is_refused(tmp_path, capsys, dem
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-@pytest.mark.parametrize("where", ["output", "report"])
+@pytest.mark.parametrize("where", ["output", "report", "reference scene output"])
 def test_an_output_or_report_that_is_a_folder_is_refused_before_simulating(
         tmp_path, capsys, demo, where, command, no_simulation):
     out = tmp_path / "out" / "o.usdc"
-    folder = out if where == "output" else report_path(out)
+    folder = report_path(out) if where == "report" else out
     folder.mkdir(parents=True)
     (folder / "keep.txt").write_text("a file of the user's")
-    shot = _shot(tmp_path, demo, output=out)
+    src = demo
+    if where == "reference scene output":
+        src = sphere_copy(tmp_path / "scene", "sphere")
+    shot = _shot(tmp_path, src, output=out, frames=[1, 2])
     assert_refused(capsys, _argv(command, shot), names=[str(out), "folder"],
-                   inputs=[demo, folder / "keep.txt"], absent=[tmp_path / "out", folder])
+                   inputs=[src, folder / "keep.txt"], absent=[tmp_path / "out", folder])
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -110,7 +113,7 @@ def test_a_huge_voxel_resolution_is_refused_at_once_with_its_estimate(tmp_path, 
     assert time.perf_counter() - start < 5.0, "the estimate took too long"
     assert "10000 x" in err
     # a resolution whose lattice is voxelised but whose mesh is too large: counted exactly
-    shot = _shot(tmp_path, demo, defaults={"sim_mesh": {"resolution": 150}})
+    shot = _shot(tmp_path, demo, defaults={"sim_mesh": {"resolution": 110}})
     err = assert_refused(capsys, ["check", shot], names=["sim_mesh.resolution", "tets"],
                          inputs=[demo])
     assert "about" not in err.split("tets")[0], "an exact count is not an estimate"
@@ -256,17 +259,17 @@ def test_an_unreadable_input_says_why_for_real(tmp_path, capsys, demo):
 # ------------------------------------------------------------------------- materials
 
 
-@pytest.mark.parametrize("material,word", [({"youngs_modulus": 1e300}, "too stiff"),
-                                           ({"density": 1e-300}, "too stiff"),
-                                           ({"density": 1e300}, "too soft"),
-                                           ({"youngs_modulus": 1e-30}, "too soft")])
+@pytest.mark.parametrize("material,word,fix", [
+    ({"youngs_modulus": 1e300}, "too stiff", "a youngs_modulus near"),
+    ({"density": 1e-300}, "too stiff", "a density near"),
+    ({"density": 1e300}, "too soft", "a density near"),
+    ({"youngs_modulus": 1e-30}, "too soft", "a youngs_modulus near")])
 def test_absurd_materials_are_refused_with_the_dimensionless_stiffness(tmp_path, capsys, demo,
-                                                                       material, word):
+                                                                       material, word, fix):
     shot = _shot(tmp_path, demo, characters=[{"prim": DEMO_PRIM, "material": material}])
     for command in COMMANDS:
         assert_refused(capsys, _argv(command, shot),
-                       names=["shot.yaml", f"{DEMO_PRIM}: material", word, "dt^2",
-                              "a youngs_modulus near"],
+                       names=["shot.yaml", f"{DEMO_PRIM}: material", word, "dt^2", fix],
                        inputs=[demo], absent=[tmp_path / "out"])
 
 

@@ -3,7 +3,6 @@ reports (frames, convergence, residuals, iterations and timings within a ratio).
 
 from __future__ import annotations
 
-import copy
 import json
 
 import numpy as np
