@@ -137,11 +137,19 @@ def check_frames(frames, path) -> np.ndarray:
     return f
 
 
+#: a time code within this fraction of an integer frame (relative to the frame number,
+#: at least 1) is that frame when the stage's range is turned into frames
+FRAME_SNAP_RTOL = 1e-6
+
+
 def default_frames(stage: Usd.Stage, sample_times: Iterable[float]) -> np.ndarray:
     """Every integer time code of the stage's range, else the union of samples, else one."""
     if stage.HasAuthoredTimeCodeRange():
         a, b = stage.GetStartTimeCode(), stage.GetEndTimeCode()
-        lo, hi = math.ceil(a - 1e-9), math.floor(b + 1e-9)
+        # exporters write frame k at k * (1 + 5e-8) and the like: a range end that is an
+        # integer frame but for that rounding is the frame
+        lo = math.ceil(a - FRAME_SNAP_RTOL * max(1.0, abs(a)))
+        hi = math.floor(b + FRAME_SNAP_RTOL * max(1.0, abs(b)))
         if hi >= lo:
             return np.arange(lo, hi + 1, dtype=np.float64)
         return np.array([float(a)])
