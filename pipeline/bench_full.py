@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import logging
 import time
 from dataclasses import replace
@@ -226,7 +225,3 @@ def full_line(r: dict) -> str:
             f"{r['frames']:<5d} {r['error']:8.1e} {r['err']:8.1e} "
             f"{r['max_deviation_over_size']:8.1e} {r['max_constraint_residual']:9.1e}")
 
-
-def dump_settings(ch: SimCharacter) -> str:
-    """The character's solver settings as JSON text (for the results file)."""
-    return json.dumps(ch.settings.as_dict(), default=str, sort_keys=True)

@@ -28,8 +28,9 @@ def _panel(ax, case: dict) -> None:
             continue
         label = r["config"].split()[0] + (f", K={r['clusters']}" if r["clusters"] else "")
         label += f" ({r['solve']['method'].replace('_', '-')})"
-        groups.setdefault(label, []).append(r)
-    for label, rs in sorted(groups.items()):
+        groups.setdefault((r["type"] != "skinning_eigenmodes", r["clusters"] or 0, label),
+                          []).append(r)
+    for (*_, label), rs in sorted(groups.items()):
         rs = sorted(rs, key=lambda r: r["modes"])
         x = [max(r["err"], ERROR_FLOOR) for r in rs]
         y = [r["ms_with_map_median"] for r in rs]
@@ -51,7 +52,8 @@ def _panel(ax, case: dict) -> None:
                        label=f"full space, converged reference ({r['tolerance']:g})")
     ax.set_xlabel("whole-shot error on the render vertices (relative L2)")
     ax.set_ylabel("ms per frame (median, with the map to the render vertices)")
-    ax.set_title(f"{case['target']} {case['character']} ({case['model']}): "
+    name = case["character"].rstrip("/").rsplit("/", 1)[-1]
+    ax.set_title(f"{case['target']} {name} ({case['model']}): "
                  f"{case['tets'] or case['vertices']} {'tets' if case['tets'] else 'vertices'}, "
                  f"{case['frames']} frames", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
