@@ -231,10 +231,11 @@ class MassSpring:
 
     Attributes
     ----------
-    stretch_stiffness : float
-        Membrane modulus of the edge springs, N/m.
-    bending_stiffness : float
-        Modulus of the springs across interior edges, N/m (0: no bending springs).
+    stretch_stiffness : float or (e,) float
+        Membrane modulus of the edge springs, N/m (per edge of the mesh: a painted map).
+    bending_stiffness : float or (b,) float
+        Modulus of the springs across interior edges, N/m (0: no bending springs; per
+        bending pair of the mesh).
     """
 
     stretch_stiffness: float
@@ -244,6 +245,7 @@ class MassSpring:
     element_kind = "triangle"
 
     def __post_init__(self):
-        if not self.stretch_stiffness > 0 or not self.bending_stiffness >= 0:
+        if not np.all(np.asarray(self.stretch_stiffness) > 0) or \
+                not np.all(np.asarray(self.bending_stiffness) >= 0):
             raise ValueError("mass-spring stiffnesses must be positive (bending may be 0), "
                              f"got {self.stretch_stiffness}, {self.bending_stiffness}")

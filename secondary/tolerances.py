@@ -14,6 +14,7 @@ __all__ = [
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
     "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
     "BDF2_MAX_STEP_RATIO", "DEFAULT_RIG_CUT", "BLOW_UP_LIMIT",
+    "FREE_MODE_TOLERANCE", "MODE_SHIFT", "CONSISTENT_MODE_RTOL", "CONSISTENT_MODE_ITERATIONS",
 ]
 
 # -- meshes -----------------------------------------------------------------------------
@@ -124,6 +125,27 @@ REAL_ROOT_TOL = 1e-12
 #: and small enough that the eigendecomposition of the "mass" projection keeps 8 digits
 #: for its other eigenvalues. No bundled shot has a pair sum below 1e-3.
 PAIR_SUM_FLOOR = 1e-8
+
+# -- the dials (secondary/dials.py) ----------------------------------------------------
+
+#: a constrained mode with ``w^2`` below this fraction of the largest ``K_ii / m_i`` is a
+#: free (rigid) motion the rig does not hold: no jiggle frequency. Round-off leaves a
+#: rigid mode within 2e-16 of it (measured, dense and Lanczos, on box beams of 351 and
+#: 1875 dofs), and the first mode of a beam 8 times as long as it is thick, 12 tets
+#: along, is at 3e-5; one a hundred times as finely meshed and a fifth as thick would
+#: still be near 1e-10. Higher would refuse very slender, fine bodies; lower, mistake
+#: round-off for a frequency
+FREE_MODE_TOLERANCE = 1e-12
+#: the consistent-mass mode's subspace iteration factorises ``K + sigma M`` with
+#: ``sigma`` this fraction of the largest ``K_ii / m_i`` (positive definite where the
+#: rig leaves a rigid motion, and too small to change the lowest mode's convergence)
+MODE_SHIFT = 1e-8
+#: that iteration stops when ``w^2`` changes by less than this fraction between
+#: iterations (w^2 to about 10 digits, far more than a dial needs; looser would save an
+#: iteration or two, and tests/secondary/test_dials.py asks 1e-9 of the dense answer) ...
+CONSISTENT_MODE_RTOL = 1e-10
+#: ... or after this many iterations (from the lumped-mass modes it takes a few)
+CONSISTENT_MODE_ITERATIONS = 50
 
 # -- performance ------------------------------------------------------------------------
 
