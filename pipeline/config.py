@@ -17,7 +17,6 @@ no gravity, no damping, one substep, the full space.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import json
 from dataclasses import dataclass, field, fields, replace
@@ -26,200 +25,23 @@ from pathlib import Path
 from secondary.linsolve import SOLVER_NAMES
 from secondary.tolerances import DEFAULT_RIG_CUT
 
+from .configreader import Reader as _Reader
 from .errors import InputError
+from .materialconfig import (DEFAULT_AREAL_DENSITY, DEFAULT_MATERIAL,  # noqa: F401 (re-exported)
+                             DEFAULT_STRETCH_STIFFNESS, MODELS, TET_MODELS, MaterialConfig,
+                             RegionConfig)
 from .yamlload import echo, load_yaml, measure
+
+#: the paint maps read when the config names none (docs/config.md "Paint maps")
+STIFFNESS_PRIMVAR = "secondary:stiffness"
+MASK_PRIMVAR = "secondary:mask"
 
 __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
-           "MODELS", "TET_MODELS", "LINEAR_SOLVERS", "DEFAULT_MATERIAL"]
+           "MODELS", "TET_MODELS", "LINEAR_SOLVERS", "DEFAULT_MATERIAL", "RegionConfig"]
 
-#: material models of a tet mesh, and all models (mass_spring simulates the surface)
-TET_MODELS = ("linear", "arap", "corotated", "neohookean")
-MODELS = TET_MODELS + ("mass_spring",)
 #: sparse linear solver backends a config may name (``auto`` picks CHOLMOD if installed)
 LINEAR_SOLVERS = SOLVER_NAMES
-
-#: areal density (kg/m^2) of a mass-spring surface when none is given: a light fabric
-DEFAULT_AREAL_DENSITY = 0.3
-#: stretch stiffness of a mass_spring surface (N/m) when the config gives none
-DEFAULT_STRETCH_STIFFNESS = 100.0
-
-
-def _given(value, default):
-    """``value`` unless it is absent (None): an explicit 0 is a value."""
-    return default if value is None else value
-
-
-def _nearest(key: str, valid) -> str:
-    close = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
-    return f" (did you mean '{close[0]}'?)" if close else (
-        " (valid keys: " + ", ".join(sorted(valid)) + ")")
-
-
-class _Reader:
-    """Reads one mapping of a config, naming the file and the key path in every error."""
-
-    def __init__(self, data, path, where: str):
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise InputError(f"expected a mapping, got {type(data).__name__}", path, where or None)
-        self.data, self.path, self.where = data, path, where
-
-    def key(self, name: str) -> str:
-        return f"{self.where}.{name}" if self.where else name
-
-    def check_keys(self, valid, nullable=()) -> None:
-        """Refuse unknown keys, and ``null`` for a key that gives it no meaning (only
-        the ``nullable`` ones do: leaving a key out takes its default)."""
-        for k in self.data:
-            if k not in valid:
-                name = str(k) if len(str(k)) <= 60 else echo(str(k), 60)
-                raise InputError(f"unknown key{_nearest(name, valid)}", self.path,
-                                 self.key(name))
-            if self.data[k] is None and k not in nullable:
-                raise InputError("null is not a value of this key: leave the key out to "
-                                 "take its default", self.path, self.key(str(k)))
-
-    def error(self, name, message):
-        return InputError(message, self.path, self.key(name))
-
-    def get(self, name, default=None):
-        return self.data.get(name, default)
-
-    def number(self, name, default=None, positive=False, nonnegative=False, lo=None, hi=None):
-        v = self.data.get(name, default)
-        if v is None:
-            return None
-        if isinstance(v, str):  # PyYAML reads 1e5 and 2.0e4 (no exponent sign) as strings
-            try:
-                v = float(v)
-            except ValueError:
-                raise self.error(name, f"expected a number, got {echo(v)}") from None
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.error(name, f"expected a number, got {echo(v)}")
-        v = float(v)
-        if v != v or v in (float("inf"), float("-inf")):
-            raise self.error(name, f"expected a finite number, got {v}")
-        if positive and not v > 0:
-            raise self.error(name, f"must be positive, got {v}")
-        if nonnegative and v < 0:
-            raise self.error(name, f"must be nonnegative, got {v}")
-        if lo is not None and not v > lo or hi is not None and not v < hi:
-            raise self.error(name, f"must lie strictly between {lo} and {hi}, got {v}")
-        return v
-
-    def integer(self, name, default=None, minimum=None):
-        v = self.data.get(name, default)
-        if v is None:
-            return None
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(name, f"expected a whole number, got {echo(v)}")
-        if minimum is not None and v < minimum:
-            raise self.error(name, f"must be at least {minimum}, got {v}")
-        return v
-
-    def boolean(self, name, default):
-        v = self.data.get(name, default)
-        if not isinstance(v, bool):
-            raise self.error(name, f"expected true or false, got {echo(v)}")
-        return v
-
-    def string(self, name, default=None, choices=None):
-        v = self.data.get(name, default)
-        if v is None:
-            return None
-        if not isinstance(v, str):
-            raise self.error(name, f"expected a string, got {echo(v)}")
-        if choices is not None and v not in choices:
-            raise self.error(name, f"must be one of {', '.join(choices)}, got {echo(v)}"
-                             + _nearest(v, choices).replace("valid keys", "choices"))
-        return v
-
-    def vector3(self, name, default=None):
-        v = self.data.get(name, default)
-        if v is None:
-            return None
-        if (not isinstance(v, (list, tuple)) or len(v) != 3
-                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
-            raise self.error(name, f"expected three numbers [x, y, z], got {echo(v)}")
-        if not all(abs(float(c)) < float("inf") for c in v):
-            raise self.error(name, f"expected three finite numbers, got {echo(v)}")
-        return tuple(float(c) for c in v)
-
-    def path_value(self, name, required=False):
-        v = self.data.get(name)
-        if v is None:
-            if required:
-                raise InputError(f"missing required key '{name}'", self.path, self.key(name) if self.where else None)
-            return None
-        if not isinstance(v, str) or not v:
-            raise self.error(name, f"expected a file path, got {echo(v)}")
-        p = Path(v).expanduser()
-        if not p.is_absolute() and self.path is not None:
-            p = Path(self.path).resolve().parent / p
-        return p.resolve()
-
-    def sub(self, name):
-        return _Reader(self.data.get(name), self.path, self.key(name))
-
-
-@dataclass(frozen=True)
-class MaterialConfig:
-    """Elastic material: ``model`` one of linear, arap, corotated, neohookean (on a tet
-    mesh) or mass_spring (on the render surface itself: cloth, ears, capes).
-
-    ``youngs_modulus`` in Pa, ``poisson_ratio`` in (-1, 0.5), ``density`` in kg/m^3
-    (kg/m^2 for mass_spring, default :data:`DEFAULT_AREAL_DENSITY`);
-    ``stretch_stiffness`` and ``bending_stiffness`` (N/m) for mass_spring.
-    A field left ``None`` takes the input's own value (a reference scene's JSON) or the
-    default (:data:`DEFAULT_MATERIAL`) through :meth:`over`.
-    """
-
-    model: str | None = None
-    youngs_modulus: float | None = None
-    poisson_ratio: float | None = None
-    density: float | None = None
-    stretch_stiffness: float | None = None
-    bending_stiffness: float | None = None
-
-    KEYS = ("model", "youngs_modulus", "poisson_ratio", "density", "stretch_stiffness",
-            "bending_stiffness")
-
-    @classmethod
-    def read(cls, r: _Reader, base: "MaterialConfig") -> "MaterialConfig":
-        r.check_keys(cls.KEYS)
-        model = r.string("model", base.model, MODELS)
-        density = r.number("density", None, positive=True)
-        if density is None and (model == "mass_spring") == (base.model == "mass_spring"):
-            density = base.density  # a volume density never becomes an areal one
-        return cls(
-            model=model,
-            youngs_modulus=r.number("youngs_modulus", base.youngs_modulus, positive=True),
-            poisson_ratio=r.number("poisson_ratio", base.poisson_ratio, lo=-1.0, hi=0.5),
-            density=density,
-            stretch_stiffness=r.number("stretch_stiffness", base.stretch_stiffness, positive=True),
-            bending_stiffness=r.number("bending_stiffness", base.bending_stiffness,
-                                       nonnegative=True))
-
-    def over(self, base: "MaterialConfig") -> "MaterialConfig":
-        """These settings where given, ``base``'s elsewhere."""
-        out = MaterialConfig(**{f.name: getattr(self, f.name) if getattr(self, f.name)
-                                is not None else getattr(base, f.name) for f in fields(self)})
-        if out.model == "mass_spring":
-            out = replace(out, youngs_modulus=None, poisson_ratio=None,
-                          density=_given(self.density, DEFAULT_AREAL_DENSITY),
-                          stretch_stiffness=_given(out.stretch_stiffness,
-                                                   DEFAULT_STRETCH_STIFFNESS),
-                          bending_stiffness=_given(out.bending_stiffness, 0.0))
-        return out
-
-
-#: what a character is made of when neither the config nor the input says: a soft,
-#: cheap and stable flesh
-DEFAULT_MATERIAL = MaterialConfig(model="arap", youngs_modulus=1.0e5, poisson_ratio=0.4,
-                                  density=1000.0)
-
 
 @dataclass(frozen=True)
 class SimMeshConfig:
@@ -357,12 +179,17 @@ class CharacterConfig:
     preroll: int = 0                       # frames simulated before the first, not written
     initial_velocity: str = "rest"         # "rest" or "rig": the velocity at the first frame
     rig_cut: float | None = DEFAULT_RIG_CUT  # body sizes a frame; None: never restart
+    #: paint maps: primvar names on the render mesh; "" reads none (pipeline.paint)
+    stiffness_map: str = STIFFNESS_PRIMVAR
+    mask_map: str = MASK_PRIMVAR
+    regions: tuple = ()                    # RegionConfig, later ones win
 
     KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
             "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace",
-            "integrator", "max_time_step", "preroll", "initial_velocity", "rig_cut")
+            "integrator", "max_time_step", "preroll", "initial_velocity", "rig_cut",
+            "stiffness_map", "mask_map", "regions")
     #: the keys whose ``null`` means something (off, never, no bound)
-    NULLABLE = ("gravity", "rig_cut", "max_time_step")
+    NULLABLE = ("gravity", "rig_cut", "max_time_step", "stiffness_map", "mask_map")
     INTEGRATORS = ("backward_euler", "bdf2")      # secondary.INTEGRATORS
     INITIAL_VELOCITIES = ("rest", "rig")          # pipeline.startup.INITIAL_VELOCITIES
 
@@ -407,10 +234,28 @@ class CharacterConfig:
         max_time_step = base.max_time_step
         if "max_time_step" in r.data:
             max_time_step = r.number("max_time_step", positive=True)
+        material = MaterialConfig.read(r.sub("material"), base.material)
+        if "damping_ratio" in (r.get("material") or {}):
+            if "damping" in r.data:
+                raise r.error("damping", "give either damping (Rayleigh coefficients) or "
+                              "material.damping_ratio (of critical), not both: the one is "
+                              "derived from the other")
+            damping = (0.0, 0.0)
+        elif "damping" in r.data:  # this character's damping replaces an inherited ratio
+            material = replace(material, damping_ratio=None)
+        regions = base.regions
+        if "regions" in r.data:
+            rs = r.get("regions")
+            if not isinstance(rs, list):
+                raise r.error("regions", "expected a list of regions ({joints: [...], "
+                              "material: {...}} or {primvar: name, value: id, material: "
+                              "{...}})")
+            regions = tuple(RegionConfig.read(_Reader(x, r.path, f"{r.key('regions')}[{i}]"))
+                            for i, x in enumerate(rs))
         return cls(
             prim=r.string("prim", base.prim),
             enabled=r.boolean("enabled", base.enabled),
-            material=MaterialConfig.read(r.sub("material"), base.material),
+            material=material,
             rig=r.string("rig", base.rig, ("skel", "handles")),
             handles=handles,
             sim_mesh=SimMeshConfig.read(r.sub("sim_mesh"), base.sim_mesh)
@@ -425,7 +270,25 @@ class CharacterConfig:
             preroll=r.integer("preroll", base.preroll, minimum=0),
             initial_velocity=r.string("initial_velocity", base.initial_velocity,
                                       cls.INITIAL_VELOCITIES),
-            rig_cut=rig_cut)
+            rig_cut=rig_cut,
+            stiffness_map=_primvar_key(r, "stiffness_map", base.stiffness_map),
+            mask_map=_primvar_key(r, "mask_map", base.mask_map),
+            regions=regions)
+
+
+def _primvar_key(r: _Reader, name: str, default: str) -> str:
+    """A paint map's primvar name without its ``primvars:`` namespace; null or false:
+    "" (read no map)."""
+    if name not in r.data:
+        return default
+    v = r.get(name)
+    if v is None or v is False:
+        return ""
+    v = r.string(name)
+    v = v[len("primvars:"):] if v.startswith("primvars:") else v
+    if not v or any(c.isspace() for c in v):
+        raise r.error(name, f"expected a primvar name such as 'secondary:stiffness', got {v!r}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -454,8 +317,11 @@ class ShotConfig:
     ``defaults``."""
 
     path: Path | None
-    input: Path
-    output: Path
+    #: the input file; None for the in-process API (``shot_from_dict(in_memory=True)``:
+    #: the stage is the input, and runners name it by its root layer)
+    input: Path | None
+    #: the output file; None for the in-process API (the layer it returns is the output)
+    output: Path | None
     frames: tuple | None = None
     characters: tuple = ()
     defaults: CharacterConfig = CharacterConfig()
@@ -473,7 +339,7 @@ class ShotConfig:
 
     @property
     def is_reference_scene(self) -> bool:
-        return self.input.suffix.lower() == ".json"
+        return self.input is not None and self.input.suffix.lower() == ".json"
 
     def effective_config(self) -> dict:
         """What decides the simulated result: the config's data with the command-line
@@ -510,16 +376,38 @@ class ShotConfig:
             overrides=self.overrides | {k: v for k, v in given.items() if v is not None})
 
 
-def shot_from_dict(data, path=None) -> ShotConfig:
-    """Validate a shot config already loaded as data (``path`` for messages and paths)."""
+#: keys the in-process API refuses (``shot_from_dict(in_memory=True)``), and why
+IN_MEMORY_REFUSED = {
+    "input": "not a key of the in-process API: the stage given to augment() is the input",
+    "output": "not a key of the in-process API: augment() returns the layer (write it "
+              "with layer.Export(path) if you want a file)",
+    "flatten": "the in-process API returns a layer of over specs; flatten the composed "
+               "stage yourself if you need a standalone one (stage.Flatten())",
+}
+
+
+def shot_from_dict(data, path=None, *, in_memory: bool = False) -> ShotConfig:
+    """Validate a shot config already loaded as data (``path`` for messages and paths).
+
+    ``in_memory``: the config of the in-process API (:mod:`pipeline.api`), whose input is
+    an open stage and whose output is the layer it returns: ``input`` and ``output`` (and
+    ``flatten: true``) are refused (:data:`IN_MEMORY_REFUSED`) and the shot's ``input``
+    and ``output`` are None. Relative paths in it resolve against the current folder
+    when ``path`` is None."""
     try:
         measure(data)  # an alias bomb, merged into a batch's shot, is refused here too
     except ValueError as err:
         raise InputError(f"not a usable shot config: {err}", path) from None
     r = _Reader(data, path, "")
     r.check_keys(ShotConfig.KEYS, nullable=("frames",))
-    inp = r.path_value("input", required=True)
-    out = r.path_value("output", required=True)
+    if in_memory:
+        for key, why in IN_MEMORY_REFUSED.items():
+            if key in r.data and (key != "flatten" or r.data[key] is not False):
+                raise r.error(key, why)
+        inp = out = None
+    else:
+        inp = r.path_value("input", required=True)
+        out = r.path_value("output", required=True)
     frames = r.get("frames")
     if frames is not None:
         if (not isinstance(frames, list) or len(frames) != 2
@@ -544,7 +432,7 @@ def shot_from_dict(data, path=None) -> ShotConfig:
                 raise InputError("each character needs a 'prim' path", path, f"characters[{i}]")
             chars.append(cc)
     solver = SolverConfig.read(r.sub("solver")) if r.get("solver") is not None else SolverConfig()
-    name = r.string("name", Path(path).stem if path else inp.stem)
+    name = r.string("name", Path(path).stem if path else inp.stem if inp else "")
     return ShotConfig(path=Path(path) if path else None, input=inp, output=out,
                       frames=frames, characters=tuple(chars), defaults=defaults,
                       solver=solver, flatten=r.boolean("flatten", False), name=name,

@@ -4,6 +4,7 @@
 exception              exit code  meaning
 =====================  =========  ==============================================
 ``InputError``         2          bad input or config: names the file, key or prim
+``MissingUsd``         2          USD's Python bindings (pxr) cannot be imported
 ``NumericalError``     3          a numerical failure that could not be recovered
 ``CheckFailed``        1          a comparison or check that failed
 =====================  =========  ==============================================
@@ -11,7 +12,7 @@ exception              exit code  meaning
 
 from __future__ import annotations
 
-__all__ = ["SecondaryError", "InputError", "NumericalError", "CheckFailed"]
+__all__ = ["SecondaryError", "InputError", "MissingUsd", "NumericalError", "CheckFailed"]
 
 
 class SecondaryError(Exception):
@@ -41,6 +42,19 @@ class InputError(SecondaryError, ValueError):
         self.message = message
         where = ": ".join(s for s in (self.path, key) if s)
         super().__init__(f"{where}: {message}" if where else message)
+
+
+#: what to do without pxr (the usd-core wheel is the ``usd`` extra: a DCC brings its own)
+USD_INSTALL_HINT = ("install secondary[usd] (pip install 'secondary[usd]': the usd-core "
+                    "wheel), or run inside a DCC's Python, which brings its own pxr "
+                    "(Houdini's hython, Maya's mayapy)")
+
+
+class MissingUsd(SecondaryError, ImportError):
+    """USD's Python bindings (``pxr``) cannot be imported: ``pipeline.usd`` raises it on
+    import (an ImportError too, for code that guards imports)."""
+
+    exit_code = 2
 
 
 class NumericalError(SecondaryError, RuntimeError):

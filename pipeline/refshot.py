@@ -11,11 +11,12 @@ says ``momentum_leaking: false``). The output is a USD cache of the render surfa
 
 from __future__ import annotations
 
+import logging
+from dataclasses import replace
+
 import numpy as np
 
 from secondary.tetmesh import TetMesh
-
-import logging
 
 from . import usd
 from .config import TET_MODELS, MaterialConfig, ShotConfig
@@ -24,7 +25,8 @@ from .refscene import read_reference_scene
 from .report import CharacterReport, finish_report
 from .shotrun import ShotRun
 from .subspace import cache_dir
-from .simulate import SimCharacter, make_material, simulate, solver_settings
+from .material import character_material
+from .simulate import SimCharacter, simulate, solver_settings
 from .simmesh import embed
 from .stiffness import material_range_error
 
@@ -34,7 +36,7 @@ log = logging.getLogger(__name__)
 
 #: character keys a reference scene does not use: it brings its own tets, handles,
 #: weights and animation, and has one body with no prim of its own
-IGNORED_KEYS = ("prim", "rig", "handles", "sim_mesh")
+IGNORED_KEYS = ("prim", "rig", "handles", "sim_mesh", "stiffness_map", "mask_map", "regions")
 
 #: time codes per second of the written cache when the scene's dt is 0.01 s
 def _fps(dt: float) -> float:
@@ -86,7 +88,6 @@ def reference_character(shot: ShotConfig, scene=None):
     usd.check_output_path(shot.output, shot.input)
     char = shot.characters[0] if shot.characters else shot.defaults
     material_cfg = _material(shot, char, scene)
-    material = make_material(material_cfg, arap_modulus="lambda")
     n_frames = scene.n_frames
     if shot.frames is None:
         first, last = 0, n_frames - 1
@@ -103,6 +104,13 @@ def reference_character(shot: ShotConfig, scene=None):
     leaking = True if char.momentum_leaking is None else char.momentum_leaking
     rest_shape = char.rest_shape or "rest"
     settings = solver_settings(char, shot, scene.dt, material_cfg, leaking, rest_shape)
+    resolved = character_material(material_cfg, mesh=mesh, J=scene.J, settings=settings,
+                                  time_step=scene.dt, config_path=shot.path,
+                                  arap_modulus="lambda")
+    material = resolved.material
+    if resolved.stiffness_damping is not None:
+        settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
+                           mass_damping=resolved.mass_damping)
     if len(scene.render_vertices):
         E = embed(scene.X, scene.T, scene.render_vertices).matrix
         render = scene.render_vertices
@@ -118,7 +126,7 @@ def reference_character(shot: ShotConfig, scene=None):
     if bad is not None:
         raise InputError(bad[1] + " (a reference scene's lengths are normalised: its "
                          "largest coordinate is 1)", shot.path, bad[0])
-    warnings = ignored_keys(shot)
+    warnings = ignored_keys(shot) + resolved.warnings
     for w in warnings:  # said in the report (and by check and run)
         log.info("%s: %s", shot.path or shot.input, w)
     ch = SimCharacter(
@@ -127,9 +135,13 @@ def reference_character(shot: ShotConfig, scene=None):
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
-              "material": {k: v for k, v in vars(material_cfg).items() if v is not None}
-              | {"arap_modulus": "lambda"},
-              "units": "normalised (centre and scale of the reference implementation)"})
+              "material": material_cfg.report | {"arap_modulus": "lambda"}
+              | ({} if material_cfg.jiggle is None else
+                 {"youngs_modulus": resolved.effective["youngs_modulus"]}),
+              "units": "normalised (centre and scale of the reference implementation)"}
+        | ({"material_effective": resolved.effective}
+           if material_cfg.jiggle is not None or material_cfg.damping_ratio is not None
+           else {}))
     return scene, ch, faces
 
 

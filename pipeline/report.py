@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["versions", "tool_version", "publish", "report_path", "write_json_atomic", "CharacterReport",
-           "finish_report"]
+           "assemble_report", "write_report", "finish_report"]
 
 
 def versions() -> dict:
@@ -179,20 +179,34 @@ def _frame_list(frames, most: int = 8) -> str:
     return ("frame " if len(frames) == 1 else "frames ") + ", ".join(text) + more
 
 
-def finish_report(shot, frames, reports, solver_info: dict, extra=None, pair=None) -> dict:
-    """Assemble the report and write it beside the output.
-
-    With ``pair`` (a :class:`pipeline.publish.OutputPair` holding the staged cache) the
-    report gets the cache's digest and is staged beside it, to be published with it by
-    ``pair.commit()``; without, it is written at once.
-    """
-    data = {"shot": shot.name, "input": str(shot.input), "output": str(shot.output),
+def assemble_report(shot, frames, reports, solver_info: dict, extra=None) -> dict:
+    """The report of a shot as data (nothing written): ``output`` is null when the shot
+    has none (the in-process API)."""
+    data = {"shot": shot.name, "input": str(shot.input),
+            "output": None if shot.output is None else str(shot.output),
             "frames": [float(frames[0]), float(frames[-1])],
             "characters": [r.as_dict() for r in reports],
             "solver": solver_info, "versions": versions()}
     if extra:
         data.update(extra)
+    return data
+
+
+def write_report(shot, data: dict, pair=None) -> dict:
+    """Write an assembled report beside the shot's output.
+
+    With ``pair`` (a :class:`pipeline.publish.OutputPair` holding the staged cache) the
+    report gets the cache's digest and is staged beside it, to be published with it by
+    ``pair.commit()``; without, it is written at once.
+    """
     if pair is not None:
         return pair.stage_report(data)
     write_json_atomic(report_path(shot.output), data)
     return data
+
+
+def finish_report(shot, frames, reports, solver_info: dict, extra=None, pair=None) -> dict:
+    """Assemble the report and write it beside the output (`assemble_report`, then
+    `write_report`)."""
+    return write_report(shot, assemble_report(shot, frames, reports, solver_info, extra),
+                        pair)

@@ -17,14 +17,13 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from secondary import materials as mat
 from secondary.newton import NewtonSettings
 from secondary.interventions import rig_cut_note
 from secondary.solver import SimulationError, Solver, SolverSettings
-from secondary.springs import MassSpring
 from secondary.tetmesh import TetMesh
 
 from .config import CharacterConfig, MaterialConfig, ShotConfig
+from .material import make_material  # noqa: F401 (re-exported: tests and benches use it)
 from .errors import InputError, NumericalError
 from .report import CharacterReport
 from .signals import Terminated
@@ -40,31 +39,6 @@ log = logging.getLogger(__name__)
 
 #: standard gravity, m/s^2, for ``gravity: true`` (along -up)
 STANDARD_GRAVITY = 9.80665
-
-
-def make_material(cfg: MaterialConfig, arap_modulus: str = "2mu"):
-    """The :mod:`secondary.materials` object for a material config.
-
-    ``arap_modulus`` picks the ARAP stiffness ``k`` in ``psi = k/2 sum (sigma_i - 1)^2``:
-    ``"2mu"`` (matches linear elasticity's shear response; used for USD shots) or
-    ``"lambda"`` (the reference implementation's convention, used for its scenes).
-    """
-    if cfg.model == "mass_spring":
-        return MassSpring(stretch_stiffness=cfg.stretch_stiffness,
-                          bending_stiffness=cfg.bending_stiffness)
-    try:
-        mu, lam = mat.lame(cfg.youngs_modulus, cfg.poisson_ratio)
-    except ValueError as err:
-        raise InputError(str(err), key="material") from None
-    if cfg.model == "linear":
-        return mat.Linear(mu=mu, lam=lam)
-    if cfg.model == "arap":
-        return mat.ARAP(k=lam if arap_modulus == "lambda" else 2.0 * mu)
-    if cfg.model == "corotated":
-        return mat.FixedCorotated(mu=mu, lam=lam)
-    if cfg.model == "neohookean":
-        return mat.StableNeoHookean.from_lame(mu, lam)
-    raise InputError(f"unknown material model {cfg.model!r}", key="material.model")
 
 
 @dataclass
@@ -103,6 +77,9 @@ class SimCharacter:
     finer_mesh : str or None
         What to change on the sim mesh when it is too coarse for the rig (said in the
         dropped-rows warning); None: nothing to say.
+    mask : (r,) float or None
+        The painted blend of the secondary motion per render vertex (None: all of it);
+        the runner applies it to ``embedding @ u_c`` (:mod:`pipeline.paint`).
     """
 
     prim: str
@@ -120,6 +97,7 @@ class SimCharacter:
     subspace_cache: object = None
     handle_names: tuple = ()
     finer_mesh: str | None = None
+    mask: np.ndarray | None = None
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,

@@ -5,7 +5,8 @@ Jacobian, the material (and any per-element stiffness), the mass type and densit
 momentum leaking, the subspace's own parameters and the code's version. All of them go
 into one sha256 key; the file is ``<cache>/<prim>-<key>.npz``, where ``<cache>`` is the
 config's ``subspace.cache``, else ``$SECONDARY_CACHE``, else ``.secondary_cache`` beside
-the output. A file whose key, format, digest or shapes do not match (stale, foreign,
+the output; with no output (the in-process API, :mod:`pipeline.api`) and neither of the
+first two, the subspace stays in memory. A file whose key, format, digest or shapes do not match (stale, foreign,
 truncated or corrupt) is rebuilt and rewritten, never used (:mod:`secondary.subspace.storage`).
 """
 
@@ -41,13 +42,17 @@ CACHE_ENV = "SECONDARY_CACHE"
 DEFAULT_CACHE_NAME = ".secondary_cache"
 
 
-def cache_dir(cfg: SubspaceConfig, output) -> Path:
-    """Where a character's subspace is cached (see the module docstring)."""
+def cache_dir(cfg: SubspaceConfig, output) -> Path | None:
+    """Where a character's subspace is cached (see the module docstring); None (kept in
+    memory) when neither the config nor the environment names a folder and there is no
+    output (the in-process API)."""
     if cfg.cache is not None:
         return Path(cfg.cache)
     env = os.environ.get(CACHE_ENV)
     if env:
         return Path(env)
+    if output is None:
+        return None
     return Path(output).resolve().parent / DEFAULT_CACHE_NAME
 
 

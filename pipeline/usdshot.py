@@ -13,12 +13,18 @@ render vertices in it. The rig on the sim mesh:
   computed on the sim mesh (no per-frame rig fitting: the constraint only uses J).
 
 The render points written are ``primary + embedding @ u_c``, back in stage units and
-in each mesh's local space, as an ``over`` layer that sublayers the input.
+in each mesh's local space, as an ``over`` layer. :func:`simulate_usd_stage` does it all
+on an open stage and returns the layer (no sublayer) and the report, writing nothing: the
+in-process API (:mod:`pipeline.api`) returns that layer; :func:`run_usd_shot`
+(``secondary run``) opens the input file, calls it, and writes the layer over the input
+and the report.
 """
 
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -30,20 +36,22 @@ from secondary.tetmesh import TetMesh
 from . import usd
 from .config import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMeshConfig
 from .errors import InputError
-from .report import CharacterReport, finish_report
+from .report import CharacterReport, assemble_report, write_report
 from .shotrun import ShotRun
 from .subspace import cache_dir
-from .simulate import SimCharacter, make_material, simulate, solver_settings
+from .material import character_material
+from .paint import read_paint_maps
+from .simulate import SimCharacter, simulate, solver_settings
 from .stiffness import material_range_error
 from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
                       voxel_tet_mesh)
 
-__all__ = ["run_usd_shot", "usd_characters"]
+__all__ = ["run_usd_shot", "simulate_usd_stage", "usd_characters"]
 
 log = logging.getLogger(__name__)
 
 
-def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: str):
+def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: str, stage):
     sm = cfg.sim_mesh
     key = f"{ch.prim}: sim_mesh"
     if model == "mass_spring" or sm.type == "surface":
@@ -65,7 +73,7 @@ def _sim_mesh(cfg: CharacterConfig, shot: ShotConfig, ch, to_m: float, model: st
         X, T = tet_mesh_from_file(sm.path)
         X = X * to_m
     elif sm.type == "prim":
-        X, T = usd.read_tet_mesh_prim(shot.input, sm.prim)
+        X, T = usd.read_tet_mesh_prim(stage, sm.prim)
         X = X * to_m
     else:
         try:
@@ -104,21 +112,26 @@ def _handle_weights(cfg: CharacterConfig, shot: ShotConfig, X: np.ndarray, T, to
         raise InputError(str(err), shot.path, f"{cfg.prim}: handles") from None
 
 
-def usd_characters(shot: ShotConfig):
+def usd_characters(shot: ShotConfig, stage=None):
     """Read the shot's characters and build their :class:`SimCharacter`.
+
+    ``stage``: the open input stage (read, never modified); None opens ``shot.input``.
+    The output path, when the shot has one, is checked before anything is built.
 
     Returns (info, list of (character config, usd Character, SimCharacter or None,
     indices of the simulated frames in the Character's frames), notes).
     """
-    info = usd.stage_info(shot.input)
+    stage = usd.open_stage(shot.input) if stage is None else stage
+    info = usd.stage_info(stage)
     _check_stage(info)
-    usd.check_output_path(shot.output, shot.input)
+    if shot.output is not None:
+        usd.check_output_path(shot.output, shot.input)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
     # every frame of the stage is read and written (once skinning is off for a mesh,
     # frames outside the layer's samples would hold its first or last sample); only
     # the shot's range is simulated, the rest keeps the primary motion
-    chars, notes = usd.read_characters(shot.input, prims=prims)
+    chars, notes = usd.read_characters(stage, prims=prims)
     if chars and shot.frames is not None:
         all_frames = chars[0].frames
         if shot.frames[0] < all_frames[0] or shot.frames[1] > all_frames[-1]:
@@ -141,7 +154,7 @@ def usd_characters(shot: ShotConfig):
             out.append((cfg, ch, None, sel))
             continue
         try:
-            out.append((cfg, ch, _sim_character(cfg, shot, ch, info, sel), sel))
+            out.append((cfg, ch, _sim_character(cfg, shot, ch, info, sel, stage), sel))
         except InputError as err:
             if err.path is None and err.key is None:  # from a helper that knows no file
                 raise InputError(err.message, shot.input, ch.prim) from None
@@ -173,14 +186,14 @@ def _check_surface(shot: ShotConfig, ch, rig: str) -> None:
                          ch.prim)
 
 
-def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel) -> SimCharacter:
+def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
+                   stage) -> SimCharacter:
     """The :class:`SimCharacter` of one enabled character of a USD shot."""
     rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
     _check_surface(shot, ch, rig)
     to_m = info.meters_per_unit
     up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
     material_cfg = cfg.material.over(DEFAULT_MATERIAL)
-    material = make_material(material_cfg)
     steps = np.diff(ch.frames[sel])
     if len(steps) and not np.allclose(steps, steps[0]):
         raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
@@ -189,7 +202,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel) -> Sim
     bad = material_range_error(vars(material_cfg), size, dt)
     if bad is not None:
         raise InputError(bad[1], shot.path, f"{ch.prim}: {bad[0]}")
-    mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model)
+    mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model, stage)
     rest_m = ch.rest_points * to_m
     surface = isinstance(mesh, SurfaceMesh)
     E = sp.identity(len(rest_m), format="csr") if surface else \
@@ -231,19 +244,48 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel) -> Sim
                         "turns it on")
     rest_shape = cfg.rest_shape or default_rest
     settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
+    paint = read_paint_maps(
+        cfg, lambda names: usd.read_point_primvars(stage, ch.prim, names,
+                                                   float(ch.frames[0])),
+        prim=ch.prim, render_points=rest_m, mesh=mesh,
+        sim_weights=W if rig == "skel" else None,
+        joint_names=tuple(ch.joint_names) if rig == "skel" else (), config_path=shot.path,
+        stage_path=shot.input)
+    resolved = character_material(material_cfg, cfg.regions, paint, mesh=mesh, J=J,
+                                  settings=settings, time_step=dt, prim=ch.prim,
+                                  config_path=shot.path)
+    material = resolved.material
+    if resolved.stiffness_damping is not None:
+        settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
+                           mass_damping=resolved.mass_damping)
+    warnings += paint.warnings + resolved.warnings
+    info_extra = {"paint": paint.info} if paint.info else {}
+    if resolved.effective and (material_cfg.jiggle is not None or cfg.regions
+                               or material_cfg.damping_ratio is not None
+                               or paint.element_stiffness is not None):
+        info_extra["material_effective"] = resolved.effective
     return SimCharacter(
         prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
         frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
-        warnings=warnings, subspace=cfg.subspace,
+        warnings=warnings, subspace=cfg.subspace, mask=paint.mask,
         subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),
         info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
                                         "vertices": mesh.n_vertices,
                                         "elements": mesh.n_faces if surface else mesh.n_tets},
-              "material": {k: v for k, v in vars(material_cfg).items() if v is not None},
-              "render_points": int(ch.n_points)},
+              "material": material_cfg.report | _modulus_of(resolved.effective),
+              "render_points": int(ch.n_points)} | info_extra,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
         finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+
+
+def _modulus_of(effective: dict) -> dict:
+    """The mean modulus a jiggle or map gives, for the report's ``material`` (which the
+    stiff-material warning reads)."""
+    E = effective.get("youngs_modulus")
+    if isinstance(E, dict):
+        E = E["mean"]
+    return {} if E is None else {"youngs_modulus": E}
 
 
 def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:
@@ -262,11 +304,28 @@ def _with_prim(defaults: CharacterConfig, prim: str) -> CharacterConfig:
     return replace(defaults, prim=prim)
 
 
-def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = None) -> dict:
-    """Simulate a USD shot and write its layer and report (``run``: see
-    :class:`pipeline.shotrun.ShotRun`); returns the report."""
+def simulate_usd_stage(shot: ShotConfig, stage, progress_factory=None,
+                       run: ShotRun | None = None):
+    """Simulate a USD shot on an open stage: the core that ``secondary run`` (through
+    :func:`run_usd_shot`) and the in-process API (:mod:`pipeline.api`) share.
+
+    ``stage`` is read, never modified. A shot without ``input`` (the API's) is named by
+    the stage's root layer in messages, the layer's customLayerData and the report.
+    ``progress_factory(label)`` may return a callable ``(done, total)``; ``run``: see
+    :class:`pipeline.shotrun.ShotRun`. Writes nothing but the checkpoint of ``run`` and
+    the subspace cache where the config or ``$SECONDARY_CACHE`` asks for one.
+
+    Returns
+    -------
+    layer : Sdf.Layer
+        Anonymous, ``over`` specs only, no sublayer (:func:`pipeline.usd.augmented_layer`).
+    report : dict
+        The report as data (:func:`pipeline.report.assemble_report`), not written.
+    """
     run = run or ShotRun()
-    info, chars, notes = usd_characters(shot)
+    if shot.input is None:
+        shot = replace(shot, input=Path(usd.stage_name(stage)))
+    info, chars, notes = usd_characters(shot, stage)
     to_m = info.meters_per_unit
     overrides, reports, solver_info = {}, [], {}
     for cfg, ch, sim, sel in chars:
@@ -280,18 +339,33 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = 
             progress = progress_factory(ch.prim) if progress_factory else None
             u_c, rep, solver = simulate(sim, progress, run.checkpoint)
             world = np.array(primary, dtype=float)
-            world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
+            moved = np.stack([sim.embedding @ u for u in u_c])
+            if sim.mask is not None:  # the painted blend (docs/config.md "Paint maps")
+                moved *= sim.mask[None, :, None]
+            world[sel] += moved / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
         overrides[ch.prim] = usd.world_to_local(world, ch.mesh_to_world)
         reports.append(rep)
     frames = chars[0][1].frames
     report_frames = frames[chars[0][3]]
     run.set_last_frame(shot, frames[-1])
-    usd.write_augmented_layer(
-        shot.output, shot.input, overrides, frames,
-        time_codes_per_second=info.time_codes_per_second,
-        custom_data=run.layer_data(shot), flatten=shot.flatten, publish_to=run.publish_to)
-    return finish_report(shot, report_frames, reports, solver_info=solver_info,
-                         extra={"notes": notes, "meters_per_unit": to_m,
-                                "up_axis": info.up_axis} | run.report_data(), pair=run.pair)
+    layer = usd.augmented_layer(
+        stage, overrides, frames, time_codes_per_second=info.time_codes_per_second,
+        custom_data=run.layer_data(shot),
+        where=shot.output, tag=".usda" if shot.output is None else shot.output.suffix.lower())
+    report = assemble_report(shot, report_frames, reports, solver_info=solver_info,
+                             extra={"notes": notes, "meters_per_unit": to_m,
+                                    "up_axis": info.up_axis} | run.report_data())
+    return layer, report
+
+
+def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = None) -> dict:
+    """Simulate a USD shot and write its layer over the input and its report (``run``:
+    see :class:`pipeline.shotrun.ShotRun`); returns the report."""
+    run = run or ShotRun()
+    stage = usd.open_stage(shot.input)
+    layer, report = simulate_usd_stage(shot, stage, progress_factory, run)
+    usd.write_over_input(layer, shot.output, shot.input, flatten=shot.flatten,
+                         publish_to=run.publish_to)
+    return write_report(shot, report, run.pair)
 

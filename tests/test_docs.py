@@ -23,6 +23,8 @@ from tests.conftest import REPO, assets_dir
 
 DOCS = REPO / "docs"
 CONFIG_PY = Path(config.__file__)
+#: the modules whose readers make up the shot config
+CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("materialconfig.py"))
 
 #: docs/config.md heading -> the reader whose keys its first table lists
 CONFIG_SECTIONS = {
@@ -34,6 +36,8 @@ CONFIG_SECTIONS = {
     "handles": "HandleConfig",
     "subspace": "SubspaceConfig",
     "solver": "SolverConfig",
+    "regions": "RegionConfig",
+    "region material": "material",
 }
 
 #: defaults that are derived, not constants (documented in words)
@@ -144,10 +148,12 @@ def loader_keys() -> tuple[dict, dict]:
     reader class (``cls.KEYS``) or, for a key list written inline on a sub-reader
     (``dr = r.sub("damping")``), the key it reads.
     """
-    tree = ast.parse(CONFIG_PY.read_text())
-    consts = _class_constants(tree)
+    trees = [ast.parse(p.read_text()) for p in CONFIG_SOURCES]
+    consts = {}
+    for tree in trees:
+        consts |= _class_constants(tree)
     sections, choices = {}, {}
-    for cls in (n for n in ast.walk(tree) if isinstance(n, ast.ClassDef)):
+    for cls in (n for tree in trees for n in ast.walk(tree) if isinstance(n, ast.ClassDef)):
         for fn in (n for n in ast.walk(cls) if isinstance(n, ast.FunctionDef)):
             subs = {}
             for node in ast.walk(fn):
@@ -170,7 +176,7 @@ def loader_keys() -> tuple[dict, dict]:
                     if ch is not None:
                         choices[node.args[0].value] = _resolve(ch, cls.name, consts)
     # the top level is read by shot_from_dict with ShotConfig.KEYS
-    for node in ast.walk(tree):
+    for node in (n for tree in trees for n in ast.walk(tree)):
         if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
                 and node.func.attr == "check_keys" and isinstance(node.args[0], ast.Attribute)
                 and isinstance(node.args[0].value, ast.Name) and node.args[0].value.id != "cls"):
@@ -190,7 +196,8 @@ def effective_defaults() -> dict:
                 for k in config.MaterialConfig.KEYS}
     return {"ShotConfig": vars(shot), "CharacterConfig": vars(d), "MaterialConfig": material,
             "SimMeshConfig": vars(d.sim_mesh), "SubspaceConfig": vars(d.subspace),
-            "SolverConfig": vars(shot.solver), "HandleConfig": {},
+            "SolverConfig": vars(shot.solver), "HandleConfig": {}, "RegionConfig": {},
+            "material": {},
             "damping": dict(zip(("mass", "stiffness"), d.damping))}
 
 

@@ -17,23 +17,36 @@ module                    what it does
 ``tetprim``               `read_tet_mesh_prim`: a UsdGeom.TetMesh's vertices and tets
 ``output``                output paths, customLayerData, atomic export
 ``dependencies``          `stage_files`: every file opening a stage reads
-``layer``                 `write_augmented_layer` and how it switches skinning off
+``layer``                 `augmented_layer`, `write_augmented_layer`: the over layer, and
+                          how it switches skinning off
+``apply``                 `apply_in_session`, `stage_over`, `apply_to_edit_target`: an
+                          augmented layer over a stage
 ``meshcache``             `write_mesh_cache`: a standalone time-sampled mesh
 ``author``                `SkelAsset` and `write_skel_asset`, for the demo and tests
 ========================  =============================================================
 """
 
-from .author import JointAnimation, SkelAsset, write_skel_asset
+try:  # one clear message (exit code 2 on the command line) instead of a traceback
+    from pxr import Sdf as _Sdf, Usd as _Usd  # noqa: F401
+except ImportError as _exc:
+    from pipeline.errors import USD_INSTALL_HINT, MissingUsd
+
+    raise MissingUsd(f"USD's Python bindings (pxr) cannot be imported ({_exc}): "
+                     f"{USD_INSTALL_HINT}", name="pxr") from None
+
+from .apply import apply_in_session, apply_to_edit_target, stage_over  # noqa: E402
+from .author import JointAnimation, SkelAsset, skel_asset_stage, write_skel_asset
 from .character import Character
 from .characters import read_characters
-from .layer import STALE_ATTRIBUTES, write_augmented_layer
+from .layer import STALE_ATTRIBUTES, augmented_layer, write_augmented_layer, write_over_input
 from .meshcache import valid_prim_name, write_mesh_cache
 from .dependencies import stage_files
 from .output import check_output_path, reload_layer
 from .points import read_points
+from .primvars import read_point_primvars
 from .rendered import rendered_points
 from .skel import WEIGHT_SUM_TOL
-from .stage import StageInfo, stage_info, world_to_local
+from .stage import StageInfo, is_stage, open_stage, stage_info, stage_name, world_to_local
 from .tetprim import read_tet_mesh_prim
 
 __all__ = [
@@ -43,17 +56,27 @@ __all__ = [
     "JointAnimation",
     "SkelAsset",
     "StageInfo",
+    "apply_in_session",
+    "apply_to_edit_target",
+    "augmented_layer",
     "check_output_path",
+    "is_stage",
+    "open_stage",
     "read_characters",
     "read_points",
+    "read_point_primvars",
     "read_tet_mesh_prim",
     "reload_layer",
     "rendered_points",
+    "skel_asset_stage",
+    "stage_name",
+    "stage_over",
     "stage_files",
     "stage_info",
     "valid_prim_name",
     "world_to_local",
     "write_augmented_layer",
+    "write_over_input",
     "write_mesh_cache",
     "write_skel_asset",
 ]

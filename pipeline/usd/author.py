@@ -2,7 +2,8 @@
 
 A `SkelAsset` describes the asset: one mesh, its skeleton, the joint influences and a
 `JointAnimation`; `write_skel_asset` checks it and writes a SkelRoot holding a
-Skeleton, its SkelAnimation and the Mesh::
+Skeleton, its SkelAnimation and the Mesh (`skel_asset_stage`: the same, as an in-memory
+stage)::
 
     asset = SkelAsset(points=P, face_vertex_counts=counts, face_vertex_indices=idx,
                       joints=["hip", "hip/knee"], bind_transforms=bind,
@@ -20,14 +21,14 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from pipeline.errors import InputError
 
 from .output import file_format, write_layer_atomically
 from .skel import SKINNING_METHODS
 
-__all__ = ["JointAnimation", "SkelAsset", "write_skel_asset"]
+__all__ = ["JointAnimation", "SkelAsset", "skel_asset_stage", "write_skel_asset"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -91,6 +92,10 @@ class SkelAsset:
     root_path, skeleton_name, mesh_name : str
         Where the prims go: ``/Root``, ``/Root/Skeleton``, ``/Root/Skeleton/Anim``,
         ``/Root/Body`` by default.
+    primvars : mapping of str to (n,) float, optional
+        Per-point primvars of the mesh ('vertex' interpolation), by name without the
+        ``primvars:`` namespace: paint maps such as ``{"secondary:mask": m}``; an int
+        array is authored as ``int[]`` (region ids), any other as ``float[]``.
     """
 
     points: object
@@ -112,6 +117,7 @@ class SkelAsset:
     root_path: str = "/Root"
     skeleton_name: str = "Skeleton"
     mesh_name: str = "Body"
+    primvars: object = None
 
 
 def write_skel_asset(path, asset: SkelAsset) -> str:
@@ -141,13 +147,36 @@ def write_skel_asset(path, asset: SkelAsset) -> str:
     except ValueError as exc:
         raise InputError(f"write_skel_asset: {exc}", path=out) from None
 
-    stage = _new_stage(out, asset, arrays.frames)
+    stage, mesh = _authored(asset, arrays, out.suffix.lower())
+    write_layer_atomically(stage.GetRootLayer(), out, fmt)
+    return mesh
+
+
+def skel_asset_stage(asset: SkelAsset) -> Usd.Stage:
+    """`asset` as an in-memory stage (what `write_skel_asset` writes; no file).
+
+    The mesh is at ``asset.root_path + "/" + asset.mesh_name``.
+
+    Raises
+    ------
+    InputError
+        Arrays that do not fit together.
+    """
+    try:
+        arrays = _checked(asset)
+    except ValueError as exc:
+        raise InputError(f"skel_asset_stage: {exc}") from None
+    return _authored(asset, arrays, ".usda")[0]
+
+
+def _authored(asset: SkelAsset, arrays, tag: str) -> tuple[Usd.Stage, str]:
+    """The in-memory stage of a checked asset, and its mesh prim path."""
+    stage = _new_stage(tag, asset, arrays.frames)
     _define_root(stage, asset)
     skel = _define_skeleton(stage, asset, arrays)
     _define_animation(stage, skel, asset, arrays)
     mesh = _define_mesh(stage, skel, asset, arrays)
-    write_layer_atomically(stage.GetRootLayer(), out, fmt)
-    return str(mesh.GetPath())
+    return stage, str(mesh.GetPath())
 
 
 # --------------------------------------------------------------------------------------
@@ -285,9 +314,9 @@ def _influences(asset: SkelAsset, n: int, m: int):
 # --------------------------------------------------------------------------------------
 
 
-def _new_stage(out: Path, asset: SkelAsset, frames: np.ndarray) -> Usd.Stage:
+def _new_stage(tag: str, asset: SkelAsset, frames: np.ndarray) -> Usd.Stage:
     """An in-memory stage with the asset's time range, rates, units and up axis."""
-    stage = Usd.Stage.CreateInMemory("skel" + out.suffix.lower())
+    stage = Usd.Stage.CreateInMemory("skel" + tag)
     stage.SetStartTimeCode(float(frames[0]))
     stage.SetEndTimeCode(float(frames[-1]))
     stage.SetTimeCodesPerSecond(float(asset.time_codes_per_second))
@@ -378,4 +407,15 @@ def _define_mesh(stage: Usd.Stage, skel: UsdSkel.Skeleton, asset: SkelAsset,
     binding.CreateGeomBindTransformAttr().Set(Gf.Matrix4d(G.tolist()))
     if asset.skinning_method != "classicLinear":
         binding.CreateSkinningMethodAttr().Set(asset.skinning_method)
+    api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+    for name, values in (asset.primvars or {}).items():
+        v = np.asarray(values)
+        if v.shape != (len(a.points),):
+            raise InputError(f"primvar {name!r} has shape {v.shape}, expected one value per "
+                             f"point ({len(a.points)},)")
+        integer = np.issubdtype(v.dtype, np.integer)
+        pv = api.CreatePrimvar(name, Sdf.ValueTypeNames.IntArray if integer
+                               else Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+        pv.Set(Vt.IntArray(v.astype(int).tolist()) if integer
+               else Vt.FloatArray(v.astype(float).tolist()))
     return mesh

@@ -20,7 +20,7 @@ from .character import Character, extent_diagonal
 from .points import read_local_points
 from .skel import SkelBinding, read_skel_mesh, skinned_prims
 from .stage import (apply_transform, check_finite, check_frames, default_frames,
-                    local_to_world_per_frame, open_stage)
+                    local_to_world_per_frame, open_source)
 from .topology import mesh_topology, orientation_flip, triangulate
 
 __all__ = ["read_characters", "read_point_cache"]
@@ -29,12 +29,13 @@ log = logging.getLogger(__name__)
 
 
 def read_characters(path, prims: Sequence[str] | None = None, frames=None):
-    """Read the skinned and point-cached meshes of a USD file.
+    """Read the skinned and point-cached meshes of a USD file or an open stage.
 
     Parameters
     ----------
-    path : str or os.PathLike
-        A USD file (.usd, .usda, .usdc, .usdz).
+    path : str, os.PathLike or Usd.Stage
+        A USD file (.usd, .usda, .usdc, .usdz), or an open stage (read, never modified;
+        messages name it by :func:`pipeline.usd.stage.stage_name`).
     prims : sequence of str, optional
         Mesh prim paths to read.  None reads every mesh that a skeleton under some
         SkelRoot deforms.  A listed mesh that no skeleton deforms is read as a point
@@ -59,7 +60,7 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
         point count that changes over time; NaN or inf points; joint influences
         that do not match the point count or the skeleton; no characters at all.
     """
-    stage = open_stage(path)
+    stage, path = open_source(path)
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
     notes: list[str] = []
     bound = skinned_prims(stage, notes if prims is None else None)

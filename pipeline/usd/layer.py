@@ -1,5 +1,9 @@
 """The augmented layer: new points of some meshes as an ``over`` layer on the input.
 
+`augmented_layer` builds it from an open stage as an anonymous layer with no sublayer
+(what the in-process API returns); `write_over_input` writes such a layer to a file
+that sublayers the input (or flattened); `write_augmented_layer` does both from paths.
+
 How an augmented layer switches skinning off
 --------------------------------------------
 UsdSkel (``UsdSkel.Cache`` / ``BakeSkinning``, and Hydra's skel scene index) looks
@@ -29,9 +33,9 @@ from pipeline.errors import InputError
 from .bounds import skel_root_extents
 from .output import file_format, layer_data_value, write_layer_atomically
 from .skel import under_skel_root
-from .stage import check_finite, check_frames, open_stage
+from .stage import check_finite, check_frames, open_stage, stage_name
 
-__all__ = ["STALE_ATTRIBUTES", "write_augmented_layer"]
+__all__ = ["STALE_ATTRIBUTES", "augmented_layer", "write_augmented_layer", "write_over_input"]
 
 #: Attributes on an overridden mesh that describe the primary motion and would be
 #: stale next to the new points; `write_augmented_layer` blocks them where authored.
@@ -124,12 +128,68 @@ def write_augmented_layer(
     """
     out = Path(out_path)
     inp = Path(input_path)
-    fmt = file_format(out)
+    file_format(out)
     stage = open_stage(inp)
+    _refuse_overwriting_input(out, inp)
+    layer = augmented_layer(stage, overrides, frames,
+                            time_codes_per_second=time_codes_per_second,
+                            custom_data=custom_data, block_stale=block_stale, where=out,
+                            tag=out.suffix.lower())
+    return write_over_input(layer, out, inp, flatten=flatten, publish_to=publish_to)
+
+
+def _refuse_overwriting_input(out: Path, inp: Path) -> None:
     if out.exists() and os.path.samefile(out, inp) or out.resolve() == inp.resolve():
         raise InputError(
             "the output would overwrite the input; choose another output path", path=out
         )
+
+
+def augmented_layer(
+    stage: Usd.Stage,
+    overrides: Mapping[str, np.ndarray],
+    frames,
+    *,
+    time_codes_per_second: float | None = None,
+    custom_data: Mapping | None = None,
+    block_stale: bool = True,
+    where=None,
+    tag: str = ".usda",
+) -> Sdf.Layer:
+    """The augmented points of some meshes as an anonymous layer of ``over`` specs.
+
+    What `write_augmented_layer` writes, before it sublayers the input: the same
+    specs, the same stage metadata copied from `stage`, and no sublayer. The stage is
+    read, never modified. To see the result, the layer must be stronger than the
+    stage's own layers (``docs/api.md``: the strongest sublayer of the session layer, or
+    a new root layer that sublayers it and the original root).
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+        The input stage; messages about its prims name it by its file, or by its root
+        layer's identifier when it has none (`stage_name`).
+    overrides, frames, time_codes_per_second, custom_data, block_stale
+        As for `write_augmented_layer`.
+    where : str or os.PathLike, optional
+        What messages about the overrides themselves (shapes, NaN, repeated frames)
+        name: the output file when there is one; default the stage.
+    tag : str
+        The anonymous layer's extension (``.usda``, ``.usdc``): its file format.
+
+    Returns
+    -------
+    Sdf.Layer
+        Anonymous; it lives as long as a Python reference to it (or a stage using it).
+
+    Raises
+    ------
+    InputError
+        A prim that is missing or not a Mesh, arrays of the wrong shape or with NaN/inf,
+        repeated frames, a conflicting time_codes_per_second, no overrides.
+    """
+    inp = stage_name(stage)
+    out = inp if where is None else where
     fr = check_frames(frames, inp)
     if np.unique(fr).size != fr.size:
         raise InputError("frames must be distinct time codes", path=out)
@@ -199,7 +259,7 @@ def write_augmented_layer(
 
     # UsdSkel would bound a SkelRoot by its joints alone once skinning is off
     root_extents = skel_root_extents(stage, {p[0]: p[1] for p in plan if p[4]}, fr)
-    layer = Sdf.Layer.CreateAnonymous("secondary" + out.suffix.lower())
+    layer = Sdf.Layer.CreateAnonymous("secondary" + tag)
     root = stage.GetRootLayer()
     layer.timeCodesPerSecond = in_tcps
     layer.framesPerSecond = float(stage.GetFramesPerSecond())
@@ -216,7 +276,6 @@ def write_augmented_layer(
         layer.defaultPrim = root.defaultPrim
     if custom_data:
         layer.customLayerData = {str(k): layer_data_value(v) for k, v in custom_data.items()}
-    layer.subLayerPaths.append(str(inp.resolve()))
 
     vec = Vt.Vec3fArray.FromNumpy
     vecd = Vt.Vec3dArray.FromNumpy
@@ -247,13 +306,40 @@ def write_augmented_layer(
             for i, t in enumerate(fr):
                 layer.SetTimeSample(ep, float(t), vec(ext[i].astype(np.float32)))
 
-    if flatten:
-        composed = Usd.Stage.Open(layer)
-        flat = composed.Flatten()
-        if custom_data:
-            flat.customLayerData = layer.customLayerData
-        write_layer_atomically(flat, out, fmt, publish_to)
-    else:
-        layer.subLayerPaths[0] = _relative_asset_path(inp.resolve(), out.resolve().parent)
-        write_layer_atomically(layer, out, fmt, publish_to)
+    return layer
+
+
+def write_over_input(layer: Sdf.Layer, out_path, input_path, flatten: bool = False,
+                     publish_to=None) -> Path:
+    """Write an `augmented_layer` to `out_path` as a layer over the input file.
+
+    The written layer sublayers the input by a relative path where possible; with
+    `flatten`, the composed stage is flattened into a standalone file instead (keeping
+    the layer's customLayerData). Written to a temporary file and renamed (or handed to
+    ``publish_to``: see `write_augmented_layer`); `layer` is as it was afterwards (the
+    sublayer is added for the write only).
+
+    Raises
+    ------
+    InputError
+        An unsupported extension, an output equal to the input, a write that fails.
+    """
+    out = Path(out_path)
+    inp = Path(input_path)
+    fmt = file_format(out)
+    _refuse_overwriting_input(out, inp)
+    # the sublayer is added for the write and taken off again after it
+    sub = str(inp.resolve()) if flatten else \
+        _relative_asset_path(inp.resolve(), out.resolve().parent)
+    layer.subLayerPaths.append(sub)
+    try:
+        if flatten:
+            flat = Usd.Stage.Open(layer).Flatten()
+            if layer.customLayerData:
+                flat.customLayerData = layer.customLayerData
+            write_layer_atomically(flat, out, fmt, publish_to)
+        else:
+            write_layer_atomically(layer, out, fmt, publish_to)
+    finally:
+        del layer.subLayerPaths[len(layer.subLayerPaths) - 1]
     return out

@@ -7,7 +7,7 @@ from pxr import Sdf, Usd, UsdGeom
 
 from pipeline.errors import InputError
 
-from .stage import check_frames, open_stage
+from .stage import check_frames, open_source
 
 __all__ = ["read_local_points", "read_points"]
 
@@ -44,7 +44,7 @@ def read_points(path, prim: str, frames) -> np.ndarray:
 
     Parameters
     ----------
-    path : str or os.PathLike
+    path : str, os.PathLike or Usd.Stage
     prim : str
         A UsdGeom.PointBased prim (Mesh, BasisCurves, Points...).
     frames : sequence of float
@@ -59,7 +59,7 @@ def read_points(path, prim: str, frames) -> np.ndarray:
     InputError
         Missing file or prim, a prim without points, a point count that changes.
     """
-    stage = open_stage(path)
+    stage, path = open_source(path)
     fr = check_frames(frames, path)
     p = stage.GetPrimAtPath(str(prim)) if Sdf.Path.IsValidPathString(str(prim)) else None
     if not p or not p.IsValid():

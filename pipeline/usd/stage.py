@@ -29,6 +29,9 @@ from pipeline.errors import InputError
 __all__ = [
     "StageInfo",
     "open_stage",
+    "open_source",
+    "is_stage",
+    "stage_name",
     "stage_info",
     "stage_info_of",
     "check_frames",
@@ -48,7 +51,7 @@ class StageInfo:
     Attributes
     ----------
     path : str
-        The file.
+        The file (or `stage_name` of a stage opened elsewhere).
     time_codes_per_second : float
     frames_per_second : float
     start, end : float or None
@@ -67,8 +70,33 @@ class StageInfo:
     up_axis: str
 
 
+def is_stage(obj) -> bool:
+    """Whether `obj` is an open ``Usd.Stage`` (for callers that must not import pxr)."""
+    return isinstance(obj, Usd.Stage)
+
+
+def stage_name(stage: Usd.Stage) -> str:
+    """What messages call an open stage: its root layer's file (real path), or the
+    layer's identifier for an anonymous or in-memory stage (``anon:0x...:tmp.usda``)."""
+    root = stage.GetRootLayer()
+    return root.realPath or root.identifier
+
+
+def open_source(source) -> tuple[Usd.Stage, object]:
+    """``(stage, name)`` of what a reader is given: a path (opened by `open_stage`; the
+    name is the path as given) or an open ``Usd.Stage`` (used as it is, never modified;
+    the name is `stage_name`)."""
+    if isinstance(source, Usd.Stage):
+        return source, stage_name(source)
+    return open_stage(source), source
+
+
 def open_stage(path) -> Usd.Stage:
-    """Open a stage read-only, turning every failure into an InputError naming the file."""
+    """Open a stage read-only, turning every failure into an InputError naming the file.
+
+    An open ``Usd.Stage`` is passed through as it is (the in-process API gives one)."""
+    if isinstance(path, Usd.Stage):
+        return path
     p = Path(path)
     if not p.exists():
         raise InputError("file not found", path=p)
@@ -104,11 +132,12 @@ def stage_info_of(stage: Usd.Stage, path) -> StageInfo:
 
 
 def stage_info(path) -> StageInfo:
-    """Stage metadata of a USD file.
+    """Stage metadata of a USD file or an open stage.
 
     Parameters
     ----------
-    path : str or os.PathLike
+    path : str, os.PathLike or Usd.Stage
+        A file, or an open stage (its `StageInfo.path` is then `stage_name`).
 
     Returns
     -------
@@ -119,7 +148,7 @@ def stage_info(path) -> StageInfo:
     InputError
         The file is missing or cannot be read as USD.
     """
-    return stage_info_of(open_stage(path), path)
+    return stage_info_of(*open_source(path))
 
 
 # --------------------------------------------------------------------------------------

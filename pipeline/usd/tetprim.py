@@ -7,7 +7,7 @@ from pxr import Sdf, Usd, UsdGeom
 
 from pipeline.errors import InputError
 
-from .stage import apply_transform, check_finite, matrix, open_stage
+from .stage import apply_transform, check_finite, matrix, open_source
 
 __all__ = ["read_tet_mesh_prim"]
 
@@ -17,7 +17,8 @@ def read_tet_mesh_prim(path, prim: str, frame: float | None = None, world: bool 
 
     Parameters
     ----------
-    path : str or os.PathLike
+    path : str, os.PathLike or Usd.Stage
+        A USD file or an open stage.
     prim : str
         A TetMesh prim path.
     frame : float, optional
@@ -37,7 +38,7 @@ def read_tet_mesh_prim(path, prim: str, frame: float | None = None, world: bool 
         Missing file or prim, a prim that is not a TetMesh, indices out of range,
         NaN or inf points.
     """
-    stage = open_stage(path)
+    stage, path = open_source(path)
     sp = str(prim)
     p = stage.GetPrimAtPath(sp) if Sdf.Path.IsValidPathString(sp) else None
     if not p or not p.IsValid():

@@ -1,0 +1,138 @@
+"""The in-process API: secondary motion for an open USD stage, in a script or inside a DCC.
+
+::
+
+    from pipeline import augment
+    from pipeline.api import apply_in_session
+
+    layer = augment(stage, {"characters": [{"prim": "/Root/Body"}]})
+    apply_in_session(stage, layer)   # the strongest sublayer of the session layer
+
+`augment` takes an open ``Usd.Stage`` and a mapping of shot keys (``docs/config.md``,
+without ``input`` and ``output``: the stage is the input and the returned layer the
+output), simulates every character, and returns an anonymous ``Sdf.Layer`` of ``over``
+specs: the points and extents per frame, skinning switched off, stale normals blocked,
+as ``secondary run`` writes them (the same code: :func:`pipeline.usdshot.simulate_usd_stage`).
+It writes no file: no checkpoint, no report, no provenance; the subspace cache goes
+where the config's ``subspace.cache`` or ``$SECONDARY_CACHE`` says, else stays in
+memory. The stage is read, never modified. USD stages only: a reference scene
+(``.json``) runs through ``secondary run``.
+
+See ``docs/api.md`` for applying the layer, progress and cancellation, the supported
+Python and USD versions, installing into a DCC, and recipes for Houdini and Maya.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Callable, NamedTuple
+
+from . import usd
+from .config import shot_from_dict
+from .shotrun import ShotRun
+from .usd import apply_in_session, apply_to_edit_target, stage_over
+from .usdshot import simulate_usd_stage
+
+__all__ = ["Augmented", "Cancelled", "augment", "augment_with_report", "apply_in_session",
+           "apply_to_edit_target", "stage_over"]
+
+#: ``progress(label, done, total)``: label the character's prim path, done and total
+#: frames; returning ``False`` cancels the run (raises :class:`Cancelled`)
+Progress = Callable[[str, int, int], object]
+
+
+class Cancelled(Exception):
+    """The progress callback returned ``False``: the run stopped after the frame it was
+    told of; no layer is returned and nothing is written (a subspace cache already
+    saved stays valid)."""
+
+
+class Augmented(NamedTuple):
+    """What :func:`augment_with_report` returns: unpack it (``layer, report = ...``) or
+    read it by name."""
+
+    #: anonymous ``Sdf.Layer`` of ``over`` specs, no sublayer
+    layer: object
+    #: the report as data (``docs/report.md``), with ``output`` null; not written
+    report: dict
+
+
+def augment(stage, config: Mapping, *, progress: Progress | None = None):
+    """Simulate the shot `config` on the open `stage`; the anonymous layer of ``over``
+    specs that adds the secondary motion.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+        Read, never modified (its layers and edit target are as they were).
+    config : mapping
+        Shot keys as in a shot YAML (``frames``, ``characters``, ``defaults``,
+        ``solver``, ``name``); ``input``, ``output`` and ``flatten: true`` are refused.
+        Relative paths in it (tet-mesh files, a subspace cache) resolve against the
+        current folder.
+    progress : callable, optional
+        ``progress(label, done, total)`` after each simulated frame of each character
+        (``label`` its prim path); returning ``False`` cancels.
+
+    Returns
+    -------
+    Sdf.Layer
+        Anonymous: keep a Python reference to it while a stage uses it. Apply it with
+        :func:`apply_in_session`, :func:`stage_over` or :func:`apply_to_edit_target`
+        (``docs/api.md``).
+
+    Raises
+    ------
+    TypeError
+        `stage` is not a ``Usd.Stage`` or `config` not a mapping.
+    pipeline.errors.InputError
+        A bad config key or value (naming it), or a stage the shot cannot run on
+        (naming its root layer and the prim).
+    pipeline.errors.NumericalError
+        A frame that cannot be simulated even with the most substeps.
+    Cancelled
+        `progress` returned ``False``.
+    """
+    return augment_with_report(stage, config, progress=progress).layer
+
+
+def augment_with_report(stage, config: Mapping, *,
+                        progress: Progress | None = None) -> Augmented:
+    """:func:`augment`, with the run's report (``docs/report.md``: per character and
+    frame the solve time, Newton iterations, residuals, secondary displacement,
+    warnings) as data. Arguments and exceptions as for :func:`augment`."""
+    if not usd.is_stage(stage):
+        raise TypeError(f"augment() takes an open Usd.Stage, got {type(stage).__name__} "
+                        "(open a file with pxr.Usd.Stage.Open(path), or run "
+                        "`secondary run` on a shot file)")
+    if not isinstance(config, Mapping):
+        raise TypeError(f"augment() takes the shot config as a mapping of shot keys, got "
+                        f"{type(config).__name__}")
+    shot = shot_from_dict(_plain(config), in_memory=True)
+    layer, report = simulate_usd_stage(shot, stage, _progress_factory(progress), ShotRun())
+    return Augmented(layer, report)
+
+
+def _plain(value):
+    """The config as YAML would give it: mappings as dicts, tuples as lists."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _progress_factory(progress: Progress | None):
+    """The runners' ``progress_factory(label) -> tick(done, total)`` over the API's
+    ``progress(label, done, total)``, raising :class:`Cancelled` on ``False``."""
+    if progress is None:
+        return None
+
+    def factory(label: str):
+        def tick(done: int, total: int) -> None:
+            if progress(label, done, total) is False:
+                raise Cancelled(f"{label}: cancelled by the progress callback after "
+                                f"{done} of {total} frames")
+        return tick
+
+    return factory
