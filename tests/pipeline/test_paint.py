@@ -162,3 +162,25 @@ def test_mask_map_false_reads_no_mask(tmp_path):
     rig, _ = _run(tmp_path, "offrig", enabled=False)
     assert "paint" not in rep
     assert _motion(pts, rig).max() > 1e-3 * SIZE
+
+
+def test_the_maps_of_a_stage_in_memory_reach_the_api(runs):
+    from pxr import Usd, UsdGeom
+
+    from pipeline import augment
+    from pipeline.usd import skel_asset_stage
+    from tests.pipeline.paint_inputs import box_asset
+
+    x = runs["x"]
+    stage = skel_asset_stage(box_asset(primvars={"secondary:mask": (x >= 0).astype(float)}))
+    char = {"prim": BOX_PRIM, "sim_mesh": {"resolution": 16}}
+    got = []
+    for c in ({"characters": [char]}, {"characters": [char | {"enabled": False}]}):
+        over = Usd.Stage.Open(stage.GetRootLayer())
+        layer = augment(over, c)
+        over.GetSessionLayer().subLayerPaths.insert(0, layer.identifier)
+        attr = UsdGeom.Mesh(over.GetPrimAtPath(BOX_PRIM)).GetPointsAttr()
+        got.append(np.array([np.asarray(attr.Get(float(t))) for t in FRAMES]))
+    masked, rig = got
+    np.testing.assert_array_equal(masked[:, x < 0], rig[:, x < 0])
+    np.testing.assert_array_equal(masked, runs["half"])  # what `secondary run` writes
