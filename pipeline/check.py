@@ -45,6 +45,7 @@ def check_config(shot) -> list[str]:
         lines += [f"note: {n}" for n in notes]
         lines += [f"{c.prim}: secondary motion off (enabled: false)"
                   for c, _, s, _ in chars if s is None]
+        lines += [f"{s.prim}: warning: {w}" for s in sims for w in s.warnings]
     from .provenance import provenance_of
     from .simulate import make_solver, setup_warnings
 
@@ -65,4 +66,41 @@ def check_config(shot) -> list[str]:
                f"{s.mesh.n_faces} triangles (mass-spring), ") +
             f"{s.embedding.shape[0]} render points, rig parameters {s.J.shape[1]}, "
             f"dt {s.settings.time_step:.4g} s x {s.settings.substeps} substep(s)")
+        lines += [f"{s.prim}: {line}" for line in _controls(s.info)]
     return lines
+
+
+def _range(v, unit: str) -> str:
+    if isinstance(v, dict):
+        return f"{v['min']:.3g} to {v['max']:.3g} {unit}"
+    return f"{v:.3g} {unit}"
+
+
+def _controls(info: dict) -> list[str]:
+    """What the dials, paint maps and regions made of a character (its report's
+    ``material_effective`` and ``paint``), one line each."""
+    out = []
+    eff = info.get("material_effective") or {}
+    if eff:
+        parts = []
+        if "first_mode_hz" in eff:
+            parts.append(f"first mode {eff['first_mode_hz']:.3g} Hz")
+        if "youngs_modulus" in eff:
+            parts.append(f"youngs_modulus {_range(eff['youngs_modulus'], 'Pa')}")
+        if "stiffness_damping" in eff:
+            parts.append(f"damping ratio {eff['damping_ratio']:g} (stiffness damping "
+                         f"{eff['stiffness_damping']:.3g} s)")
+        out.append("material: " + ", ".join(parts))
+    paint = info.get("paint") or {}
+    if "stiffness_map" in paint:
+        m = paint["stiffness_map"]
+        out.append(f"stiffness map {m['primvar']}: {m['range'][0]:g} to {m['range'][1]:g}")
+    if "mask_map" in paint:
+        m = paint["mask_map"]
+        out.append(f"mask {m['primvar']}: {m['masked_points']} points below 1, "
+                   f"{m['zero_points']} at 0")
+    for i, r in enumerate(paint.get("regions", ())):
+        what = (f"joints {', '.join(r['joints'])}" if "joints" in r else
+                f"{r['primvar']} = {r['value']}")
+        out.append(f"regions[{i}] ({what}): {r['elements']} sim elements")
+    return out

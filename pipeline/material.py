@@ -143,14 +143,16 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
         E = E * paint_stiffness
     out = CharacterMaterial(None)
     if jiggle:
-        from secondary.dials import stiffness_scale_for
+        from secondary.dials import first_constrained_mode
 
         unit = material_from_moduli(cfg.model, _uniform(E), _uniform(nu), arap_modulus)
         try:
-            s = stiffness_scale_for(cfg.jiggle, mesh, unit, J, settings)
+            mode = first_constrained_mode(mesh, unit, J, settings)
         except ValueError as err:
             raise InputError(str(err), config_path, f"{key}.jiggle") from None
-        E = E * s
+        E = E * ((2.0 * math.pi * cfg.jiggle) ** 2 / mode.omega2)
+        if mode.free_modes:
+            out.warnings.append(_free_warning(mode.free_modes))
         if time_step and cfg.jiggle > NYQUIST_SHARE / time_step:
             out.warnings.append(
                 f"jiggle {cfg.jiggle:g} Hz is above half the frame rate "
@@ -163,11 +165,16 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
     if dials:
         from secondary.dials import first_constrained_mode, stiffness_damping_for
 
-        try:
-            hz = cfg.jiggle if jiggle else first_constrained_mode(
-                mesh, out.material, J, settings).hz
-        except ValueError as err:
-            raise InputError(str(err), config_path, f"{key}.damping_ratio") from None
+        if jiggle:
+            hz = cfg.jiggle
+        else:
+            try:
+                mode = first_constrained_mode(mesh, out.material, J, settings)
+            except ValueError as err:
+                raise InputError(str(err), config_path, f"{key}.damping_ratio") from None
+            hz = mode.hz
+            if mode.free_modes:
+                out.warnings.append(_free_warning(mode.free_modes))
         out.effective["first_mode_hz"] = float(hz)
         if cfg.damping_ratio is not None:
             out.stiffness_damping = stiffness_damping_for(cfg.damping_ratio, hz)
@@ -175,6 +182,12 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
             out.effective["damping_ratio"] = cfg.damping_ratio
             out.effective["stiffness_damping"] = out.stiffness_damping
     return out
+
+
+def _free_warning(count: int) -> str:
+    return (f"the rig's constraint leaves {count} rigid motion(s) of the body free (no "
+            "elastic energy, no rig hold: see the dropped constraint rows, if any): the "
+            "dials use the first mode that deforms the body; a finer sim mesh holds them")
 
 
 def _mass_spring(cfg, regions, paint, paint_mesh, key, config_path) -> CharacterMaterial:

@@ -34,6 +34,9 @@ from .subspace.constrained_eigs import DENSE_LIMIT, constrained_lowest_modes, or
 from .tolerances import (CONSISTENT_MODE_ITERATIONS, CONSISTENT_MODE_RTOL,
                          FREE_MODE_TOLERANCE, MODE_SHIFT)
 
+#: a body's rigid motions: at most this many free modes are skipped
+RIGID_MOTIONS = 6
+
 
 __all__ = ["FirstMode", "first_constrained_mode", "stiffness_scale_for", "scale_stiffness",
            "stiffness_damping_for", "integrated_response", "Dialled", "apply_dials",
@@ -56,10 +59,15 @@ class FirstMode:
     shape : (3n,) float
         The mode, ``shape^T M shape = 1`` (kg m^2 per m^2: M-normalised) and
         ``C shape = 0`` to round-off.
+    free_modes : int
+        Motions below it that the constraint leaves free and that do not deform the
+        body (``w^2`` round-off of zero: a rigid turn about the only vertices that hold
+        it, say), skipped: the first mode is the lowest that deforms it.
     """
 
     omega2: float
     shape: np.ndarray
+    free_modes: int = 0
 
     @property
     def omega(self) -> float:
@@ -113,10 +121,11 @@ def first_constrained_mode(mesh, material, J, settings) -> FirstMode:
     Raises
     ------
     ValueError
-        For a mass-spring surface (jiggle needs a tet material); for a rig that leaves
-        the body a free motion (``w^2`` below ``FREE_MODE_TOLERANCE`` of the largest
-        ``K_ii / m_i``: a rigid motion the constraint does not hold, so no frequency is
-        defined) or that holds every dof.
+        For a mass-spring surface (jiggle needs a tet material); for a rig whose
+        constraint leaves free only motions that do not deform the body (all of the
+        lowest ``RIGID_MOTIONS + 1`` modes have ``w^2`` below ``FREE_MODE_TOLERANCE`` of
+        the largest ``K_ii / m_i``), or that holds every dof. Up to ``RIGID_MOTIONS``
+        free motions below a deforming mode are skipped (``FirstMode.free_modes``).
     """
     _check_tet(mesh, material)
     C, M, ml = constraint_matrix(mesh, J, settings)
@@ -128,36 +137,47 @@ def first_constrained_mode(mesh, material, J, settings) -> FirstMode:
                          "secondary motion, so no jiggle frequency is defined")
     m = np.repeat(ml, 3)
     stiff = float(np.max(K.diagonal() / m))
-    if settings.mass == "lumped":
-        values, V = constrained_lowest_modes(K, m, Q, 1)
-        omega2, x = float(values[0]), V[:, 0]
-    else:
-        omega2, x = _consistent_mode(K, sp.csr_matrix(M), m, Q, stiff)
-    if not omega2 > FREE_MODE_TOLERANCE * stiff:
-        raise ValueError(f"the rig leaves the body free: its lowest constrained mode has "
-                         f"w^2 = {omega2:.1e} (rad/s)^2, round-off of zero beside the "
-                         f"stiffest dof's {stiff:.1e} (a rigid motion the rig's constraint "
-                         "does not hold), so no jiggle frequency is defined; give the body "
-                         "a handle that holds it, or set its stiffness directly")
+    free_limit = FREE_MODE_TOLERANCE * stiff
+
+    def lowest(count):
+        count = min(count, N - Q.shape[1])
+        if settings.mass == "lumped":
+            return constrained_lowest_modes(K, m, Q, count)
+        return _consistent_modes(K, sp.csr_matrix(M), m, Q, stiff, count)
+
+    values, V = lowest(1)
+    if not values[0] > free_limit:  # rigid motions the constraint does not hold: skip them
+        values, V = lowest(RIGID_MOTIONS + 1)
+    deforming = np.flatnonzero(values > free_limit)
+    if not deforming.size:
+        raise ValueError(f"the rig leaves the body free: its lowest {len(values)} "
+                         f"constrained modes have w^2 up to {values.max():.1e} (rad/s)^2, "
+                         f"round-off of zero beside the stiffest dof's {stiff:.1e} (motions "
+                         "the rig's constraint does not hold and that do not deform the "
+                         "body), so no jiggle frequency is defined; give the body a handle "
+                         "that holds it, or set its stiffness directly")
+    first = int(deforming[0])
+    omega2, x = float(values[first]), V[:, first]
     if Q.shape[1]:
         x = x - Q @ (Q.T @ x)
     x = x / np.sqrt(x @ (M @ x))
     x.setflags(write=False)
-    return FirstMode(omega2=omega2, shape=x)
+    return FirstMode(omega2=omega2, shape=x, free_modes=first)
 
 
-def _consistent_mode(K, M, m, Q, stiff):
-    """Lowest pair with a consistent mass: densely on a null-space basis (small), else
-    subspace iteration from the lumped-mass modes with a Rayleigh-Ritz step each time."""
+def _consistent_modes(K, M, m, Q, stiff, count: int = 1):
+    """The ``count`` lowest pairs with a consistent mass: densely on a null-space basis
+    (small), else subspace iteration from the lumped-mass modes with a Rayleigh-Ritz step
+    each time (converged on the lowest of them)."""
     N = len(m)
     r = Q.shape[1]
     if N <= DENSE_LIMIT:
         Z = np.linalg.qr(Q, mode="complete")[0][:, r:] if r else np.eye(N)
         A = Z.T @ (K @ Z)
         B = Z.T @ (M @ Z)
-        w, c = sla.eigh(0.5 * (A + A.T), 0.5 * (B + B.T), subset_by_index=(0, 0))
-        return float(w[0]), Z @ c[:, 0]
-    b = min(4, N - r)
+        w, c = sla.eigh(0.5 * (A + A.T), 0.5 * (B + B.T), subset_by_index=(0, count - 1))
+        return w, Z @ c
+    b = min(count + 3, N - r)
     _, V = constrained_lowest_modes(K, m, Q, b)
     solver = make_spd_solver()
     solver.factor(sp.csc_matrix(K + MODE_SHIFT * stiff * M))
@@ -172,10 +192,10 @@ def _consistent_mode(K, M, m, Q, stiff):
         B = Y.T @ (M @ Y)
         w, c = sla.eigh(0.5 * (A + A.T), 0.5 * (B + B.T))
         V = Y @ c
-        if abs(w[0] - last) <= CONSISTENT_MODE_RTOL * abs(w[0]):
+        if abs(w[count - 1] - last) <= CONSISTENT_MODE_RTOL * abs(w[count - 1]):
             break
-        last = w[0]
-    return float(w[0]), V[:, 0]
+        last = w[count - 1]
+    return w[:count], V[:, :count]
 
 
 def stiffness_scale_for(hz, mesh, material, J, settings) -> float:

@@ -127,3 +127,25 @@ def test_jiggle_on_a_reference_scene(tmp_path):
     rep = json.loads((tmp_path / "ref.usdc.report.json").read_text())["characters"][0]
     assert rep["material_effective"]["first_mode_hz"] == 4.0
     assert rep["material"]["youngs_modulus"] > 0
+
+
+def test_check_says_what_the_controls_made(tmp_path, capsys):
+    from tests.pipeline.paint_inputs import box_points
+
+    P, _ = box_points()
+    stage = tmp_path / "box.usda"
+    write_skel_asset(stage, box_asset(primvars={"secondary:mask": (P[:, 0] > 0) * 1.0}))
+    shot = write_shot(tmp_path / "s.yaml", input=stage, output=tmp_path / "out.usdc",
+                      characters=[{"prim": BOX_PRIM, "sim_mesh": {"resolution": 8},
+                                   "material": {"jiggle": 2.0, "damping_ratio": 0.1},
+                                   "regions": [{"joints": ["tip"],
+                                                "material": {"jiggle": 4.0}}]}])
+    capsys.readouterr()
+    assert main(["check", str(shot)]) == 0
+    out = capsys.readouterr().out
+    assert f"{BOX_PRIM}: material: first mode 2 Hz" in out
+    assert "damping ratio 0.1" in out
+    assert "mask primvars:secondary:mask" in out and "regions[0] (joints tip)" in out
+    # at this resolution the held vertices lie on the box's axis: its spin is free
+    assert "rigid motion(s) of the body free" in out
+    assert not (tmp_path / "out.usdc").exists()

@@ -245,12 +245,14 @@ def test_a_surface_is_refused():
         stiffness_scale_for(HZ, mesh, MassSpring(10.0), J, settings)
 
 
-@pytest.mark.parametrize("rig", ["no_weights", "one_vertex", "leaking_surface"])
-def test_a_rig_that_leaves_the_body_free_is_refused(rig):
-    """Pass: a rig whose constraint does not hold a rigid motion (no weights: all six
-    free; one vertex held: the turns about it; momentum leaking on a beam whose held end
-    is all surface but one vertex: leaking zeroes the rest) is refused, saying it leaves
-    the body free and no frequency is defined."""
+@pytest.mark.parametrize("rig, free", [("no_weights", 6), ("one_vertex", 3),
+                                       ("leaking_surface", None), ("consistent", 6)])
+def test_free_rigid_motions_are_skipped_for_the_first_mode_that_deforms(rig, free):
+    """Pass: a rig whose constraint does not hold some rigid motions (no weights: all
+    six; one vertex held: the three turns about it; momentum leaking on a beam whose held
+    end is all surface but one vertex) gives the lowest mode that deforms the body, the
+    dense reference's lowest eigenvalue above round-off, with the free motions counted
+    (not refused: the solver runs such bodies, the rigid motions just carry no jiggle)."""
     mesh, J = beam(1.0, (4, 2, 2))
     leaking = rig == "leaking_surface"
     if rig != "leaking_surface":
@@ -258,9 +260,38 @@ def test_a_rig_that_leaves_the_body_free_is_refused(rig):
         if rig == "one_vertex":
             W[0] = 1.0
         J = lbs_jacobian(mesh.X, W)
-    settings = SolverSettings(time_step=1 / FPS, momentum_leaking=leaking)
+    settings = SolverSettings(time_step=1 / FPS, momentum_leaking=leaking,
+                              mass="consistent" if rig == "consistent" else "lumped")
+    material = ARAP(k=2 * MU)
+    mode = first_constrained_mode(mesh, material, J, settings)
+    M = (lumped_mass if settings.mass == "lumped" else consistent_mass)(mesh, settings.density)
+    MJ = (M @ J).toarray()
+    if leaking:
+        MJ = np.repeat(leaking_weights(mesh), 3)[:, None] * MJ
+    Z = sla.null_space(MJ.T) if np.any(MJ) else np.eye(mesh.n_dofs)
+    K = ElasticEnergy(mesh, material).hessian(mesh.X.ravel()).toarray()
+    w = sla.eigh(Z.T @ K @ Z, Z.T @ M.toarray() @ Z, eigvals_only=True,
+                 subset_by_index=(0, 7))
+    deforming = w[w > 1e-9 * w.max()]
+    assert mode.omega2 == pytest.approx(deforming[0], rel=1e-7)
+    assert mode.free_modes == int(np.sum(w <= 1e-9 * w.max()))
+    if free is not None:
+        assert mode.free_modes == free
+    else:
+        assert mode.free_modes >= 1
+
+
+def test_a_body_of_only_free_motions_is_refused():
+    """Pass: two loose beams with no rig hold twelve rigid motions, more than a body's
+    six: no deforming mode is among the lowest seven, and it is refused."""
+    mesh, _ = beam(1.0, (2, 1, 1))
+    X = np.vstack([mesh.X, mesh.X + [0.0, 1.0, 0.0]])
+    T = np.vstack([mesh.T, mesh.T + mesh.n_vertices])
+    two = TetMesh(X, T)
+    J = lbs_jacobian(X, np.zeros((len(X), 1)))
+    settings = SolverSettings(time_step=1 / FPS)
     with pytest.raises(ValueError, match="leaves the body free.*no jiggle frequency"):
-        first_constrained_mode(mesh, ARAP(k=2 * MU), J, settings)
+        first_constrained_mode(two, ARAP(k=2 * MU), J, settings)
 
 
 def test_bad_dials_are_refused():
