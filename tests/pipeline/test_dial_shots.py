@@ -5,6 +5,7 @@ body sizes at 2 mm and at 2 m, and the conflicts that exit 2."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import math
 from dataclasses import replace
 
@@ -149,3 +150,24 @@ def test_check_says_what_the_controls_made(tmp_path, capsys):
     # at this resolution the held vertices lie on the box's axis: its spin is free
     assert "rigid motion(s) of the body free" in out
     assert not (tmp_path / "out.usdc").exists()
+
+
+def test_the_bundled_dials_shot_runs_on_the_demo(tmp_path):
+    """shots/demo_dials.yaml, pointed at a demo cache built here (its frames cut to 6)."""
+    import yaml
+
+    from pipeline.demo_shot import build_demo_cache
+
+    src = Path(__file__).parents[2] / "shots" / "demo_dials.yaml"
+    data = yaml.safe_load(src.read_text())
+    cache = tmp_path / "demo_anim.usdc"
+    build_demo_cache(cache)
+    data |= {"input": str(cache), "output": str(tmp_path / "dials.usdc"), "frames": [1, 6]}
+    shot = tmp_path / "demo_dials.yaml"
+    shot.write_text(yaml.safe_dump(data))
+    assert main(["run", str(shot), "-q"]) == 0
+    rep = json.loads((tmp_path / "dials.usdc.report.json").read_text())["characters"][0]
+    assert rep["material_effective"]["first_mode_hz"] == 2.5
+    E = rep["material_effective"]["youngs_modulus"]
+    assert math.isclose(E["min"] / E["max"], (1.5 / 2.5) ** 2, rel_tol=1e-9)
+    assert rep["paint"]["regions"][0]["elements"] > 0
