@@ -95,10 +95,27 @@ def is_batch_file(path) -> bool:
     return isinstance(data, dict) and "shots" in data and "input" not in data
 
 
+#: keys that say the same thing two ways (a dial and the value it derives): a shot that
+#: sets one replaces the other from ``common`` (docs/config.md "Dials")
+ALTERNATIVES = {"jiggle": "youngs_modulus", "youngs_modulus": "jiggle"}
+
+
 def merge_common(common: dict, shot: dict) -> dict:
     """``shot`` over ``common``: mappings merge key by key (the shot's value wins),
-    anything else (lists included) is taken whole from the shot where it sets it."""
+    anything else (lists included) is taken whole from the shot where it sets it. A
+    shot's ``jiggle`` replaces ``common``'s ``youngs_modulus`` (and the other way
+    round), and a character's ``damping`` replaces ``common``'s
+    ``material.damping_ratio`` (and the other way round), as a character's keys do over
+    ``defaults``."""
     out = copy.deepcopy(common)
+    for k, alt in ALTERNATIVES.items():
+        if k in shot:
+            out.pop(alt, None)
+    material = shot.get("material")
+    if "damping" in shot and isinstance(out.get("material"), dict):
+        out["material"].pop("damping_ratio", None)
+    if isinstance(material, dict) and "damping_ratio" in material:
+        out.pop("damping", None)
     for k, v in shot.items():
         if isinstance(v, dict) and isinstance(out.get(k), dict):
             out[k] = merge_common(out[k], v)

@@ -26,6 +26,28 @@ def test_merge_common_is_deep_and_lists_are_replaced():
     assert common["solver"]["tolerance"] == 1e-6  # not modified
 
 
+def test_a_shots_dial_replaces_what_common_says_the_other_way():
+    """A shot's jiggle over common's youngs_modulus (and damping_ratio over damping, and
+    back) is a choice, as over defaults, not a conflict; the shot validates."""
+    from pipeline.config import shot_from_dict
+
+    common = {"defaults": {"material": {"model": "arap", "youngs_modulus": 2e4,
+                                        "density": 900}, "damping": {"mass": 1.0}}}
+    shot = {"input": "x.usd", "output": "y.usdc",
+            "defaults": {"material": {"jiggle": 3.0, "damping_ratio": 0.1}}}
+    m = merge_common(common, shot)
+    assert m["defaults"] == {"material": {"model": "arap", "density": 900, "jiggle": 3.0,
+                                          "damping_ratio": 0.1}}
+    d = shot_from_dict(m).defaults
+    assert d.material.jiggle == 3.0 and d.material.youngs_modulus is None
+    assert d.damping == (0.0, 0.0)
+    back = merge_common(m, {"defaults": {"material": {"youngs_modulus": 1e5},
+                                         "damping": 2.0}})
+    assert back["defaults"]["material"] == {"model": "arap", "density": 900,
+                                            "youngs_modulus": 1e5}
+    assert back["defaults"]["damping"] == 2.0
+
+
 def _files(d, names):
     for n in names:
         write_yaml(d / n, {"input": "x.usd", "output": f"{n}.usdc"})
