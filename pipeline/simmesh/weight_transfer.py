@@ -28,7 +28,9 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     the number of tets around it; solved by CG); components with no shell vertex keep
     the average. The extension obeys the maximum principle, so it needs no clipping and
     is smooth through the inside, where the average of the nearest surface vertices is
-    lopsided. Either way rows are nonnegative and sum to 1 (negative input weights are
+    lopsided. Render points equally near a sim vertex (within ``TIE_RESOLUTION`` of the
+    size) are taken in index order, so the result does not depend on the units. Either
+    way rows are nonnegative and sum to 1 (negative input weights are
     clipped to 0 first). Pass ``T`` for sim meshes with an inside (voxel lattices).
 
     Parameters
@@ -100,15 +102,34 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     return W
 
 
+#: render points as near as this (relative to the body's size) tie: the lower index wins,
+#: so the choice does not depend on the body's scale or units (floating-point rounding
+#: breaks exact ties differently at 1 mm and at 1 m)
+TIE_RESOLUTION = 1e-9
+#: neighbours queried beyond k, so that a tie across the k-th is settled by index
+TIE_EXTRA = 8
+
+
+def _nearest(tree, Q, k: int, n_points: int, scale: float):
+    """The ``k`` nearest render points of each query, ties (distances within
+    ``TIE_RESOLUTION * scale``) broken by the lower index: (q, k) distances and indices."""
+    kq = min(k + TIE_EXTRA, n_points)
+    d, idx = tree.query(Q, k=kq)
+    d, idx = d.reshape(len(Q), kq), idx.reshape(len(Q), kq)
+    key = np.round(d / (TIE_RESOLUTION * scale))
+    order = np.lexsort((idx, key), axis=1)[:, :k]
+    rows = np.arange(len(Q))[:, None]
+    return d[rows, order], idx[rows, order]
+
+
 def _inverse_distance_average(tree, P, Wr, Q, k: int, power: float) -> np.ndarray:
     """Rows (q, m) summing to 1: the ``1 / d**power`` average of the weights ``Wr`` (r, m)
     of the ``k`` render points ``P`` (r, 3) (in ``tree``) nearest each query ``Q`` (q, 3);
     a coincident render point wins outright."""
-    d, idx = tree.query(Q, k=k)
-    d, idx = d.reshape(len(Q), k), idx.reshape(len(Q), k)
     # the lengths' scale: of the render points, or of the queries when those coincide
     scale = max(float(np.ptp(P, axis=0).max()), float(np.ptp(Q, axis=0).max()) if len(Q)
                 else 0.0, 1e-300)
+    d, idx = _nearest(tree, Q, k, len(P), scale)
     exact = d[:, 0] <= 1e-12 * scale
     with np.errstate(divide="ignore"):
         w = 1.0 / np.maximum(d, 1e-12 * scale) ** power

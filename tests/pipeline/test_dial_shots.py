@@ -57,18 +57,16 @@ def test_the_same_dials_move_a_2mm_and_a_2m_body_alike(tmp_path):
     tight = {"tolerance": 1e-10, "reuse_factorization": False}  # solved, not stopped early
     big, rep_big = _run(tmp_path, "big", 1.0, tight, **dials)
     small, rep_small = _run(tmp_path, "small", 1e-3, tight, **dials)
-    # the same points in stage units (each body's own size): the same motion, up to
-    # one sim vertex of 176 whose nearest render points tie and break the other way at
-    # the other scale in the weights' transfer (0.15% of the size in its rig motion)
+    # the same points in stage units (each body's own size): the same motion, to the
+    # float32 rounding of the points (the weights' transfer breaks ties of equally near
+    # render points by index, not by the rounding of their distances)
     size = float(np.linalg.norm(np.ptp(big[0], axis=0)))
-    secondary = max(rep_big["secondary_displacement"]) * size
-    assert secondary > 0.05 * size
-    assert np.abs(big - small).max() < 0.02 * secondary
+    assert np.abs(big - small).max() < 1e-6 * size
     np.testing.assert_allclose(rep_small["secondary_displacement"],
-                               rep_big["secondary_displacement"], rtol=0.02, atol=1e-4)
+                               rep_big["secondary_displacement"], rtol=1e-6, atol=1e-9)
     E_big = rep_big["material_effective"]["youngs_modulus"]
     E_small = rep_small["material_effective"]["youngs_modulus"]
-    assert math.isclose(E_big / E_small, 1e6, rel_tol=1e-2)  # E ~ L^2 at one density
+    assert math.isclose(E_big / E_small, 1e6, rel_tol=1e-9)  # E ~ L^2 at one density
     assert max(rep_big["secondary_displacement"]) > 1e-3
 
 

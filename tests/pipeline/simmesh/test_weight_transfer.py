@@ -35,6 +35,23 @@ def test_transfer_weights(use_tets):
     assert np.allclose(W1, 1.0)
 
 
+@pytest.mark.parametrize("use_tets", [False, True])
+def test_transfer_weights_do_not_depend_on_the_units(use_tets):
+    """A subdivided box (render points equally near many sim vertices) in metres and in
+    millimetres gives the same weights: ties are broken by index, not by rounding."""
+    box = trimesh.creation.box(extents=(2.0, 0.5, 0.5))
+    v, f = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=0.25)
+    P = np.asarray(v, float)
+    s = np.clip((P[:, 0] + 0.3) / 0.6, 0.0, 1.0)
+    Wr = np.column_stack([1 - s, s])
+    X, T = voxel_tet_mesh(P, f, 10)
+    Xmm, Tmm = voxel_tet_mesh(P * 1e-3, f, 10)  # the lattice of the body in millimetres
+    np.testing.assert_array_equal(Tmm, T)
+    W = transfer_weights(P, Wr, X, T=T if use_tets else None)
+    Wmm = transfer_weights(P * 1e-3, Wr, Xmm, T=T if use_tets else None)
+    np.testing.assert_allclose(Wmm, W, rtol=0, atol=1e-12)
+
+
 def test_transfer_weights_clips_and_checks():
     P = np.random.default_rng(0).normal(size=(30, 3))
     X = np.random.default_rng(1).normal(size=(10, 3))
