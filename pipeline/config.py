@@ -244,6 +244,8 @@ class CharacterConfig:
         elif "damping" in r.data:  # this character's damping replaces an inherited ratio
             material = replace(material, damping_ratio=None)
         regions = base.regions
+        if material.model == "mass_spring" and "regions" not in r.data:
+            regions = ()  # inherited regions are a tet body's (docs/config.md "regions")
         if "regions" in r.data:
             rs = r.get("regions")
             if not isinstance(rs, list):

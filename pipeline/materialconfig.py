@@ -72,10 +72,14 @@ class MaterialConfig:
         if density is None and (model == "mass_spring") == (base.model == "mass_spring"):
             density = base.density  # a volume density never becomes an areal one
         youngs, jiggle = base.youngs_modulus, base.jiggle
+        ratio = r.number("damping_ratio", base.damping_ratio, nonnegative=True)
         if "jiggle" in r.data:
             youngs, jiggle = None, r.number("jiggle", positive=True)
         elif "youngs_modulus" in r.data:
             youngs, jiggle = r.number("youngs_modulus", positive=True), None
+        if model == "mass_spring":  # a surface takes no inherited dial (a tet body's)
+            jiggle = jiggle if "jiggle" in r.data else None
+            ratio = ratio if "damping_ratio" in r.data else None
         return cls(
             model=model,
             youngs_modulus=youngs,
@@ -85,7 +89,7 @@ class MaterialConfig:
             bending_stiffness=r.number("bending_stiffness", base.bending_stiffness,
                                        nonnegative=True),
             jiggle=jiggle,
-            damping_ratio=r.number("damping_ratio", base.damping_ratio, nonnegative=True))
+            damping_ratio=ratio)
 
     def over(self, base: "MaterialConfig") -> "MaterialConfig":
         """These settings where given, ``base``'s elsewhere (a ``jiggle`` given here

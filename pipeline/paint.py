@@ -117,8 +117,9 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
     ----------
     cfg : CharacterConfig
     read_primvars : callable
-        ``read_primvars(names) -> {name: (r,) float or None}`` on the render mesh (the
-        stage reader, :func:`pipeline.usd.read_point_primvars`, bound to the prim).
+        ``read_primvars(names, ids) -> {name: (r,) float or None}`` on the render mesh
+        (the stage reader, :func:`pipeline.usd.read_point_primvars`, bound to the prim;
+        the names in ``ids`` are region ids, read per point by majority, not averaged).
     prim : str
     render_points : (r, 3) float
         The render vertices at rest (metres, world).
@@ -137,7 +138,8 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
     defaults = {"stiffness_map": STIFFNESS_PRIMVAR, "mask_map": MASK_PRIMVAR}
     wanted = [n for n in named.values() if n]
     wanted += [r.primvar for r in cfg.regions if r.primvar and r.primvar not in wanted]
-    values = read_primvars(wanted) if wanted else {}
+    ids = {r.primvar for r in cfg.regions if r.primvar}
+    values = read_primvars(wanted, ids) if wanted else {}
     for key, name in named.items():  # a map the config names must be there
         if name and values.get(name) is None and name != defaults[key]:
             raise InputError(f"the mesh has no primvar 'primvars:{name}' that {key} names: "
@@ -174,7 +176,14 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
             cfg, values, prim, render_points, mesh, sim_weights, joint_names,
             config_path, stage_path)
         for i, what in enumerate(out.info["regions"]):
-            if not what["elements"]:
+            if what.get("render_points") == 0:
+                ids = np.unique(np.rint(values[cfg.regions[i].primvar]))
+                out.warnings.append(
+                    f"regions[{i}]: no render point carries id {what['value']} in "
+                    f"{what['primvar']} (its ids: "
+                    f"{', '.join(f'{v:g}' for v in ids[:12])}{' ...' if len(ids) > 12 else ''})"
+                    ": the region is empty")
+            elif not what["elements"]:
                 out.warnings.append(
                     f"regions[{i}] holds no sim element (a region needs more than half of "
                     "an element's vertices): it has no effect; check its joints or ids, or "
@@ -191,11 +200,12 @@ def _regions(cfg, values, prim, render_points, mesh, sim_weights, joint_names,
         key = f"regions[{i}]"
         if region.joints is not None:
             if sim_weights is None or not joint_names:
-                raise InputError("a region by joints needs a skeleton: this mesh has no "
-                                 "UsdSkel binding (use a region by primvar)", config_path,
-                                 f"{prim}: {key}.joints")
-            cols = _joint_columns(region.joints, list(joint_names), prim, config_path,
-                                  f"{key}.joints")
+                raise InputError("a region by joints needs the skeleton's weights: this "
+                                 "character's rig is not 'skel' (a point cache, or rig: "
+                                 "handles); use a region by primvar, or rig: skel",
+                                 config_path or stage_path, f"{prim}: {key}.joints")
+            cols = sorted(set(_joint_columns(region.joints, list(joint_names), prim,
+                                             config_path or stage_path, f"{key}.joints")))
             share = np.asarray(sim_weights)[:, cols].sum(axis=1)
             what = {"joints": list(region.joints)}
         else:

@@ -190,6 +190,12 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
                    stage) -> SimCharacter:
     """The :class:`SimCharacter` of one enabled character of a USD shot."""
     rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
+    if ch.skinning_off and not cfg.handles:
+        raise InputError("its skinning is switched off (an empty skel:skeleton over its "
+                         "weights): the stage already shows secondary's result for it; "
+                         "simulate the stage without that layer (take an applied augment "
+                         "layer off, or run on the input instead of the output)",
+                         shot.input, ch.prim)
     _check_surface(shot, ch, rig)
     to_m = info.meters_per_unit
     up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
@@ -245,8 +251,8 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     rest_shape = cfg.rest_shape or default_rest
     settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
     paint = read_paint_maps(
-        cfg, lambda names: usd.read_point_primvars(stage, ch.prim, names,
-                                                   float(ch.frames[0])),
+        cfg, lambda names, ids: usd.read_point_primvars(stage, ch.prim, names,
+                                                        float(ch.frames[0]), ids=ids),
         prim=ch.prim, render_points=rest_m, mesh=mesh,
         sim_weights=W if rig == "skel" else None,
         joint_names=tuple(ch.joint_names) if rig == "skel" else (), config_path=shot.path,

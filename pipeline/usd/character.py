@@ -71,6 +71,10 @@ class Character:
         Whether the mesh is bound to blend shapes (UsdSkel applies them before skinning).
     meters_per_unit : float
         The stage's units.
+    skinning_off : bool
+        A point cache whose mesh has skinning weights and an explicitly empty
+        ``skel:skeleton``: skinning switched off, as an augmented layer does (the points
+        are an earlier result's).
     """
 
     prim: str
@@ -91,6 +95,7 @@ class Character:
     skeleton: str | None = None
     has_blend_shapes: bool = False
     meters_per_unit: float = 1.0
+    skinning_off: bool = False
 
     @property
     def n_points(self) -> int:

@@ -73,9 +73,15 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
                 continue
             selected.append((b.prim, b))
         if not selected:
+            off = [str(q.GetPath()) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)
+                   and _skinning_off(q)]
             raise InputError(
                 "no skinned meshes found under any SkelRoot; name point-cached meshes with "
-                "`prims` (the config's characters[].prim)",
+                "`prims` (the config's characters[].prim)" + (
+                    f"; the skinning of {', '.join(off[:3])}{' ...' if len(off) > 3 else ''} "
+                    "is switched off (an empty skel:skeleton over its weights): the stage "
+                    "already shows secondary's result for it; simulate the stage without "
+                    "that layer" if off else ""),
                 path=path,
             )
     else:
@@ -148,6 +154,14 @@ def _meshes_it_has(stage, bound: dict) -> str:
     return text
 
 
+def _skinning_off(prim) -> bool:
+    """A mesh with skinning weights and an explicitly empty ``skel:skeleton``: skinning
+    switched off, as an augmented layer does."""
+    rel = prim.GetRelationship("skel:skeleton")
+    return bool(rel and rel.HasAuthoredTargets() and not rel.GetTargets()
+                and prim.HasAttribute("primvars:skel:jointWeights"))
+
+
 def read_point_cache(stage, prim, frames, path, xf_cache, notes) -> Character:
     """The `Character` of a mesh no skeleton deforms: its composed points at `frames`
     (F,) brought to the world, the first frame as the rest pose."""
@@ -171,9 +185,15 @@ def read_point_cache(stage, prim, frames, path, xf_cache, notes) -> Character:
     counts, idx = mesh_topology(mesh, n, path, float(frames[0]))
     faces = triangulate(counts, idx, orientation_flip(mesh, M[0]))
     rest = world[0].copy()
+    off = _skinning_off(prim)
+    if off:
+        notes.append(f"{sp}: its skinning is switched off (an empty skel:skeleton over its "
+                     "weights, as secondary's layers write): its points are an earlier "
+                     "result's; to simulate it again, use the stage without that layer")
     return Character(
         prim=sp,
         kind="points",
+        skinning_off=off,
         frames=frames.copy(),
         rest_points=rest,
         faces=faces,

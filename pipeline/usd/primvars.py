@@ -25,7 +25,7 @@ _SCALAR_TYPES = {Sdf.ValueTypeNames.FloatArray, Sdf.ValueTypeNames.DoubleArray,
                  Sdf.ValueTypeNames.Bool}
 
 
-def read_point_primvars(source, prim: str, names, frame: float) -> dict:
+def read_point_primvars(source, prim: str, names, frame: float, ids=()) -> dict:
     """One float per point of the mesh ``prim`` for each primvar in ``names``.
 
     Parameters
@@ -37,6 +37,10 @@ def read_point_primvars(source, prim: str, names, frame: float) -> dict:
         Primvar names without the ``primvars:`` namespace (``"secondary:stiffness"``).
     frame : float
         Time code the values are read at (the rest frame).
+    ids : collection of str
+        The names among ``names`` that hold region ids: from ``faceVarying`` and
+        ``uniform`` values each point takes the id most of its corners or faces carry
+        (the lowest on a tie), never an average of ids.
 
     Returns
     -------
@@ -72,7 +76,7 @@ def read_point_primvars(source, prim: str, names, frame: float) -> dict:
         a = np.atleast_1d(np.asarray(value, dtype=np.float64))
         interp = pv.GetInterpolation()
         try:
-            out[name] = _per_point(a, interp, mesh, n, frame)
+            out[name] = _per_point(a, interp, mesh, n, frame, categorical=name in ids)
         except ValueError as err:
             raise InputError(str(err), where, key) from None
         if not np.all(np.isfinite(out[name])):
@@ -80,7 +84,8 @@ def read_point_primvars(source, prim: str, names, frame: float) -> dict:
     return out
 
 
-def _per_point(a: np.ndarray, interp: str, mesh, n: int, frame: float) -> np.ndarray:
+def _per_point(a: np.ndarray, interp: str, mesh, n: int, frame: float,
+               categorical: bool = False) -> np.ndarray:
     if interp == UsdGeom.Tokens.constant:
         if a.size != 1:
             raise ValueError(f"constant interpolation with {a.size} values (expected 1)")
@@ -105,9 +110,24 @@ def _per_point(a: np.ndarray, interp: str, mesh, n: int, frame: float) -> np.nda
     else:
         raise ValueError(f"has interpolation {interp!r}: use vertex, varying, constant, "
                          "faceVarying or uniform")
-    total = np.bincount(corner_points, weights=corner_values, minlength=n)
     hits = np.bincount(corner_points, minlength=n)
     if np.any(hits == 0):
         raise ValueError(f"{int(np.sum(hits == 0))} points are on no face, so a "
                          f"{interp} value does not reach them: use vertex interpolation")
+    if categorical:
+        return _majority(corner_points, corner_values, n)
+    total = np.bincount(corner_points, weights=corner_values, minlength=n)
     return total / hits
+
+
+def _majority(points: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Per point, the value most of its corners carry (the lowest on a tie)."""
+    pairs, counts = np.unique(np.stack([points.astype(np.float64), values]), axis=1,
+                              return_counts=True)
+    order = np.lexsort((pairs[1], -counts, pairs[0]))  # by point, most first, lowest id
+    p = pairs[0, order].astype(np.int64)
+    first = np.ones(len(p), dtype=bool)
+    first[1:] = p[1:] != p[:-1]
+    out = np.empty(n)
+    out[p[first]] = pairs[1, order][first]
+    return out

@@ -169,3 +169,23 @@ def test_the_bundled_dials_shot_runs_on_the_demo(tmp_path):
     E = rep["material_effective"]["youngs_modulus"]
     assert math.isclose(E["min"] / E["max"], (1.5 / 2.5) ** 2, rel_tol=1e-9)
     assert rep["paint"]["regions"][0]["elements"] > 0
+
+
+def test_a_surface_takes_no_inherited_dial_or_region():
+    """A mass_spring cape under defaults that dial a tet body (jiggle, damping_ratio,
+    regions) drops them, as it drops youngs_modulus; giving them on the cape itself is
+    refused at the run (above)."""
+    from pipeline.config import shot_from_dict
+
+    shot = shot_from_dict({"input": "a.usd", "output": "b.usdc",
+                           "defaults": {"material": {"jiggle": 2.5, "damping_ratio": 0.1},
+                                        "regions": [{"joints": ["head"],
+                                                     "material": {"jiggle": 8}}]},
+                           "characters": [{"prim": "/Body"},
+                                          {"prim": "/Cape", "material": {
+                                              "model": "mass_spring",
+                                              "stretch_stiffness": 200}}]})
+    body, cape = shot.characters
+    assert body.material.jiggle == 2.5 and body.regions
+    assert cape.material.jiggle is None and cape.material.damping_ratio is None
+    assert cape.regions == ()

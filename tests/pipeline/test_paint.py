@@ -184,3 +184,65 @@ def test_the_maps_of_a_stage_in_memory_reach_the_api(runs):
     masked, rig = got
     np.testing.assert_array_equal(masked[:, x < 0], rig[:, x < 0])
     np.testing.assert_array_equal(masked, runs["half"])  # what `secondary run` writes
+
+
+def test_region_ids_on_faces_are_taken_by_majority_not_averaged(tmp_path):
+    """Ids 1 and 3 on the two halves' faces (uniform): a point on the seam takes one of
+    them, never their mean 2; the id 2 region is empty and says so."""
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    from pipeline.usd import read_point_primvars
+
+    stage_path = write_box(tmp_path / "ids.usda")
+    stage = Usd.Stage.Open(str(stage_path))
+    P, F = box_points()
+    face_x = P[F].mean(axis=1)[:, 0]
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(BOX_PRIM)).CreatePrimvar(
+        "region_id", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform)
+    pv.Set(Vt.IntArray([1 if x < 0 else 3 for x in face_x]))
+    stage.GetRootLayer().Save()
+    ids = read_point_primvars(stage_path, BOX_PRIM, ["region_id"], 1.0, ids={"region_id"})
+    assert set(np.unique(ids["region_id"])) == {1.0, 3.0}
+    averaged = read_point_primvars(stage_path, BOX_PRIM, ["region_id"], 1.0)["region_id"]
+    assert np.any(averaged == 2.0)  # what a map (not an id) would get on the seam
+    out = tmp_path / "ids_out.usdc"
+    shot = write_shot(tmp_path / "ids.yaml", input=stage_path, output=out, frames=[1, 2],
+                      characters=[{"prim": BOX_PRIM, "sim_mesh": {"resolution": 6},
+                                   "regions": [{"primvar": "region_id", "value": v,
+                                                "material": {"youngs_modulus": 1e6}}
+                                               for v in (1, 2, 3)]}])
+    assert main(["run", str(shot), "--quiet"]) == 0
+    rep = json.loads((tmp_path / "ids_out.usdc.report.json").read_text())["characters"][0]
+    got = {r["value"]: r["render_points"] for r in rep["paint"]["regions"]}
+    assert got[2] == 0 and got[1] + got[3] == len(P)
+    assert any("no render point carries id 2" in w and "1, 3" in w for w in rep["warnings"])
+
+
+def test_a_joint_named_twice_counts_once(tmp_path):
+    from pipeline.config import shot_from_dict
+    from pipeline.usdshot import usd_characters
+
+    stage = write_box(tmp_path / "box.usda")
+    infos = []
+    for joints in (["tip"], ["tip", "tip"], ["tip", "root/tip"]):
+        shot = shot_from_dict({"input": str(stage), "output": str(tmp_path / "o.usdc"),
+                               "characters": [{"prim": BOX_PRIM, "sim_mesh": {"resolution": 6},
+                                               "regions": [{"joints": joints, "material":
+                                                            {"youngs_modulus": 1e6}}]}]})
+        sim = usd_characters(shot)[1][0][2]
+        infos.append(sim.info["paint"]["regions"][0]["elements"])
+    assert infos[0] > 0 and infos == [infos[0]] * 3
+
+
+def test_the_stage_already_showing_a_result_is_named(tmp_path, capsys):
+    """Simulating secondary's own output (skinning switched off) says so, instead of
+    asking for a point cache's handles."""
+    stage = write_box(tmp_path / "box.usda")
+    first = tmp_path / "first.usdc"
+    shot = write_shot(tmp_path / "a.yaml", input=stage, output=first, frames=[1, 2],
+                      characters=[{"prim": BOX_PRIM, "sim_mesh": {"resolution": 6}}])
+    assert main(["run", str(shot), "--quiet"]) == 0
+    again = write_shot(tmp_path / "b.yaml", input=first, output=tmp_path / "second.usdc",
+                       characters=[{"prim": BOX_PRIM, "sim_mesh": {"resolution": 6}}])
+    assert_refused(capsys, ["run", again], names=[BOX_PRIM, "skinning is switched off",
+                                                  "without that layer"], inputs=[first])
