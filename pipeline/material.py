@@ -80,7 +80,8 @@ class CharacterMaterial:
 
     ``material`` for the solver; ``stiffness_damping`` (s) and ``mass_damping`` (1/s)
     replace the settings' when a ``damping_ratio`` is given (None: keep them);
-    ``effective`` is the report's ``material_effective``; ``warnings`` go to the report.
+    ``effective`` is the report's ``material_effective`` (empty without dials, maps or
+    regions); ``warnings`` go to the report.
     """
 
     material: object
@@ -88,6 +89,16 @@ class CharacterMaterial:
     mass_damping: float | None = None
     effective: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+
+    @property
+    def mean_modulus(self) -> dict:
+        """``{"youngs_modulus": E}`` with the (mean) modulus the dials or maps gave, for
+        the report's ``material`` (the stiff-material warning reads it); {} where the
+        config's own modulus is used as it is."""
+        E = self.effective.get("youngs_modulus")
+        if isinstance(E, dict):
+            E = E["mean"]
+        return {} if E is None else {"youngs_modulus": E}
 
 
 def _uniform(a):
@@ -120,8 +131,7 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
     if cfg.model == "mass_spring":
         return _mass_spring(cfg, regions, paint, mesh, key, config_path)
     if not (dials or regions or paint_stiffness is not None):
-        return CharacterMaterial(make_material(cfg, arap_modulus),
-                                 effective={"youngs_modulus": cfg.youngs_modulus})
+        return CharacterMaterial(make_material(cfg, arap_modulus))
     n_el = mesh.n_tets
     jiggle = cfg.jiggle is not None
     base = 1.0 if jiggle else cfg.youngs_modulus
@@ -143,14 +153,16 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
         E = E * paint_stiffness
     out = CharacterMaterial(None)
     if jiggle:
-        from secondary.dials import first_constrained_mode
+        from secondary.dials import first_constrained_mode, scale_stiffness
 
         unit = material_from_moduli(cfg.model, _uniform(E), _uniform(nu), arap_modulus)
         try:
             mode = first_constrained_mode(mesh, unit, J, settings)
         except ValueError as err:
             raise InputError(str(err), config_path, f"{key}.jiggle") from None
-        E = E * ((2.0 * math.pi * cfg.jiggle) ** 2 / mode.omega2)
+        scale = (2.0 * math.pi * cfg.jiggle) ** 2 / mode.omega2
+        E = E * scale
+        out.material = scale_stiffness(unit, scale)
         if mode.free_modes:
             out.warnings.append(_free_warning(mode.free_modes))
         if time_step and cfg.jiggle > NYQUIST_SHARE / time_step:
@@ -158,7 +170,8 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
                 f"jiggle {cfg.jiggle:g} Hz is above half the frame rate "
                 f"({NYQUIST_SHARE / time_step:g} Hz): the frames cannot show it, and backward "
                 f"Euler damps it away; use a jiggle below {NYQUIST_SHARE / time_step:g} Hz")
-    out.material = material_from_moduli(cfg.model, _uniform(E), _uniform(nu), arap_modulus)
+    else:
+        out.material = material_from_moduli(cfg.model, _uniform(E), _uniform(nu), arap_modulus)
     out.effective = {"youngs_modulus": _summary(_uniform(E))}
     if regions or paint_stiffness is not None:
         out.effective["poisson_ratio"] = _summary(_uniform(nu))

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .config import MASK_PRIMVAR, STIFFNESS_PRIMVAR
 from .errors import InputError
 from .simmesh import transfer_weights
 
@@ -133,8 +134,6 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
         Named in errors (the config's keys; the stage's primvars).
     """
     named = {"stiffness_map": cfg.stiffness_map, "mask_map": cfg.mask_map}
-    from .config import MASK_PRIMVAR, STIFFNESS_PRIMVAR
-
     defaults = {"stiffness_map": STIFFNESS_PRIMVAR, "mask_map": MASK_PRIMVAR}
     wanted = [n for n in named.values() if n]
     wanted += [r.primvar for r in cfg.regions if r.primvar and r.primvar not in wanted]
@@ -193,7 +192,7 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
 
 def _regions(cfg, values, prim, render_points, mesh, sim_weights, joint_names,
              config_path, stage_path):
-    n_el = len(element_average(np.zeros(mesh.n_vertices), mesh))
+    n_el = mesh.n_tets if getattr(mesh, "element_kind", "tet") == "tet" else len(mesh.edges)
     label = np.full(n_el, -1, dtype=np.int64)
     info = []
     for i, region in enumerate(cfg.regions):

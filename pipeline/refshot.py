@@ -136,12 +136,9 @@ def reference_character(shot: ShotConfig, scene=None):
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
               "material": material_cfg.report | {"arap_modulus": "lambda"}
-              | ({} if material_cfg.jiggle is None else
-                 {"youngs_modulus": resolved.effective["youngs_modulus"]}),
+              | resolved.mean_modulus,
               "units": "normalised (centre and scale of the reference implementation)"}
-        | ({"material_effective": resolved.effective}
-           if material_cfg.jiggle is not None or material_cfg.damping_ratio is not None
-           else {}))
+        | ({"material_effective": resolved.effective} if resolved.effective else {}))
     return scene, ch, faces
 
 

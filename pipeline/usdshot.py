@@ -266,9 +266,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
                            mass_damping=resolved.mass_damping)
     warnings += paint.warnings + resolved.warnings
     info_extra = {"paint": paint.info} if paint.info else {}
-    if resolved.effective and (material_cfg.jiggle is not None or cfg.regions
-                               or material_cfg.damping_ratio is not None
-                               or paint.element_stiffness is not None):
+    if resolved.effective:
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
         prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
@@ -278,20 +276,11 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
                                         "vertices": mesh.n_vertices,
                                         "elements": mesh.n_faces if surface else mesh.n_tets},
-              "material": material_cfg.report | _modulus_of(resolved.effective),
+              "material": material_cfg.report | resolved.mean_modulus,
               "render_points": int(ch.n_points)} | info_extra,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
         finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
-
-
-def _modulus_of(effective: dict) -> dict:
-    """The mean modulus a jiggle or map gives, for the report's ``material`` (which the
-    stiff-material warning reads)."""
-    E = effective.get("youngs_modulus")
-    if isinstance(E, dict):
-        E = E["mean"]
-    return {} if E is None else {"youngs_modulus": E}
 
 
 def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:

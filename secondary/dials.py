@@ -39,8 +39,7 @@ RIGID_MOTIONS = 6
 
 
 __all__ = ["FirstMode", "first_constrained_mode", "stiffness_scale_for", "scale_stiffness",
-           "stiffness_damping_for", "integrated_response", "Dialled", "apply_dials",
-           "STIFFNESS_PARAMETERS"]
+           "stiffness_damping_for", "integrated_response", "STIFFNESS_PARAMETERS"]
 
 #: the fields of a material that are stiffnesses (Pa): the rest Hessian is linear in them
 #: (``Linear``, ``FixedCorotated``: Lame ``mu, lam``; ``StableNeoHookean``: ``mu`` and its
@@ -285,55 +284,3 @@ def integrated_response(hz, damping_ratio, time_step, integrator="backward_euler
         s[i] = np.log(z) / h
     wd = float(np.sqrt(np.real(s[0] * s[1])))
     return wd / (2.0 * np.pi), float(-np.real(s[0] + s[1]) / (2.0 * wd))
-
-
-@dataclass(frozen=True, eq=False)
-class Dialled:
-    """A material set by the dials, with the effective values a report gives.
-
-    Attributes
-    ----------
-    material : Material
-        The given material with its stiffness parameters times ``stiffness_scale``.
-    jiggle : float
-        Hz, the first constrained mode of the body with ``material``.
-    damping_ratio : float or None
-    stiffness_scale : float
-        The factor applied to the given material's moduli.
-    stiffness_damping : float
-        ``beta`` (s) for ``SolverSettings.stiffness_damping`` (0 without a ratio).
-    """
-
-    material: object
-    jiggle: float
-    damping_ratio: float | None
-    stiffness_scale: float
-    stiffness_damping: float
-
-    def as_dict(self) -> dict:
-        """The effective values: each stiffness parameter in Pa (a float, or
-        ``{"min", "max"}`` of a per-element map), the scale and ``beta``."""
-        out = {"jiggle": self.jiggle, "damping_ratio": self.damping_ratio,
-               "stiffness_scale": self.stiffness_scale,
-               "stiffness_damping": self.stiffness_damping}
-        for f in dataclasses.fields(self.material):
-            if f.name in STIFFNESS_PARAMETERS:
-                v = getattr(self.material, f.name)
-                out[f.name] = float(v) if np.ndim(v) == 0 else \
-                    {"min": float(np.min(v)), "max": float(np.max(v))}
-        return out
-
-
-def apply_dials(material, mesh, J, settings, jiggle, damping_ratio=None) -> Dialled:
-    """``material`` scaled so that the body's first constrained mode is at ``jiggle``
-    (Hz), and the stiffness damping giving that mode ``damping_ratio`` (None: none).
-
-    ``material`` gives the Poisson ratio and any painted map; its overall stiffness is
-    replaced. The solver's ``stiffness_damping`` is to be set to the result's (and its
-    ``mass_damping`` left at 0 for the ratio to hold).
-    """
-    s = stiffness_scale_for(jiggle, mesh, material, J, settings)
-    beta = 0.0 if damping_ratio is None else stiffness_damping_for(damping_ratio, jiggle)
-    return Dialled(material=scale_stiffness(material, s), jiggle=float(jiggle),
-                   damping_ratio=None if damping_ratio is None else float(damping_ratio),
-                   stiffness_scale=s, stiffness_damping=beta)

@@ -10,7 +10,7 @@ from rigs import lbs_jacobian
 from secondary import (ARAP, ElasticEnergy, FixedCorotated, Linear, MassSpring,
                        NewtonSettings, Solver, SolverSettings, StableNeoHookean,
                        SurfaceMesh, TetMesh, dials, lame, leaking_weights)
-from secondary.dials import (apply_dials, first_constrained_mode, integrated_response,
+from secondary.dials import (first_constrained_mode, integrated_response,
                              scale_stiffness, stiffness_damping_for, stiffness_scale_for)
 from secondary.mass import consistent_mass, lumped_mass
 from tests.conftest import box_tets
@@ -136,7 +136,7 @@ def release(length, material, settings, seconds):
     direction over the length, one value per step. (The tets' diagonals make the two
     bending directions differ by 8% in frequency: a load along an axis would beat.)"""
     mesh, J = beam(length)
-    scaled = apply_dials(material, mesh, J, settings, HZ).material
+    scaled = scale_stiffness(material, stiffness_scale_for(HZ, mesh, material, J, settings))
     mode = first_constrained_mode(mesh, scaled, J, settings)
     tip = np.flatnonzero(np.isclose(mesh.X[:, 0], length))
     e = mode.shape.reshape(-1, 3)[tip].mean(axis=0)
@@ -214,22 +214,6 @@ def test_stiffness_damping_and_the_integrators_own():
     assert z_bdf == pytest.approx((w * h) ** 3 / 4, rel=0.02)
     assert hz_be == pytest.approx(HZ, rel=3e-3) and hz_bdf == pytest.approx(HZ, rel=3e-3)
     assert integrated_response(HZ, 0.1, 1e-5, "bdf2")[1] == pytest.approx(0.1, rel=1e-4)
-
-
-def test_apply_dials_reports_the_effective_values():
-    """Pass: the report's values are the scaled moduli (a painted map as its range), the
-    scale and beta, and the dialled material is at the dial."""
-    mesh, J = beam(1.0, (4, 2, 2))
-    settings = SolverSettings(time_step=1 / FPS)
-    k = np.linspace(1.0, 3.0, mesh.n_tets)
-    d = apply_dials(ARAP(k=k), mesh, J, settings, HZ, 0.05)
-    out = d.as_dict()
-    assert out["k"] == {"min": pytest.approx(d.stiffness_scale),
-                        "max": pytest.approx(3 * d.stiffness_scale)}
-    assert out["stiffness_damping"] == pytest.approx(stiffness_damping_for(0.05, HZ))
-    assert out["jiggle"] == HZ and out["damping_ratio"] == 0.05
-    assert first_constrained_mode(mesh, d.material, J, settings).hz == pytest.approx(HZ, rel=1e-9)
-    assert apply_dials(Linear(MU, LAM), mesh, J, settings, HZ).stiffness_damping == 0.0
 
 
 def test_a_surface_is_refused():
