@@ -77,9 +77,6 @@ class SimCharacter:
     finer_mesh : str or None
         What to change on the sim mesh when it is too coarse for the rig (said in the
         dropped-rows warning); None: nothing to say.
-    mask : (r,) float or None
-        The painted blend of the secondary motion per render vertex (None: all of it);
-        the runner applies it to ``embedding @ u_c`` (:mod:`pipeline.paint`).
     """
 
     prim: str
@@ -97,7 +94,6 @@ class SimCharacter:
     subspace_cache: object = None
     handle_names: tuple = ()
     finer_mesh: str | None = None
-    mask: np.ndarray | None = None
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,

@@ -265,13 +265,15 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
                            mass_damping=resolved.mass_damping)
     warnings += paint.warnings + resolved.warnings
+    if paint.mask is not None:  # the painted blend of the output: what is written and
+        E = sp.diags(paint.mask) @ E  # reported is mask * (E @ u_c) (docs/config.md)
     info_extra = {"paint": paint.info} if paint.info else {}
     if resolved.effective:
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
         prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
         frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
-        warnings=warnings, subspace=cfg.subspace, mask=paint.mask,
+        warnings=warnings, subspace=cfg.subspace,
         subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),
         info={"rig": rig, "sim_mesh": {"type": "surface" if surface else cfg.sim_mesh.type,
                                         "vertices": mesh.n_vertices,
@@ -334,10 +336,7 @@ def simulate_usd_stage(shot: ShotConfig, stage, progress_factory=None,
             progress = progress_factory(ch.prim) if progress_factory else None
             u_c, rep, solver = simulate(sim, progress, run.checkpoint)
             world = np.array(primary, dtype=float)
-            moved = np.stack([sim.embedding @ u for u in u_c])
-            if sim.mask is not None:  # the painted blend (docs/config.md "Paint maps")
-                moved *= sim.mask[None, :, None]
-            world[sel] += moved / to_m
+            world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
         overrides[ch.prim] = usd.world_to_local(world, ch.mesh_to_world)
         reports.append(rep)

@@ -65,6 +65,12 @@ def test_a_mask_of_zero_leaves_the_rig_exactly_and_one_the_unmasked_motion(runs)
     assert _motion(free, rig)[:, x < 0].max() > 1e-3 * SIZE  # there was motion to mask
     np.testing.assert_array_equal(half[:, x >= 0], free[:, x >= 0])
     assert runs["half_report"]["paint"]["mask_map"]["zero_points"] == int(np.sum(x < 0))
+    # the report measures what is written: the masked motion, not the solved one
+    written = _motion(half, rig).max(axis=1) / SIZE
+    np.testing.assert_allclose(runs["half_report"]["secondary_displacement"], written,
+                               atol=1e-6)
+    assert sum(runs["half_report"]["secondary_displacement"]) < \
+        sum(runs["free_report"]["secondary_displacement"])
 
 
 def test_a_mask_that_ramps_over_a_band_ramps_the_motion(runs):
