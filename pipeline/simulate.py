@@ -135,15 +135,16 @@ def make_solver(ch: SimCharacter):
         if getattr(ch.settings, "initial_velocity", "rest") == "rig":
             raise InputError("the reduced solve starts at rest: use 'preroll' instead of "
                              "initial_velocity 'rig' with a subspace", key=key)
-        cfg, chosen = ch.subspace, None
+        cfg, chosen, setup = ch.subspace, None, None
         if cfg.error is not None:
             from .subspace import choose_by_error
 
-            cfg, chosen = choose_by_error(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
-                                          cfg, ch.rig_displacement, len(ch.frames),
-                                          ch.embedding, ch.subspace_cache)
-        setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
-                                    cfg, ch.subspace_cache)
+            cfg, chosen, setup = choose_by_error(
+                ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
+                len(ch.frames), ch.embedding, ch.subspace_cache)
+        if setup is None:  # not built by the calibration (a reused choice, or no budget)
+            setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
+                                        cfg, ch.subspace_cache)
         info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
         return setup.solver, info
     try:

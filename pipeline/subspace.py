@@ -207,7 +207,8 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
 
     Returns
     -------
-    (SubspaceConfig with ``modes``/``clusters`` set and ``error`` None, info dict)
+    (SubspaceConfig with ``modes``/``clusters`` set and ``error`` None, info dict,
+    the chosen :class:`ReducedSetup` when it was built here, else None)
     """
     from dataclasses import replace
 
@@ -229,7 +230,7 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
             if saved.get("key") == key:
                 chosen = replace(cfg, modes=int(saved["modes"]), clusters=saved["clusters"],
                                  error=None)
-                return chosen, saved["info"] | {"choice": "reused from " + str(path)}
+                return chosen, saved["info"] | {"choice": "reused from " + str(path)}, None
         except (OSError, ValueError, KeyError, TypeError):
             pass  # a damaged choice file: calibrate again
     t0 = time.perf_counter()
@@ -247,10 +248,10 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
         err = _render_error(embedding, _run(setup.solver, rig_displacement, frames), ref)
         tried.append({"modes": modes, "clusters": trial.clusters, "error": round(err, 6)})
         if best is None or err < best[1]:
-            best = (trial, err)
+            best = (trial, err, setup)
         if err <= cfg.error:
             break
-    chosen, err = best
+    chosen, err, setup = best
     info = {"error_budget": cfg.error, "calibration_frames": frames,
             "calibration_error": round(err, 6), "tried": tried,
             "calibration_s": round(time.perf_counter() - t0, 3),
@@ -266,4 +267,4 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
             os.replace(tmp, path)
         except OSError as err_:
             log.warning("%s: could not write the subspace choice %s: %s", prim, path, err_)
-    return chosen, info | {"choice": "calibrated"}
+    return chosen, info | {"choice": "calibrated"}, setup

@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 
+from pipeline import usd
 from pipeline.cli import main
 from pipeline.config import load_shot
 from pipeline.errors import InputError
@@ -165,9 +166,16 @@ def test_an_error_budget_picks_the_smallest_configuration_that_meets_it(tmp_path
     tried = chosen["tried"]
     assert all(t["error"] > 0.15 for t in tried[:-1]) and tried[-1]["error"] <= 0.15
     assert (sub["modes"], sub["clusters"]) == (tried[-1]["modes"], tried[-1]["clusters"])
-    again = _character(run_shot(load_shot(shot)))["subspace"]
+    again = _character(run_shot(load_shot(shot).with_overrides(
+        output=tmp_path / "again.usdc")))["subspace"]
     assert again["chosen_by_error"]["choice"].startswith("reused")
     assert again["modes"] == sub["modes"] and again["cache"] == "loaded"
+    # the first run simulates with the solver the calibration built and ran; the second
+    # with one loaded afresh: the same points
+    first, second = (usd.rendered_points(tmp_path / n)[1] for n in ("b.usdc", "again.usdc"))
+    assert first.keys() == second.keys()
+    for prim in first:
+        np.testing.assert_array_equal(first[prim], second[prim])
 
 
 def test_error_and_modes_are_exclusive(tmp_path):
