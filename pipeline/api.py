@@ -114,11 +114,14 @@ def augment_with_report(stage, config: Mapping, *,
 
 
 def _plain(value):
-    """The config as YAML would give it: mappings as dicts, tuples as lists."""
+    """The config as YAML would give it: mappings as dicts, tuples and numpy arrays as
+    lists, numpy scalars (a DCC script's ``np.float32`` modulus) as Python numbers."""
     if isinstance(value, Mapping):
         return {k: _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
+    if hasattr(value, "tolist") and hasattr(value, "dtype"):  # numpy array or scalar
+        return _plain(value.tolist())
     return value
 
 

@@ -15,14 +15,15 @@ from .demo import build_demo_character
 from .run import run_shot
 from .usd import JointAnimation, SkelAsset, write_skel_asset
 
-__all__ = ["DEMO_SHOT", "build_demo_cache", "run_demo"]
+__all__ = ["DEMO_SHOT", "build_demo_cache", "demo_asset", "run_demo"]
 
 #: the demo's shot config, in the repository (its input path is relative to it)
 DEMO_SHOT = Path(__file__).resolve().parents[1] / "shots" / "demo.yaml"
 
 
-def build_demo_cache(path) -> str:
-    """Write the demo character's animated UsdSkel cache to ``path``; returns the mesh prim."""
+def demo_asset(**over) -> SkelAsset:
+    """The demo character's :class:`SkelAsset`, with ``over`` replacing its fields (tests
+    and benchmarks change its animation, units or rate)."""
     c = build_demo_character()
     animation = JointAnimation(local_transforms=c.local_transforms,
                                frames=list(range(c.frames[0], c.frames[1] + 1)))
@@ -33,7 +34,12 @@ def build_demo_cache(path) -> str:
         joint_indices=c.joint_indices, joint_weights=c.joint_weights, animation=animation,
         time_codes_per_second=c.fps, meters_per_unit=c.meters_per_unit, up_axis=c.up_axis,
         root_path="/Demo", mesh_name=c.name)
-    return write_skel_asset(path, asset)
+    return replace(asset, **over)
+
+
+def build_demo_cache(path) -> str:
+    """Write the demo character's animated UsdSkel cache to ``path``; returns the mesh prim."""
+    return write_skel_asset(path, demo_asset())
 
 
 def run_demo(out_dir: Path, progress_factory=None, shot_path: Path = DEMO_SHOT) -> dict:

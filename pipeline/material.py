@@ -23,7 +23,7 @@ with ``E_region`` the character's modulus, or its region's. With the animator's 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -127,6 +127,8 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
     key = f"{prim}: material" if prim else "material"
     paint_stiffness = None if paint is None else paint.element_stiffness
     labels = None if paint is None else paint.element_region
+    if regions and labels is None:
+        raise ValueError("regions need the paint maps' element_region (read_paint_maps)")
     dials = cfg.jiggle is not None or cfg.damping_ratio is not None
     if cfg.model == "mass_spring":
         return _mass_spring(cfg, regions, paint, mesh, key, config_path)
@@ -214,14 +216,11 @@ def _mass_spring(cfg, regions, paint, paint_mesh, key, config_path) -> Character
         raise InputError("regions need a tet material; on a mass_spring surface paint a "
                          "stiffness map instead", config_path, key.replace("material",
                                                                            "regions"))
-    m = make_material(cfg)
     if paint is None or paint.vertex_stiffness is None:
-        return CharacterMaterial(m)
-    v = paint.vertex_stiffness
-    mesh = paint_mesh
-    stretch = v[mesh.edges].mean(axis=1) * cfg.stretch_stiffness
-    bending = cfg.bending_stiffness
+        return CharacterMaterial(make_material(cfg))
+    stretch = paint.element_stiffness * cfg.stretch_stiffness  # per edge
+    bending = cfg.bending_stiffness  # per bending pair: the mean of its two ends
     if bending > 0:
-        bending = v[mesh.bending_pairs].mean(axis=1) * bending
-    m = MassSpring(stretch_stiffness=stretch, bending_stiffness=bending)
-    return CharacterMaterial(m, effective={"stretch_stiffness": _summary(stretch)})
+        bending = paint.vertex_stiffness[paint_mesh.bending_pairs].mean(axis=1) * bending
+    return CharacterMaterial(MassSpring(stretch_stiffness=stretch, bending_stiffness=bending),
+                             effective={"stretch_stiffness": _summary(stretch)})

@@ -135,8 +135,8 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
     """
     named = {"stiffness_map": cfg.stiffness_map, "mask_map": cfg.mask_map}
     defaults = {"stiffness_map": STIFFNESS_PRIMVAR, "mask_map": MASK_PRIMVAR}
-    wanted = [n for n in named.values() if n]
-    wanted += [r.primvar for r in cfg.regions if r.primvar and r.primvar not in wanted]
+    wanted = list(dict.fromkeys([n for n in named.values() if n]
+                                + [r.primvar for r in cfg.regions if r.primvar]))
     ids = {r.primvar for r in cfg.regions if r.primvar}
     values = read_primvars(wanted, ids) if wanted else {}
     for key, name in named.items():  # a map the config names must be there

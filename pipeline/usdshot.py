@@ -296,8 +296,6 @@ def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:
 
 
 def _with_prim(defaults: CharacterConfig, prim: str) -> CharacterConfig:
-    from dataclasses import replace
-
     return replace(defaults, prim=prim)
 
 

@@ -6,34 +6,19 @@ names."""
 from __future__ import annotations
 
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from pxr import Sdf, Usd
 
 from pipeline.demo import build_demo_character
-from pipeline.usd import JointAnimation, SkelAsset, write_skel_asset
+from pipeline.demo_shot import demo_asset  # noqa: F401 (the tests' demo, by field)
+from pipeline.usd import write_skel_asset
 from tests.conftest import require_asset
 
 #: the demo's mesh prim and SkelRoot
 DEMO_PRIM = "/Demo/blob"
 DEMO_ROOT = "/Demo"
-
-
-def demo_asset(**over) -> SkelAsset:
-    """The demo character's :class:`SkelAsset`, with ``over`` replacing its fields."""
-    c = build_demo_character()
-    animation = JointAnimation(local_transforms=c.local_transforms,
-                               frames=list(range(c.frames[0], c.frames[1] + 1)))
-    asset = SkelAsset(
-        points=c.points, face_vertex_counts=c.face_vertex_counts,
-        face_vertex_indices=c.face_vertex_indices, joints=c.joint_names,
-        bind_transforms=c.bind_transforms, rest_transforms=c.rest_transforms,
-        joint_indices=c.joint_indices, joint_weights=c.joint_weights, animation=animation,
-        time_codes_per_second=c.fps, meters_per_unit=c.meters_per_unit, up_axis=c.up_axis,
-        root_path=DEMO_ROOT, mesh_name=c.name)
-    return replace(asset, **over)
 
 
 def write_demo(path: Path, **over) -> Path:

@@ -287,6 +287,18 @@ def test_a_tuple_in_the_config_reads_as_yaml_lists_would(demo):
     assert augment_with_report(stage, cfg).report["frames"] == [FRAMES[0], FRAMES[0] + 1.0]
 
 
+def test_numpy_values_in_the_config_read_as_python_numbers(demo):
+    """A DCC script's np.float32 modulus, np.int64 resolution and ndarray frames."""
+    stage, prim, _, _ = demo
+    cfg = {"frames": np.array([FRAMES[0], FRAMES[0] + 1]),
+           "characters": [{"prim": prim, "sim_mesh": {"type": "voxel",
+                                                       "resolution": np.int64(5)},
+                           "material": {"youngs_modulus": np.float32(2.0e4)}}]}
+    rep = augment_with_report(stage, cfg).report
+    assert rep["frames"] == [FRAMES[0], FRAMES[0] + 1.0]
+    assert rep["characters"][0]["material"]["youngs_modulus"] == 2.0e4
+
+
 def _python(code: str, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env,

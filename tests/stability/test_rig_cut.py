@@ -13,7 +13,8 @@ import pytest
 from pipeline.cli import main
 from pipeline.demo import build_demo_character
 from pipeline.report import report_path
-from pipeline.usd.author import JointAnimation, SkelAsset, write_skel_asset
+from pipeline.demo_shot import demo_asset
+from pipeline.usd.author import JointAnimation, write_skel_asset
 from secondary.solver import SimulationError, Solver, SolverSettings
 from tests.conftest import write_shot
 from tests.stability.scenes import Bar, affine, material
@@ -88,15 +89,8 @@ def _teleporting_demo(path, frames=12, at=6):
     local = np.array(c.local_transforms[:frames], dtype=float)
     size = float(np.linalg.norm(np.ptp(np.asarray(c.points), axis=0)))
     local[at - 1:, 0, 3, 0] += 10.0 * size  # the root's translation (row-vector matrices)
-    asset = SkelAsset(
-        points=c.points, face_vertex_counts=c.face_vertex_counts,
-        face_vertex_indices=c.face_vertex_indices, joints=c.joint_names,
-        bind_transforms=c.bind_transforms, rest_transforms=c.rest_transforms,
-        joint_indices=c.joint_indices, joint_weights=c.joint_weights,
-        animation=JointAnimation(local_transforms=local, frames=list(range(1, frames + 1))),
-        time_codes_per_second=c.fps, meters_per_unit=c.meters_per_unit, up_axis=c.up_axis,
-        root_path="/Demo", mesh_name=c.name)
-    return write_skel_asset(path, asset)
+    return write_skel_asset(path, demo_asset(animation=JointAnimation(
+        local_transforms=local, frames=list(range(1, frames + 1)))))
 
 
 @pytest.mark.parametrize("start,how", [({}, "at rest on the rig"),

@@ -15,7 +15,8 @@ import pytest
 from pipeline.config import load_shot
 from pipeline.demo import build_demo_character
 from pipeline.run import run_shot
-from pipeline.usd import JointAnimation, SkelAsset, rendered_points, write_skel_asset
+from pipeline.demo_shot import demo_asset
+from pipeline.usd import JointAnimation, rendered_points, write_skel_asset
 from tests.conftest import write_shot
 
 #: the constraint must hold whatever the stage's timing and units
@@ -37,15 +38,11 @@ def _asset(path, *, fps=24.0, meters_per_unit=None, times=None):
 
     local = scaled(c.local_transforms)[:FRAMES]
     times = list(range(1, FRAMES + 1)) if times is None else list(times)
-    asset = SkelAsset(
-        points=np.asarray(c.points) * k, face_vertex_counts=c.face_vertex_counts,
-        face_vertex_indices=c.face_vertex_indices, joints=c.joint_names,
-        bind_transforms=scaled(c.bind_transforms), rest_transforms=scaled(c.rest_transforms),
-        joint_indices=c.joint_indices, joint_weights=c.joint_weights,
+    return write_skel_asset(path, demo_asset(
+        points=np.asarray(c.points) * k, bind_transforms=scaled(c.bind_transforms),
+        rest_transforms=scaled(c.rest_transforms),
         animation=JointAnimation(local_transforms=local[:len(times)], frames=times),
-        time_codes_per_second=fps, meters_per_unit=mpu, up_axis=c.up_axis,
-        root_path="/Demo", mesh_name=c.name)
-    return write_skel_asset(path, asset)
+        time_codes_per_second=fps, meters_per_unit=mpu))
 
 
 def _run(tmp_path, name, **asset):

@@ -11,7 +11,8 @@ from pipeline.cli import main
 from pipeline.demo import build_demo_character
 from pipeline.report import report_path
 from pipeline.stiffness import stiffness_warning
-from pipeline.usd.author import JointAnimation, SkelAsset, write_skel_asset
+from pipeline.demo_shot import demo_asset
+from pipeline.usd.author import JointAnimation, write_skel_asset
 from tests.conftest import write_shot
 
 
@@ -31,16 +32,10 @@ def test_the_warning_names_the_size_and_a_modulus_that_would_move():
 def _tiny_demo(path, frames=8):
     """The demo character at metersPerUnit 0.002 of its own: about 1.3 mm across."""
     c = build_demo_character()
-    asset = SkelAsset(
-        points=c.points, face_vertex_counts=c.face_vertex_counts,
-        face_vertex_indices=c.face_vertex_indices, joints=c.joint_names,
-        bind_transforms=c.bind_transforms, rest_transforms=c.rest_transforms,
-        joint_indices=c.joint_indices, joint_weights=c.joint_weights,
+    return write_skel_asset(path, demo_asset(
         animation=JointAnimation(local_transforms=c.local_transforms[:frames],
                                  frames=list(range(1, frames + 1))),
-        time_codes_per_second=c.fps, meters_per_unit=0.002 * c.meters_per_unit,
-        up_axis=c.up_axis, root_path="/Demo", mesh_name=c.name)
-    return write_skel_asset(path, asset)
+        meters_per_unit=0.002 * c.meters_per_unit))
 
 
 def test_a_millimetre_character_with_a_metre_material_is_warned_about(tmp_path):
