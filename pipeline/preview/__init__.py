@@ -4,11 +4,15 @@ machine (no display, no GPU).
 ==============  ====================================================================
 module          what it does
 ==============  ====================================================================
-``camera``      framing on the whole animation, follow, turntable; up axis
-``raster``      the numba z-buffer rasteriser: flat / smooth shading, lights, ground
-``overlay``     text (shot, file, prim, frame, grid size), heat map and colour bar
-``encode``      PNG frames / MP4 (H.264) / GIF writers, chosen by the file name
 ``render``      a shot's frames: `preview_frames`, `render_preview`
+``chunks``      the caches read a chunk of frames at a time (`CHUNK_POINTS`)
+``camera``      framing on the whole animation, follow, turntable; up axis
+``ground``      the ground plane under the shot: grid spacing, each frame's shadow
+``heat``        the heat map: distances to the input, the scale, the colours
+``raster``      the numba z-buffer rasteriser: flat / smooth shading, lights, ground
+``shade``       the rasteriser's lights and shading kernel
+``overlay``     text (shot, file, prim, frame, grid size), colour bar, divider
+``encode``      PNG frames / MP4 (H.264) / GIF writers, chosen by the file name
 ``demo``        `preview_demo`: the demo shot beside its rig-only motion
 ``deps``        the optional ``preview`` extra and the message when it is missing
 ==============  ====================================================================

@@ -16,17 +16,24 @@ the picture:
   ``n`` would be frame 0 again), at the distance that holds every frame from every
   angle of the orbit.
 
+`shot_cameras` picks one of the three by name and frames it beside a strip kept clear
+on the right of the image (for a colour bar), shifting the lens to keep the picture
+centred in what is left.
+
 Lengths are stage units; angles are degrees.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 __all__ = ["Camera", "ViewSpec", "up_vector", "Bounds", "fixed_camera", "follow_cameras",
-           "turntable_cameras", "orbit_camera"]
+           "turntable_cameras", "orbit_camera", "MODES", "shot_cameras"]
+
+#: The camera modes of `shot_cameras`.
+MODES = ("fixed", "follow", "turntable")
 
 
 @dataclass(frozen=True)
@@ -252,3 +259,28 @@ def turntable_cameras(bounds: Bounds, up_axis: str, width: int, height: int,
         B = orbit_camera(centre, up_axis, 1.0, a, view).basis()
         dist = max(dist, _distance(P @ B.T, th, tv))
     return [orbit_camera(centre, up_axis, dist, a, view) for a in angles]
+
+
+def shot_cameras(bounds: Bounds, up_axis: str, mode: str, width: int, height: int,
+                 view: ViewSpec = ViewSpec(), reserve: int = 0,
+                 n_frames: int | None = None) -> list:
+    """One camera per frame of `bounds` for an image `width` x `height` pixels.
+
+    mode : one of `MODES`. reserve : pixels on the right kept clear (at most half the
+    width is given up): the points are framed in a narrower image, with the same
+    vertical field of view, and the lens shifted so that the optical axis meets the
+    image at that narrower image's centre. n_frames : turntable frames per turn."""
+    fw = max(width - reserve, width // 2)
+    F = bounds.frame_lo.shape[0]
+    if mode == "fixed":
+        cams = [fixed_camera(bounds, up_axis, fw, height, view)] * F
+    elif mode == "follow":
+        cams = follow_cameras(bounds, up_axis, fw, height, view)
+    elif mode == "turntable":
+        cams = turntable_cameras(bounds, up_axis, fw, height, view, n_frames=n_frames)
+    else:
+        raise ValueError(f"camera must be one of {MODES}, got {mode!r}")
+    if fw != width:
+        f = fw / width
+        cams = [replace(c, shift=(0.5 * f - 0.5, 0.0)) for c in cams]
+    return cams

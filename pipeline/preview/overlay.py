@@ -1,77 +1,33 @@
-"""What is drawn over a rendered frame: text (shot, file, prim, frame number, grid size)
-and the heat map of the secondary displacement with its colour bar.
+"""What is drawn over a rendered frame: text (shot, file, prim, frame number, grid size),
+the heat map's colour bar and the divider between panels.
 
 Text uses Pillow's own bundled font (no system fonts needed on a farm machine), white
 with a dark outline so that it reads on any background. Everything that does not change
 from frame to frame is drawn once into RGBA patches; per frame only the frame number is
-drawn, and patches are alpha-composited with numpy.
+drawn (once, for every panel), and patches are alpha-composited with numpy.
 
-The heat map goes from a muted blue (no secondary motion: the lighting still reads)
-through green and amber to red at ``vmax``; the bar beside it is labelled in metric units
-whatever the stage's units (``meters_per_unit``).
+The colour bar shows the heat map's colours (`pipeline.preview.heat`) from 0 to
+``vmax``, labelled in metric units whatever the stage's units (``meters_per_unit``).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .raster import srgb_to_linear
+from pipeline.report import report_path
 
-__all__ = ["HEAT_STOPS", "heat_colours", "nice_ceiling", "format_length", "PanelText",
-           "TextOverlay", "heat_bar", "composite"]
+# heat_colours and nice_ceiling live in heat.py; imported here too for callers that
+# still take them from overlay (tests/pipeline/preview/test_overlay.py)
+from .heat import HEAT_SRGB, heat_colours, nice_ceiling  # noqa: F401
 
-#: The heat map's colours (sRGB) at evenly spaced values from 0 to 1.
-HEAT_STOPS = np.array([
-    [0.50, 0.58, 0.70],
-    [0.45, 0.70, 0.72],
-    [0.72, 0.84, 0.45],
-    [0.98, 0.80, 0.30],
-    [0.95, 0.48, 0.20],
-    [0.82, 0.14, 0.12],
-])
-
-
-def _heat_table(n: int = 256) -> np.ndarray:
-    x = np.linspace(0.0, 1.0, n)
-    k = HEAT_STOPS.shape[0] - 1
-    pos = x * k
-    i = np.minimum(pos.astype(int), k - 1)
-    f = (pos - i)[:, None]
-    return (1 - f) * HEAT_STOPS[i] + f * HEAT_STOPS[i + 1]
-
-
-_HEAT_SRGB = _heat_table()
-_HEAT_LINEAR = srgb_to_linear(_HEAT_SRGB).astype(np.float32)
-
-
-def heat_colours(values, vmax: float, linear: bool = True) -> np.ndarray:
-    """(n, 3) float32 colours of values (n,) on the heat map from 0 to `vmax`.
-
-    linear: linear RGB (for the rasteriser), else sRGB in 0..1."""
-    v = np.asarray(values, dtype=np.float64)
-    t = np.clip(v / vmax, 0.0, 1.0) if vmax > 0 else np.zeros_like(v)
-    idx = np.round(t * (_HEAT_SRGB.shape[0] - 1)).astype(np.int64)
-    return (_HEAT_LINEAR if linear else _HEAT_SRGB.astype(np.float32))[idx]
-
-
-#: Mantissas of the round numbers a heat scale ends at.
-NICE = (1.0, 1.2, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
-
-
-def nice_ceiling(x: float) -> float:
-    """The smallest round number (`NICE` times a power of ten) that is >= x (> 0)."""
-    if not x > 0:
-        return 1.0
-    e = math.floor(math.log10(x))
-    for m in NICE:
-        if m * 10.0 ** e >= x * (1 - 1e-9):
-            return float(f"{m * 10.0 ** e:.12g}")  # 0.3, not 0.30000000000000004
-    return 10.0 ** (e + 1)
-
+__all__ = ["format_length", "shot_name", "prim_text", "panel_text", "PanelText",
+           "TextOverlay", "FrameText", "heat_bar", "composite"]
 
 def format_length(value: float, meters_per_unit: float) -> str:
     """A length in stage units as metric text: ``"12 mm"``, ``"2.5 cm"``, ``"1.2 m"``."""
@@ -82,6 +38,26 @@ def format_length(value: float, meters_per_unit: float) -> str:
         if abs(m) >= scale or unit == "um":
             return f"{m / scale:.3g} {unit}"
     return f"{m:.3g} m"
+
+
+def shot_name(path) -> str:
+    """The shot name from the report beside a cache, else the file's stem."""
+    rp = report_path(path)
+    try:
+        name = json.loads(Path(rp).read_text()).get("shot")
+        if isinstance(name, str) and name:
+            return name
+    except (OSError, ValueError, AttributeError):
+        pass
+    return Path(path).stem
+
+
+def prim_text(prims) -> str:
+    """The prims of a panel in one line: the prim, or the count and the first two."""
+    if len(prims) == 1:
+        return prims[0]
+    shown = ", ".join(prims[:2])
+    return f"{len(prims)} meshes: {shown}" + (", ..." if len(prims) > 2 else "")
 
 
 def _font(size: int):
@@ -142,6 +118,15 @@ class PanelText:
     corner: str = ""
 
 
+def panel_text(shot: str, cache, corner: str = "", input_path=None) -> PanelText:
+    """The text of the panel that draws `cache` (a `MeshCache`): the shot, the file's
+    name (marked as the input when it is the file `input_path`) and its prims."""
+    name = Path(cache.path).name
+    if input_path and Path(input_path).resolve() == Path(cache.path).resolve():
+        name += "  (its input)"
+    return PanelText(shot, (name, prim_text(cache.prims)), corner)
+
+
 class TextOverlay:
     """Draws a panel's text and its frame number onto frames of one size.
 
@@ -162,17 +147,69 @@ class TextOverlay:
         self._top = _text_patch(top, self._font) if text.title else None
         self._corner = _text_patch(text.corner, self._small) if text.corner else None
 
-    def apply(self, rgb: np.ndarray, frame_label: str, x0: int = 0) -> None:
-        """Draw onto the panel of rgb (H, W, 3) uint8 that starts at column x0, in place."""
+    def label_patch(self, frame_label: str) -> np.ndarray | None:
+        """The RGBA patch (h, w, 4) of a frame label; None for no label."""
+        return _text_patch(frame_label, self._font) if frame_label else None
+
+    def apply(self, rgb: np.ndarray, frame_label, x0: int = 0) -> None:
+        """Draw onto the panel of rgb (H, W, 3) uint8 that starts at column x0, in place.
+
+        frame_label: the label's text, or its `label_patch` (drawn once for panels of
+        the same size), or None."""
         m = self.margin
         if self._top is not None:
             composite(rgb, self._top, x0 + m, m)
         if self._corner is not None:
             h, w = self._corner.shape[:2]
             composite(rgb, self._corner, x0 + self.width - w - m, self.height - h - m)
-        if frame_label:
-            p = _text_patch(frame_label, self._font)
+        p = self.label_patch(frame_label) if isinstance(frame_label, str) else frame_label
+        if p is not None:
             composite(rgb, p, x0 + m, self.height - p.shape[0] - m)
+
+
+class FrameText:
+    """Everything drawn over a frame of panels side by side: each panel's `TextOverlay`,
+    the frame number (drawn once per frame, onto every panel), the colour bar at the
+    right and a divider between the panels.
+
+    Parameters
+    ----------
+    panel_width, height : int
+        The size of each panel in pixels.
+    texts : list of PanelText
+        One per panel, left to right.
+    last_frame : float
+        The shot's last time code (the label reads ``frame 12 / 48``).
+    bar : (h, w, 4) uint8, optional
+        The colour bar (`heat_bar`).
+    """
+
+    def __init__(self, panel_width: int, height: int, texts, last_frame: float,
+                 bar: np.ndarray | None = None):
+        self.panel_width, self.height = int(panel_width), int(height)
+        self.panels = [TextOverlay(panel_width, height, t) for t in texts]
+        self.last_frame = last_frame
+        self.bar = bar
+
+    @property
+    def reserve(self) -> int:
+        """Columns at the right of the image that the colour bar keeps clear (0 without)."""
+        if self.bar is None:
+            return 0
+        return self.bar.shape[1] + 2 * max(4, int(round(self.height / 64)))
+
+    def apply(self, rgb: np.ndarray, frame: float) -> None:
+        """Draw onto rgb (H, W, 3) uint8, the panels side by side, in place."""
+        H, W = rgb.shape[:2]
+        pw = self.panel_width
+        label = self.panels[0].label_patch(f"frame {frame:g} / {self.last_frame:g}")
+        for j, ov in enumerate(self.panels):
+            ov.apply(rgb, label, x0=j * pw)
+        if self.bar is not None:
+            m = self.panels[-1].margin
+            composite(rgb, self.bar, W - self.bar.shape[1] - m, (H - self.bar.shape[0]) // 2)
+        if len(self.panels) > 1:
+            rgb[:, pw - 1:pw + 1] = (12, 13, 14)
 
 
 def heat_bar(height: int, vmax: float, meters_per_unit: float, label: str = "secondary") -> np.ndarray:
@@ -191,7 +228,7 @@ def heat_bar(height: int, vmax: float, meters_per_unit: float, label: str = "sec
     h = bar_h + title.shape[0] + size + 4
     out = np.zeros((h, w, 4), dtype=np.uint8)
     top = title.shape[0] + size // 2
-    ramp = (_HEAT_SRGB[::-1] * 255 + 0.5).astype(np.uint8)
+    ramp = (HEAT_SRGB[::-1] * 255 + 0.5).astype(np.uint8)
     rows = np.round(np.linspace(0, ramp.shape[0] - 1, bar_h)).astype(int)
     out[top:top + bar_h, 1:1 + bar_w, :3] = ramp[rows][:, None]
     out[top:top + bar_h, 1:1 + bar_w, 3] = 255

@@ -147,7 +147,7 @@ def _project(P, eye, R, fpx, cx, cy, C, S):
         C[i, 0] = x
         C[i, 1] = y
         C[i, 2] = d
-        if d > 1e-6:
+        if d > NEAR:
             w = 1.0 / d
             S[i, 0] = cx + fpx * x * w
             S[i, 1] = cy - fpx * y * w

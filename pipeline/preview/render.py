@@ -18,38 +18,41 @@ How a shot is drawn
 * Heat: per point, the distance between the cache and its input (an augmented layer's
   customLayerData ``secondary:input``, or ``against``), coloured from 0 to a round
   number above the largest distance of the shot, the same scale on every frame.
-* Long shots are read a chunk of frames at a time (`CHUNK_POINTS`), twice: once for the
-  framing and the heat scale, once to draw; a shot that fits in one chunk is read once.
+* Long shots are read a chunk of frames at a time (`pipeline.preview.chunks`), twice:
+  once for the framing and the heat scale, once to draw; a shot that fits in one chunk is
+  read once.
+
+Each of these is a module of its own (`chunks`, `camera`, `ground`, `heat`, `overlay`);
+this one puts them together and writes the frames.
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import math
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.report import report_path
 
-from .camera import Bounds, ViewSpec, fixed_camera, follow_cameras, turntable_cameras, up_vector
+from .camera import MODES, Bounds, ViewSpec, shot_cameras
+from .chunks import ChunkReader, Source, select_frames
 from .deps import check_preview_dependencies
+from .ground import ShotGround
+
+if TYPE_CHECKING:
+    from .overlay import FrameText
+    from .raster import Rasteriser
 
 __all__ = ["PreviewOptions", "PreviewResult", "preview_frames", "render_preview",
-           "CHUNK_POINTS", "DEFAULT_PANEL"]
+           "DEFAULT_PANEL"]
 
 log = logging.getLogger(__name__)
 
-#: Points (all meshes of all caches times frames) read at once; bounds memory on long shots.
-CHUNK_POINTS = 4_000_000
 #: Size of one panel when none is given.
 DEFAULT_PANEL = (512, 512)
-_MODES = ("fixed", "follow", "turntable")
 
 
 @dataclass(frozen=True)
@@ -104,8 +107,8 @@ class PreviewOptions:
     threads: int | None = 1
 
     def __post_init__(self):
-        if self.camera not in _MODES:
-            raise ValueError(f"camera must be one of {_MODES}, got {self.camera!r}")
+        if self.camera not in MODES:
+            raise ValueError(f"camera must be one of {MODES}, got {self.camera!r}")
         if self.size is not None:
             w, h = self.size
             if int(w) < 16 or int(h) < 16:
@@ -142,149 +145,6 @@ class PreviewResult:
     setup_s: float = 0.0
 
 
-@dataclass
-class _Source:
-    """One cache to draw: its meshes concatenated."""
-
-    cache: object
-    faces: np.ndarray
-    offsets: np.ndarray
-    cull: np.ndarray | None = None
-
-    @classmethod
-    def of(cls, cache):
-        n = np.cumsum([0, *cache.n_points])
-        faces = np.concatenate([f + o for f, o in zip(cache.faces, n[:-1])])
-        return cls(cache, np.ascontiguousarray(faces), n)
-
-    def cull_for(self, points: np.ndarray) -> np.ndarray:
-        """(f,) int8 back-face culling per face (`cull_mask` of each mesh), from the
-        first points seen (N, 3)."""
-        if self.cull is None:
-            from .raster import cull_mask
-
-            parts = [np.full(f.shape[0], cull_mask(points[a:b], f), np.int8)
-                     for f, a, b in zip(self.cache.faces, self.offsets[:-1], self.offsets[1:])]
-            self.cull = np.concatenate(parts)
-        return self.cull
-
-    def stack(self, pts: dict) -> np.ndarray:
-        """(F, N, 3) points of all meshes from read_mesh_points' dict."""
-        return np.concatenate([pts[p] for p in self.cache.prims], axis=1)
-
-
-def _shot_name(path) -> str:
-    """The shot name from the report beside a cache, else the file's stem."""
-    rp = report_path(path)
-    try:
-        name = json.loads(Path(rp).read_text()).get("shot")
-        if isinstance(name, str) and name:
-            return name
-    except (OSError, ValueError, AttributeError):
-        pass
-    return Path(path).stem
-
-
-def _select_frames(frames: np.ndarray, rng, path) -> np.ndarray:
-    if rng is None:
-        return frames
-    a, b = float(rng[0]), float(rng[1])
-    sel = frames[(frames >= a - 1e-9) & (frames <= b + 1e-9)]
-    if sel.size == 0:
-        raise InputError(f"no frames in {a:g}:{b:g}; the cache has {frames[0]:g} to "
-                         f"{frames[-1]:g}", path=path)
-    return sel
-
-
-def _prim_text(prims) -> str:
-    if len(prims) == 1:
-        return prims[0]
-    shown = ", ".join(prims[:2])
-    return f"{len(prims)} meshes: {shown}" + (", ..." if len(prims) > 2 else "")
-
-
-def _heat_pairs(main, src) -> list:
-    """(index in main's points, index in src's points) slices of the prims they share."""
-    pairs = []
-    for i, p in enumerate(main.cache.prims):
-        if p not in src.cache.prims:
-            continue
-        j = src.cache.prims.index(p)
-        if main.cache.n_points[i] != src.cache.n_points[j]:
-            raise InputError(f"has {main.cache.n_points[i]} points in {main.cache.path} but "
-                             f"{src.cache.n_points[j]} in {src.cache.path}: the heat map needs "
-                             "the same mesh", path=src.cache.path, key=p)
-        pairs.append((slice(main.offsets[i], main.offsets[i + 1]),
-                      slice(src.offsets[j], src.offsets[j + 1])))
-    if not pairs:
-        raise InputError(f"shares no mesh with {main.cache.path}: the heat map compares the "
-                         "same prims", path=src.cache.path)
-    return pairs
-
-
-def _magnitude(P, Q, pairs, n: int) -> np.ndarray:
-    """(F, n) distance per point between P (F, n, 3) and the matching points of Q."""
-    out = np.zeros(P.shape[:2])
-    for a, b in pairs:
-        out[:, a] = np.linalg.norm(P[:, a] - Q[:, b], axis=2)
-    return out
-
-
-class _Reader:
-    """Reads the caches a chunk of frames at a time, keeping the chunk if it is the only one."""
-
-    def __init__(self, sources, frames):
-        from pipeline.usd.meshes import read_mesh_points
-
-        self._read = read_mesh_points
-        self.sources = sources
-        self.frames = frames
-        total = sum(s.offsets[-1] for s in sources if s is not None)
-        step = max(1, int(CHUNK_POINTS // max(total, 1)))
-        self.chunks = [frames[i:i + step] for i in range(0, frames.size, step)]
-        self._kept = None
-
-    def __iter__(self):
-        if self._kept is not None:
-            yield self._kept
-            return
-        for fr in self.chunks:
-            data = [None if s is None else s.stack(self._read(s.cache, fr)) for s in self.sources]
-            if len(self.chunks) == 1:
-                self._kept = (fr, data)
-            yield fr, data
-
-
-def _ground_cell(size_units: float, mpu: float) -> float:
-    """Grid spacing (stage units): a power of ten metres, about a quarter of the size."""
-    m = max(size_units * mpu, 1e-9) / 4.0
-    return 10.0 ** math.floor(math.log10(m)) / mpu
-
-
-def _ground_for(P: np.ndarray, up: np.ndarray, height: float, cell: float, camera,
-                fade: float):
-    """The Ground under one frame's points P (n, 3): a plane at `height` along `up`,
-    brightest under the camera's target."""
-    from .raster import Ground
-
-    lo, hi = P.min(axis=0), P.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    k = int(np.argmax(np.abs(up)))
-    flat = np.delete(hi - lo, k)
-    radius = max(0.5 * float(np.linalg.norm(flat)) * 0.8, 1e-9)
-    lift = float(lo[k] - height)
-    strength = 0.6 * float(np.clip(1.0 - lift / (2.5 * radius), 0.0, 1.0))
-    shadow = centre.copy()
-    shadow[k] = height
-    point = np.zeros(3)
-    point[k] = height
-    spot = np.array(camera.target, dtype=np.float64)
-    spot[k] = height
-    return Ground(point=tuple(point), normal=tuple(up), cell=cell,
-                  shadow_centre=tuple(shadow), shadow_radius=radius, shadow_strength=strength,
-                  fade_centre=tuple(spot), fade_radius=fade)
-
-
 def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions(),
                    info: dict | None = None) -> Iterator:
     """Render a preview frame by frame.
@@ -315,15 +175,16 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
     check_preview_dependencies(formats=())
     from pipeline.usd.meshes import open_mesh_cache
 
-    from .overlay import PanelText, TextOverlay, format_length, heat_bar, nice_ceiling
+    from .heat import heat_pairs, nice_ceiling, point_distances
+    from .overlay import FrameText, format_length, heat_bar, panel_text, shot_name
     from .raster import Look, Rasteriser
 
     main_c = open_mesh_cache(cache)
-    frames = _select_frames(main_c.frames, options.frames, cache)
+    frames = select_frames(main_c.frames, options.frames, cache)
     if frames.size != main_c.frames.size:
         main_c = open_mesh_cache(cache, frames)
-    main = _Source.of(main_c)
-    other = _Source.of(open_mesh_cache(against, frames)) if against is not None else None
+    main = Source.of(main_c)
+    other = Source.of(open_mesh_cache(against, frames)) if against is not None else None
     if other is not None:
         oc = other.cache
         if (oc.up_axis, oc.meters_per_unit) != (main_c.up_axis, main_c.meters_per_unit):
@@ -336,12 +197,12 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
         if other is not None:
             heat_src = other
         elif main_c.input_path is not None:
-            heat_src = _Source.of(open_mesh_cache(main_c.input_path, frames))
+            heat_src = Source.of(open_mesh_cache(main_c.input_path, frames))
         else:
             raise InputError("is not an augmented layer (no customLayerData "
                              "'secondary:input'): give --against INPUT.usd for the heat map",
                              path=cache)
-    pairs = _heat_pairs(main, heat_src) if heat_src is not None else None
+    pairs = heat_pairs(main, heat_src) if heat_src is not None else None
 
     panels = [p for p in (other, main) if p is not None]
     if options.size is None:
@@ -353,126 +214,111 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
                          "choose an even width", key="--size")
     pw = W // len(panels)
 
-    sources = [main, other, heat_src if heat_src is not other else None]
-    reader = _Reader(sources, frames)
+    reader = ChunkReader([main, other, heat_src if heat_src is not other else None], frames)
     bounds = Bounds()
     heat_max = 0.0
     for _, (P, Q, S) in reader:
-        both = P if Q is None else np.concatenate([P, Q], axis=1)
-        bounds.add(both)
+        bounds.add(P if Q is None else np.concatenate([P, Q], axis=1))
         if pairs is not None:
-            ref = S if S is not None else Q
-            heat_max = max(heat_max, float(_magnitude(P, ref, pairs, P.shape[1]).max()))
+            heat_max = max(heat_max, float(point_distances(P, Q if S is None else S,
+                                                           pairs).max()))
     up_axis, mpu = main_c.up_axis, main_c.meters_per_unit
-    up = up_vector(up_axis)
-    cell = _ground_cell(bounds.size, mpu)
-    height = float(bounds.frame_lo[:, int(np.argmax(up))].min())
+    ground = ShotGround.of(bounds, up_axis, mpu)
     vmax = nice_ceiling(heat_max) if pairs is not None else None
-    bar = heat_bar(H, vmax, mpu) if (options.text and vmax is not None) else None
-    # frame the picture left of the colour bar: fit a narrower image, shift the lens
-    reserve = 0 if bar is None else bar.shape[1] + 2 * max(4, int(round(H / 64)))
-    fw = max(pw - reserve, pw // 2)
-    view = options.view
-    if options.camera == "fixed":
-        cams = [fixed_camera(bounds, up_axis, fw, H, view)] * frames.size
-    elif options.camera == "follow":
-        cams = follow_cameras(bounds, up_axis, fw, H, view)
-    else:
-        cams = turntable_cameras(bounds, up_axis, fw, H, view, n_frames=options.orbit_frames)
-    if fw != pw:
-        f = fw / pw  # same vertical field of view, the optical axis at the framed centre
-        cams = [replace(c, shift=(0.5 * f - 0.5, 0.0)) for c in cams]
-
-    raster = Rasteriser(pw, H, Look(shading=options.shading, supersample=options.supersample))
-    shot = _shot_name(cache)
-    overlays = []
+    text = None
     if options.text:
-        for src in panels:
-            c = src.cache
-            name = Path(c.path).name
-            if src is other and main_c.input_path and Path(main_c.input_path).resolve() == \
-                    Path(c.path).resolve():
-                name += "  (its input)"
-            corner = f"grid {format_length(cell, mpu)}" if options.ground else ""
-            overlays.append(TextOverlay(pw, H, PanelText(shot, (name, _prim_text(c.prims)),
-                                                         corner)))
+        shot = shot_name(cache)
+        corner = f"grid {format_length(ground.cell, mpu)}" if options.ground else ""
+        texts = [panel_text(shot, src.cache, corner,
+                            main_c.input_path if src is other else None) for src in panels]
+        bar = heat_bar(H, vmax, mpu) if vmax is not None else None
+        text = FrameText(pw, H, texts, frames[-1], bar)
+    # the picture framed left of the colour bar
+    cams = shot_cameras(bounds, up_axis, options.camera, pw, H, options.view,
+                        reserve=0 if text is None else text.reserve,
+                        n_frames=options.orbit_frames)
     fps = options.fps or main_c.frames_per_second or 24.0
     if info is not None:
         info.update(frames=frames, size=(W, H), fps=fps, heat_max=vmax, cameras=cams,
                     panel_width=pw)
 
-    plan = _Plan(reader=reader, panels=panels, main=main, other=other, pairs=pairs,
-                 vmax=vmax, cameras=cams, raster=raster, overlays=overlays, bar=bar,
-                 frames=frames, up=up, height=height, cell=cell, fade=1.2 * bounds.size,
-                 size=(W, H), panel_width=pw, options=options)
-    yield from _draw(plan)
+    raster = Rasteriser(pw, H, Look(shading=options.shading, supersample=options.supersample))
+    yield from _draw(_Plan(reader=reader, main=main, other=other, pairs=pairs, vmax=vmax,
+                           cameras=cams, raster=raster,
+                           ground=ground if options.ground else None, text=text,
+                           threads=options.threads))
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Plan:
-    """Everything `_draw` needs, set up by `preview_frames`."""
+    """What `_draw` needs from `preview_frames`: everything that stays the same over
+    the shot.
 
-    reader: _Reader
-    panels: list
-    main: _Source
-    other: _Source | None
+    Attributes
+    ----------
+    reader : ChunkReader
+        Yields the points of `main`, `other` and the heat map's own source (or None).
+    main, other : Source, Source or None
+        The cache (right panel) and the one beside it (left panel).
+    pairs : list or None
+        `heat_pairs` of `main` and the heat map's source; None: no heat map.
+    vmax : float or None
+        The top of the heat scale, stage units.
+    cameras : list of Camera
+        One per frame.
+    raster : Rasteriser
+        One panel's size.
+    ground : ShotGround or None
+    text : FrameText or None
+    threads : int or None
+        numba threads to render with (`PreviewOptions.threads`).
+    """
+
+    reader: ChunkReader
+    main: Source
+    other: Source | None
     pairs: list | None
     vmax: float | None
     cameras: list
-    raster: object
-    overlays: list
-    bar: np.ndarray | None
-    frames: np.ndarray
-    up: np.ndarray
-    height: float
-    cell: float
-    fade: float
-    size: tuple
-    panel_width: int
-    options: PreviewOptions
+    raster: Rasteriser
+    ground: ShotGround | None
+    text: FrameText | None
+    threads: int | None
 
 
 def _draw(p: _Plan) -> Iterator:
     """The frames of `preview_frames`, once everything is set up."""
     import numba
 
-    from .overlay import composite, heat_colours
+    from .heat import heat_colours, point_distances
 
-    W, H = p.size
-    pw = p.panel_width
-    threads = p.options.threads
+    panels = [s for s in (p.other, p.main) if s is not None]
+    pw, H = p.raster.width, p.raster.height
     i = 0
     for fr, (P, Q, S) in p.reader:
         heat = None
         if p.pairs is not None:
-            heat = _magnitude(P, S if S is not None else Q, p.pairs, P.shape[1])
+            heat = point_distances(P, Q if S is None else S, p.pairs)
         for k in range(fr.size):
-            img = np.empty((H, W, 3), dtype=np.uint8)
+            img = np.empty((H, pw * len(panels), 3), dtype=np.uint8)
+            cam = p.cameras[i]
             before = numba.get_num_threads()  # numba's setting is per calling thread
-            if threads is not None:
-                numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+            if p.threads is not None:
+                numba.set_num_threads(max(1, min(int(p.threads), numba.config.NUMBA_NUM_THREADS)))
             try:
-                for j, src in enumerate(p.panels):
+                for j, src in enumerate(panels):
                     pts = (Q if src is p.other else P)[k]
                     colours = None
                     if heat is not None and src is p.main:
                         colours = heat_colours(heat[k], p.vmax)
-                    ground = (_ground_for(pts, p.up, p.height, p.cell, p.cameras[i], p.fade)
-                              if p.options.ground else None)
-                    frame = p.raster.render(pts, src.faces, p.cameras[i], colours, ground,
+                    ground = p.ground.under(pts, cam) if p.ground is not None else None
+                    frame = p.raster.render(pts, src.faces, cam, colours, ground,
                                             cull=src.cull_for(pts))
                     img[:, j * pw:(j + 1) * pw] = frame.rgb
             finally:
                 numba.set_num_threads(before)
-            if p.options.text:
-                label = f"frame {fr[k]:g} / {p.frames[-1]:g}"
-                for j, ov in enumerate(p.overlays):
-                    ov.apply(img, label, x0=j * pw)
-                if p.bar is not None:
-                    m = p.overlays[-1].margin
-                    composite(img, p.bar, W - p.bar.shape[1] - m, (H - p.bar.shape[0]) // 2)
-                if len(p.panels) > 1:
-                    img[:, pw - 1:pw + 1] = (12, 13, 14)
+            if p.text is not None:
+                p.text.apply(img, fr[k])
             yield float(fr[k]), img
             i += 1
 
@@ -508,11 +354,10 @@ def render_preview(cache, out, against=None, options: PreviewOptions = PreviewOp
         for frame, rgb in frames_iter:
             if writer is None:  # reading, framing, compiling and the first frame
                 setup_s = time.perf_counter() - t0
-            else:
-                render_s += time.perf_counter() - t
-            if writer is None:
                 W, H = info["size"]
                 writer = open_writer(out, W, H, info["fps"], info["frames"].size)
+            else:
+                render_s += time.perf_counter() - t
             writer.write(rgb, frame)
             if progress is not None:
                 progress(writer.count, info["frames"].size)

@@ -11,7 +11,7 @@ require_preview_extra()
 
 from pipeline.preview.overlay import (PanelText, TextOverlay, format_length,  # noqa: E402
                                       heat_bar, heat_colours, nice_ceiling)
-from pipeline.preview.render import _ground_cell  # noqa: E402
+from pipeline.preview.ground import grid_spacing as _ground_cell  # noqa: E402
 
 
 @pytest.mark.parametrize("value, mpu, text", [
