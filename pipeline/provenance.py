@@ -90,9 +90,10 @@ def _reference_scene_files(json_path: Path) -> list[Path]:
     return files
 
 
-def shot_input_files(shot: ShotConfig) -> list[Path]:
+def shot_input_files(shot: ShotConfig, stage=None) -> list[Path]:
     """Every file the shot reads, resolved, sorted, each once (a file that does not exist
-    is left out: reading the shot will say so).
+    is left out: reading the shot will say so). ``stage``: the input stage when it is
+    already open (not opened again).
 
     Raises
     ------
@@ -104,17 +105,18 @@ def shot_input_files(shot: ShotConfig) -> list[Path]:
     else:
         from . import usd
 
-        files = usd.stage_files(shot.input)
+        files = usd.stage_files(shot.input if stage is None else stage)
     for cfg in (shot.defaults, *shot.characters):
         if cfg.sim_mesh.type == "file" and cfg.sim_mesh.path is not None:
             files.append(Path(cfg.sim_mesh.path).resolve())
     return sorted({f for f in files if f.is_file()})
 
 
-def provenance_of(shot: ShotConfig) -> Provenance:
-    """The shot's :class:`Provenance` now (hashes every file it reads)."""
+def provenance_of(shot: ShotConfig, stage=None) -> Provenance:
+    """The shot's :class:`Provenance` now (hashes every file it reads; ``stage``: the
+    input stage when it is already open)."""
     inputs = {}
-    for p in shot_input_files(shot):
+    for p in shot_input_files(shot, stage):
         try:
             inputs[str(p)] = file_sha256(p)
         except OSError as err:

@@ -53,7 +53,8 @@ def run_shot(shot: ShotConfig, progress_factory: Callable | None = None,
     ``resume``, continues from one that matches; the checkpoint is removed once the
     shot's whole frame range is done.
     """
-    provenance = provenance_of(shot)
+    stage = None if shot.is_reference_scene else usd.open_stage(shot.input)  # once a run
+    provenance = provenance_of(shot, stage)
     checkpoint = None
     if shot.checkpoint_every is not None:
         checkpoint = ShotCheckpoint.open(shot.output, checkpoint_key(shot, provenance),
@@ -65,7 +66,7 @@ def run_shot(shot: ShotConfig, progress_factory: Callable | None = None,
                                  overrides=provenance_of_overrides(shot))
     pair = OutputPair(shot.output)
     pair.clean_stale()
-    run = ShotRun(provenance=provenance, checkpoint=checkpoint, pair=pair)
+    run = ShotRun(provenance=provenance, checkpoint=checkpoint, pair=pair, stage=stage)
     runner = run_reference_shot if shot.is_reference_scene else run_usd_shot
     with pair:
         report = runner(shot, progress_factory, run)

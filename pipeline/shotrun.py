@@ -26,12 +26,15 @@ class ShotRun:
     last_frame : float or None
         Set by the runner: the last frame of the shot's own range (its config's
         ``frames``, else the input's), to tell a complete run from a partial one.
+    stage : Usd.Stage or None
+        A USD shot's input stage, opened once for the run (None: the runner opens it).
     """
 
     provenance: object = None
     checkpoint: object = None
     pair: object = None
     last_frame: float | None = None
+    stage: object = None
 
     def layer_data(self, shot) -> dict:
         """The cache's customLayerData."""

@@ -125,7 +125,7 @@ def usd_characters(shot: ShotConfig, stage=None):
     info = usd.stage_info(stage)
     _check_stage(info)
     if shot.output is not None:
-        usd.check_output_path(shot.output, shot.input)
+        usd.check_output_path(shot.output, shot.input, stage)
     configs = list(shot.characters)
     prims = [c.prim for c in configs] if configs else None
     # every frame of the stage is read and written (once skinning is off for a mesh,
@@ -355,7 +355,7 @@ def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = 
     """Simulate a USD shot and write its layer over the input and its report (``run``:
     see :class:`pipeline.shotrun.ShotRun`); returns the report."""
     run = run or ShotRun()
-    stage = usd.open_stage(shot.input)
+    stage = run.stage if run.stage is not None else usd.open_stage(shot.input)
     layer, report = simulate_usd_stage(shot, stage, progress_factory, run)
     usd.write_over_input(layer, shot.output, shot.input, flatten=shot.flatten,
                          publish_to=run.publish_to)

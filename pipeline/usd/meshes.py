@@ -26,9 +26,9 @@ from pxr import Usd, UsdGeom
 from pipeline.errors import InputError
 
 from .characters import read_characters
-from .points import read_local_points
+from .rendered import world_points
 from .skel import skinned_prims
-from .stage import (check_finite, check_frames, default_frames, local_to_world_per_frame,
+from .stage import (check_frames, default_frames, local_to_world_per_frame,
                     open_stage)
 from .topology import mesh_topology, orientation_flip, triangulate
 
@@ -212,21 +212,7 @@ def read_mesh_points(cache: MeshCache, frames=None, prims=None) -> dict:
         if sp not in index:
             raise InputError("not a mesh this cache renders", path=cache.path, key=sp)
     skinned = [sp for sp in want if cache.skinned[index[sp]]]
-    out: dict = {}
-    if skinned:
-        chars, _ = read_characters(cache.path, prims=skinned, frames=fr)
-        out.update({c.prim: c.primary_points for c in chars})
-    rest = [sp for sp in want if sp not in out]
-    if rest:
-        stage = open_stage(cache.path)
-        xf_cache = UsdGeom.XformCache()
-        for sp in rest:
-            prim = stage.GetPrimAtPath(sp)
-            local = read_local_points(UsdGeom.Mesh(prim).GetPointsAttr(), fr, cache.path, sp)
-            M = local_to_world_per_frame(prim, fr, xf_cache)
-            world = np.einsum("fni,fij->fnj", local, M[:, :3, :3]) + M[:, None, 3, :3]
-            check_finite(world, fr, "points", cache.path, sp)
-            out[sp] = world
+    out = world_points(open_stage(cache.path), want, skinned, fr, cache.path)
     for sp in want:
         n = out[sp].shape[1]
         if n != cache.n_points[index[sp]]:

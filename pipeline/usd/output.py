@@ -30,12 +30,12 @@ def file_format(out: Path) -> str:
     )
 
 
-def check_output_path(out_path, input_path=None) -> None:
+def check_output_path(out_path, input_path=None, stage=None) -> None:
     """Raise InputError now, before any simulating, for an output that cannot be written:
     an unsupported extension, the input itself or any layer the input stage opens
     (sublayers, references, payloads, value clips: overwriting one would destroy part of
     the input), an existing folder at the output's or its report's path, or a folder
-    that cannot be made."""
+    that cannot be made. ``stage``: the input stage when it is already open."""
     from pipeline.report import report_path
 
     out = Path(out_path)
@@ -48,7 +48,8 @@ def check_output_path(out_path, input_path=None) -> None:
         if inp.suffix.lower() in USD_EXTENSIONS:
             from .dependencies import stage_files
 
-            layer = next((f for f in stage_files(inp) if _same_file(out, f)), None)
+            opened = stage_files(inp if stage is None else stage)
+            layer = next((f for f in opened if _same_file(out, f)), None)
             if layer is not None:
                 raise InputError(
                     f"the output is a layer that the input {inp} opens (a sublayer, "

@@ -8,9 +8,37 @@ from pxr import UsdGeom
 from .characters import read_characters
 from .points import read_local_points
 from .skel import skinned_prims
-from .stage import check_frames, default_frames, local_to_world_per_frame, open_stage
+from .stage import (check_finite, check_frames, default_frames, local_to_world,
+                    local_to_world_per_frame, open_stage)
 
-__all__ = ["rendered_points"]
+__all__ = ["rendered_points", "world_points"]
+
+
+def world_points(stage, prims, skinned, frames, path) -> dict:
+    """World-space points of the meshes ``prims`` of an open ``stage`` at ``frames``, as
+    they render: UsdSkel's skinning for those in ``skinned``, else their composed
+    points (``path`` names the stage in errors). Shared by `rendered_points` and the
+    preview's `pipeline.usd.meshes.read_mesh_points`.
+
+    Returns
+    -------
+    dict of prim path -> (F, n, 3) float64, stage units
+    """
+    out = {}
+    want = [sp for sp in prims if sp in set(skinned)]
+    if want:
+        chars, _ = read_characters(stage, prims=want, frames=frames)
+        out.update({c.prim: c.primary_points for c in chars})
+    xf_cache = UsdGeom.XformCache()
+    for sp in prims:
+        if sp in out:
+            continue
+        prim = stage.GetPrimAtPath(sp)
+        local = read_local_points(UsdGeom.Mesh(prim).GetPointsAttr(), frames, path, sp)
+        world = local_to_world(local, local_to_world_per_frame(prim, frames, xf_cache))
+        check_finite(world, frames, "points", path, sp)
+        out[sp] = world
+    return out
 
 
 def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
@@ -40,14 +68,4 @@ def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
         fr = default_frames(stage, times)
     else:
         fr = check_frames(frames, path)
-    chars, _ = read_characters(path, prims=list(skinned), frames=fr) if skinned else ([], [])
-    out = {c.prim: c.primary_points for c in chars}
-    xf_cache = UsdGeom.XformCache()
-    for p in meshes:
-        key = str(p.GetPath())
-        if key in out:
-            continue
-        local = read_local_points(UsdGeom.Mesh(p).GetPointsAttr(), fr, path, key)
-        M = local_to_world_per_frame(p, fr, xf_cache)
-        out[key] = np.einsum("fni,fij->fnj", local, M[:, :3, :3]) + M[:, None, 3, :3]
-    return fr, out
+    return fr, world_points(stage, sorted(mesh_paths), skinned, fr, path)

@@ -40,6 +40,7 @@ __all__ = [
     "matrix",
     "apply_transform",
     "local_to_world_per_frame",
+    "local_to_world",
     "world_to_local",
 ]
 
@@ -236,6 +237,14 @@ def local_to_world_per_frame(prim: Usd.Prim, frames: np.ndarray,
         xf_cache.SetTime(Usd.TimeCode(float(t)))
         M[i] = matrix(xf_cache.GetLocalToWorldTransform(prim))
     return M
+
+
+def local_to_world(points_local, mesh_to_world) -> np.ndarray:
+    """A mesh's local-space points to world space, frame by frame (the inverse of
+    `world_to_local`): ``(F, n, 3)`` points and ``(F, 4, 4)`` row-vector transforms."""
+    P = np.asarray(points_local, dtype=np.float64)
+    M = np.asarray(mesh_to_world, dtype=np.float64)
+    return np.einsum("fni,fij->fnj", P, M[:, :3, :3]) + M[:, None, 3, :3]
 
 
 def world_to_local(points_world, mesh_to_world) -> np.ndarray:
