@@ -22,12 +22,12 @@ from PIL import Image, ImageDraw, ImageFont
 
 from pipeline.report import report_path
 
-# heat_colours and nice_ceiling live in heat.py; imported here too for callers that
-# still take them from overlay (tests/pipeline/preview/test_overlay.py)
-from .heat import HEAT_SRGB, heat_colours, nice_ceiling  # noqa: F401
+from .heat import HEAT_SRGB
+
 
 __all__ = ["format_length", "shot_name", "prim_text", "panel_text", "PanelText",
            "TextOverlay", "FrameText", "heat_bar", "composite"]
+
 
 def format_length(value: float, meters_per_unit: float) -> str:
     """A length in stage units as metric text: ``"12 mm"``, ``"2.5 cm"``, ``"1.2 m"``."""

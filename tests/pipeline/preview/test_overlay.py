@@ -9,9 +9,9 @@ from tests.pipeline.preview.conftest import require_preview_extra
 
 require_preview_extra()
 
-from pipeline.preview.overlay import (PanelText, TextOverlay, format_length,  # noqa: E402
-                                      heat_bar, heat_colours, nice_ceiling)
-from pipeline.preview.ground import grid_spacing as _ground_cell  # noqa: E402
+from pipeline.preview.ground import grid_spacing  # noqa: E402
+from pipeline.preview.heat import heat_colours, nice_ceiling  # noqa: E402
+from pipeline.preview.overlay import PanelText, TextOverlay, format_length, heat_bar  # noqa: E402
 
 
 @pytest.mark.parametrize("value, mpu, text", [
@@ -23,9 +23,9 @@ def test_lengths_are_metric_whatever_the_stage_units(value, mpu, text):
 
 
 def test_grid_is_a_power_of_ten_metres_in_stage_units():
-    assert _ground_cell(0.7, 1.0) == pytest.approx(0.1)      # 0.7 m character: 10 cm
-    assert _ground_cell(70.0, 0.01) == pytest.approx(10.0)   # the same in centimetres
-    assert _ground_cell(7.0, 1.0) == pytest.approx(1.0)
+    assert grid_spacing(0.7, 1.0) == pytest.approx(0.1)      # 0.7 m character: 10 cm
+    assert grid_spacing(70.0, 0.01) == pytest.approx(10.0)   # the same in centimetres
+    assert grid_spacing(7.0, 1.0) == pytest.approx(1.0)
 
 
 def test_heat_scale_ends_at_a_round_number():
