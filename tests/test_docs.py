@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from pipeline import cli, config
-from pipeline.errors import SecondaryError
+from pipeline.errors import MissingUsd, SecondaryError
 from tests.conftest import REPO, assets_dir
 
 DOCS = REPO / "docs"
@@ -343,6 +343,12 @@ def test_every_command_and_option_is_documented():
         _check_actions(sub, sections[f"secondary {name}"], f"secondary {name}")
 
 
+#: top-level names of the optional dependencies a pipeline module may import at its top
+#: (the extras of pyproject.toml); any other missing module is a broken import
+OPTIONAL_DEPENDENCIES = ("numba", "PIL", "imageio_ffmpeg", "matplotlib", "dask",
+                         "distributed", "wildmeshing", "sksparse")
+
+
 def _import_pipeline() -> None:
     """Import every module of ``pipeline`` so that every exception class is defined."""
     import importlib
@@ -353,7 +359,10 @@ def _import_pipeline() -> None:
     for m in pkgutil.walk_packages(pipeline.__path__, "pipeline."):
         try:
             importlib.import_module(m.name)
-        except ImportError:  # an optional dependency that is not installed
+        except ModuleNotFoundError as err:  # an optional dependency that is not installed
+            if (err.name or "").split(".")[0] not in OPTIONAL_DEPENDENCIES:
+                raise
+        except MissingUsd:  # pxr (the usd extra): pipeline.usd says so on import
             pass
 
 
@@ -390,7 +399,8 @@ LAYOUT_TABLES = {"pipeline/": "pipeline", "pipeline/usd/": "pipeline/usd",
                  "pipeline/simmesh/": "pipeline/simmesh", "secondary/": "secondary"}
 #: folders whose every module the page names
 LAYOUT_FOLDERS = ("pipeline", "pipeline/usd", "pipeline/simmesh", "pipeline/preview",
-                  "secondary", "secondary/mesh", "secondary/materials", "rigs")
+                  "pipeline/batch", "secondary", "secondary/mesh", "secondary/materials",
+                  "rigs")
 # (secondary/subspace/ is being built: the page describes it as a whole)
 
 

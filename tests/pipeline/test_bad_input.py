@@ -31,19 +31,6 @@ def demo(tmp_path_factory) -> Path:
     return write_demo(tmp_path_factory.mktemp("demo") / "anim.usdc")
 
 
-@pytest.fixture
-def no_simulation(monkeypatch):
-    """Fail if a shot gets as far as simulating."""
-    import pipeline.refshot
-    import pipeline.usdshot
-
-    def refuse(*args, **kwargs):
-        raise AssertionError("simulated a shot that should have been refused")
-
-    monkeypatch.setattr(pipeline.usdshot, "simulate", refuse)
-    monkeypatch.setattr(pipeline.refshot, "simulate", refuse)
-
-
 def _shot(tmp_path, input, output=None, **data) -> Path:
     data.setdefault("frames", [1, 3])
     data.setdefault("defaults", COARSE)

@@ -77,7 +77,9 @@ def test_every_row_has_every_column(sphere_run):
 
 def test_errors_are_finite_and_bounded(sphere_run):
     _, data = sphere_run
-    for r in data["cases"][0]["rows"]:
+    # (the reference's own errors are zero by definition: it is what the others are
+    # measured against)
+    for r in (r for r in data["cases"][0]["rows"] if not r.get("reference")):
         for key in ("err", "err_first_10_frames", "max_deviation_over_size"):
             assert r[key] is not None and math.isfinite(r[key]) and 0.0 <= r[key] <= 2.0, \
                 (r["config"], key, r[key])
@@ -90,8 +92,12 @@ def test_full_space_at_default_settings_is_close_and_more_modes_are_better(spher
     _, data = sphere_run
     (own,) = [r for r in _rows(data, "full") if r["shot_settings"]]
     assert own["err"] < 1e-3
-    reference = next(r for r in _rows(data, "full") if r["reference"])
-    assert reference["err"] == 0.0
+    (reference,) = [r for r in _rows(data, "full") if r["reference"]]
+    # the reference is the tightest solve of the table, converged on every frame
+    assert reference["tolerance"] < min(r["tolerance"] for r in _rows(data, "full")
+                                        if not r["reference"])
+    assert reference["converged_frames"] == reference["frames"] == SPHERE_FRAMES
+    assert reference["max_constraint_residual"] < 1e-8
     by_name = {r["config"]: r for r in _rows(data, "subspace")}
     assert by_name["eig 16x100"]["err"] < 0.5 * by_name["eig 4x100"]["err"]
 

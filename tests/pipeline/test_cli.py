@@ -154,16 +154,8 @@ def test_check_rejects_an_output_that_run_cannot_write(tmp_path, capsys, output)
 
 
 @pytest.mark.parametrize("which", ["usd", "reference"])
-def test_run_rejects_an_unwritable_output_before_simulating(tmp_path, capsys, monkeypatch,
+def test_run_rejects_an_unwritable_output_before_simulating(tmp_path, capsys, no_simulation,
                                                             which):
-    import pipeline.refshot
-    import pipeline.usdshot
-
-    def no_simulation(*args, **kwargs):
-        raise AssertionError("simulated a shot whose output cannot be written")
-
-    monkeypatch.setattr(pipeline.usdshot, "simulate", no_simulation)
-    monkeypatch.setattr(pipeline.refshot, "simulate", no_simulation)
     src = rigged_simple() if which == "usd" else sphere()
     shot = write_shot(tmp_path / "shot.yaml", input=src, output=tmp_path / "o.abc")
     assert main(["run", str(shot), "-q"]) == 2

@@ -5,15 +5,16 @@ traceback; and a loaded config's digest, materials and solver settings never fai
 
 from __future__ import annotations
 
+import copy
 import math
 
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from pipeline.config import (DEFAULT_MATERIAL, CharacterConfig, MaterialConfig, ShotConfig,
-                             SimMeshConfig, SolverConfig, SubspaceConfig, load_shot,
-                             shot_from_dict)
+from pipeline.config import (DEFAULT_MATERIAL, LINEAR_SOLVERS, TET_MODELS, CharacterConfig,
+                             MaterialConfig, ShotConfig, SimMeshConfig, SolverConfig,
+                             SubspaceConfig, load_shot, shot_from_dict)
 from pipeline.errors import InputError
 from pipeline.simulate import make_material, solver_settings
 
@@ -57,6 +58,123 @@ shots = st.fixed_dictionaries(
               "flatten": values, "name": values, "extra": values})
 
 
+# ------------------------------------------------------------------ valid configs
+# Drawn from the documented ranges (docs/config.md), so that the loader must accept them;
+# `_one_key_changed` then gives one key any value, which it must accept or refuse by name.
+
+positive = st.floats(1e-3, 1e6)
+tet_material = st.fixed_dictionaries(
+    {"model": st.sampled_from(TET_MODELS)},
+    optional={"poisson_ratio": st.floats(-0.9, 0.49), "density": st.floats(1.0, 1e4),
+              "damping_ratio": st.floats(0.0, 2.0)}).flatmap(
+    lambda m: st.one_of(st.just(m), st.floats(1e2, 1e8).map(lambda e: m | {"youngs_modulus": e}),
+                        st.floats(0.1, 20.0).map(lambda f: m | {"jiggle": f})))
+spring_material = st.fixed_dictionaries(
+    {"model": st.just("mass_spring")},
+    optional={"density": positive, "stretch_stiffness": positive,
+              "bending_stiffness": st.floats(0.0, 1e3)})
+sim_mesh = st.one_of(
+    st.fixed_dictionaries({"type": st.just("voxel")}, optional={"resolution": st.integers(1, 40)}),
+    st.just({"type": "file", "path": "tets.mesh"}),
+    st.just({"type": "prim", "prim": "/Root/Tets"}),
+    st.just({"type": "tetrahedralize"}))
+subspace = st.one_of(
+    st.fixed_dictionaries({"type": st.just("skinning_eigenmodes")},
+                          optional={"modes": st.integers(1, 64), "clusters": st.integers(1, 200),
+                                    "method": st.sampled_from(["local_global", "newton"])}),
+    st.fixed_dictionaries({"type": st.just("linear_modes")},
+                          optional={"modes": st.integers(1, 64), "method": st.just("newton")}),
+    st.fixed_dictionaries({"error": st.floats(1e-4, 0.5)},
+                          optional={"calibration_frames": st.integers(2, 60),
+                                    "tolerance": positive, "iterations": st.integers(1, 20)}))
+vector = st.lists(st.floats(-10.0, 10.0), min_size=3, max_size=3)
+region = st.one_of(
+    st.fixed_dictionaries({"joints": st.just(["Root/Spine"]),
+                           "material": st.just({"youngs_modulus": 2e4})}),
+    st.fixed_dictionaries({"primvar": st.just("region"), "value": st.integers(0, 5),
+                           "material": st.just({"jiggle": 3.0, "poisson_ratio": 0.3})}))
+character_options = {
+    "enabled": st.booleans(), "rig": st.sampled_from(["skel", "handles"]),
+    "handles": st.lists(st.fixed_dictionaries({"position": vector}, optional={"radius": positive}),
+                        min_size=1, max_size=3),
+    "sim_mesh": sim_mesh, "gravity": st.one_of(st.booleans(), st.none(), vector),
+    "momentum_leaking": st.booleans(), "rest_shape": st.sampled_from(["rig", "rest"]),
+    "subspace": subspace, "integrator": st.sampled_from(CharacterConfig.INTEGRATORS),
+    "max_time_step": positive, "preroll": st.integers(0, 10),
+    "initial_velocity": st.sampled_from(CharacterConfig.INITIAL_VELOCITIES),
+    "rig_cut": st.one_of(st.none(), positive), "stiffness_map": st.sampled_from(
+        ["secondary:stiffness", "primvars:paint", None]), "regions": st.lists(region, max_size=2)}
+
+
+def _valid_character(prim: str | None):
+    def finish(c):
+        c = dict(c)
+        if "damping_ratio" not in c.get("material", {}):
+            return st.one_of(st.just(c), st.floats(0.0, 10.0).map(lambda d: c | {"damping": d}),
+                             st.fixed_dictionaries({}, optional={"mass": st.floats(0.0, 10.0),
+                                                                 "stiffness": st.floats(0.0, 0.1)})
+                             .map(lambda d: c | {"damping": d}))
+        return st.just(c)
+
+    required = {"material": st.one_of(tet_material, spring_material)}
+    if prim is not None:
+        required["prim"] = st.just(prim)
+    substeps = st.integers(1, 4).flatmap(lambda n: st.fixed_dictionaries(
+        {"substeps": st.just(n)}, optional={"max_substeps": st.integers(n, 32)}))
+    return st.tuples(st.fixed_dictionaries(required, optional=character_options), substeps).map(
+        lambda cs: cs[0] | cs[1]).flatmap(finish)
+
+
+valid_shots = st.fixed_dictionaries(
+    {"input": st.just("in.usd"), "output": st.sampled_from(["out.usdc", "out.usda"])},
+    optional={"frames": st.tuples(st.integers(-10, 100), st.integers(0, 50)).map(
+                  lambda ab: [ab[0], ab[0] + ab[1]]),
+              "characters": st.lists(st.sampled_from(["/Root/Body", "/Root/Ears"]).flatmap(
+                  _valid_character), min_size=1, max_size=2),
+              "defaults": _valid_character(None),
+              "solver": st.fixed_dictionaries({}, optional={
+                  "tolerance": st.floats(1e-9, 1e-2), "max_iterations": st.integers(1, 100),
+                  "linear_solver": st.sampled_from(LINEAR_SOLVERS),
+                  "reuse_factorization": st.booleans()}),
+              "flatten": st.booleans(), "name": st.text(min_size=1, max_size=8)})
+
+
+def _key_paths(data, where=""):
+    """(dotted key path as InputError names it, container, key) of every key in `data`."""
+    for k, v in data.items():
+        here = f"{where}.{k}" if where else k
+        yield here, data, k
+        if isinstance(v, dict):
+            yield from _key_paths(v, here)
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                if isinstance(x, dict):
+                    yield from _key_paths(x, f"{here}[{i}]")
+
+
+def _one_key_changed(data):
+    """`data` with one of its keys (or a stray new one) given any value: (data, key path)."""
+    paths = [p for p, _, _ in _key_paths(data)]
+
+    def change(choice):
+        (path, stray), value = choice
+        out = copy.deepcopy(data)
+        for p, container, k in _key_paths(out):
+            if p == path:
+                if stray:
+                    k = "stray_key"
+                    p = p.rsplit(".", 1)[0] + ".stray_key" if "." in p else k
+                container[k] = value
+                return out, p
+        raise AssertionError(path)
+
+    return st.tuples(st.tuples(st.sampled_from(paths), st.booleans()), values).map(change)
+
+
+def _parent(key: str) -> str:
+    return key.rsplit(".", 1)[0] if "." in key else ""
+
+
 def _use(shot: ShotConfig) -> None:
     """What the runners do with a config before any file is read."""
     assert isinstance(shot.digest(), str)
@@ -64,8 +182,12 @@ def _use(shot: ShotConfig) -> None:
         m = c.material.over(DEFAULT_MATERIAL)
         try:
             make_material(m)
-        except InputError:
-            pass
+        except InputError as err:
+            # only a dial leaves no modulus (the runner derives it from the body): the
+            # refusal names the missing key
+            assert m.jiggle is not None and m.youngs_modulus is None, err
+            _message_ok(err)
+            assert "youngs_modulus" in str(err), err
         solver_settings(c, shot, 1.0 / 24.0, m, True, c.rest_shape or "rig")
 
 
@@ -135,3 +257,29 @@ def test_a_config_round_trips_through_yaml_or_is_refused(tmp_path_factory, extra
         except InputError as err:
             outcomes.append(str(err))
     assert outcomes[0] == outcomes[1]
+
+
+@SETTINGS
+@given(valid_shots)
+def test_a_valid_config_loads_and_is_usable(data):
+    """Every config drawn from the documented ranges is accepted (no InputError)."""
+    event(f"{len(data.get('characters', ()))} character(s)")
+    _use(shot_from_dict(data, "shot.yaml"))
+
+
+@SETTINGS
+@given(valid_shots.flatmap(_one_key_changed))
+def test_a_valid_config_with_one_key_changed_loads_or_names_that_key(changed):
+    """One key of a valid config given any value: accepted, or refused by a message at
+    that key (under it, or at a sibling key whose rule it breaks)."""
+    data, key = changed
+    try:
+        shot = shot_from_dict(data, "shot.yaml")
+    except InputError as err:
+        event("refused")
+        _message_ok(err)
+        assert err.key and (err.key == key or err.key.startswith((key + ".", key + "["))
+                            or _parent(err.key) == _parent(key)), (key, str(err))
+        return
+    event("accepted")
+    _use(shot)

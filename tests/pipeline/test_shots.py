@@ -36,6 +36,7 @@ from pipeline.config import load_shot
 from pipeline.run import run_shot
 from pipeline.report import report_path
 from tests.conftest import require_asset, sha256, write_shot
+from tests.pipeline.usd.helpers import skinned_targets
 
 #: the constraint residual every frame must stay below (docs/report.md, constraint_residual)
 RESIDUAL = 1e-8
@@ -95,19 +96,6 @@ def check_simulated(c: dict, lo: float | None = None, hi: float | None = None) -
 
 def points_samples(stage: Usd.Stage, prim: str) -> list:
     return UsdGeom.Mesh(stage.GetPrimAtPath(prim)).GetPointsAttr().GetTimeSamples()
-
-
-def skinned_targets(stage: Usd.Stage) -> set:
-    """Prim paths that some UsdSkel binding skins in the composed stage."""
-    cache = UsdSkel.Cache()
-    out = set()
-    for prim in stage.Traverse():
-        if prim.IsA(UsdSkel.Root):
-            root = UsdSkel.Root(prim)
-            cache.Populate(root, Usd.PrimDefaultPredicate)
-            for b in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
-                out |= {str(q.GetPrim().GetPath()) for q in b.GetSkinningTargets()}
-    return out
 
 
 def to_world(local: np.ndarray, M: np.ndarray) -> np.ndarray:

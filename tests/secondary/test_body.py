@@ -8,6 +8,7 @@ from secondary.body import make_body
 from secondary.elastic import ElasticEnergy
 from secondary.springs import SpringEnergy
 from tests.conftest import box_tets
+from tests.secondary.surface_meshes import grid
 
 
 def _tets():
@@ -16,12 +17,8 @@ def _tets():
 
 
 def _sheet():
-    x, y = np.meshgrid(np.linspace(0, 1, 4), np.linspace(0, 1, 4), indexing="ij")
-    X = np.stack([x.ravel(), y.ravel(), np.zeros(16)], axis=1)
-    idx = np.arange(16).reshape(4, 4)
-    F = [[idx[i, j], idx[i + 1, j], idx[i + 1, j + 1]] for i in range(3) for j in range(3)]
-    F += [[idx[i, j], idx[i + 1, j + 1], idx[i, j + 1]] for i in range(3) for j in range(3)]
-    return SurfaceMesh(X, np.array(F))
+    """A 1 m x 1 m sheet of 3 x 3 squares in z = 0."""
+    return SurfaceMesh(*grid(3, 3))
 
 
 @pytest.mark.parametrize("mass", ["lumped", "consistent"])

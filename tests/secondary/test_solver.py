@@ -12,6 +12,7 @@ from secondary.springs import MassSpring
 from secondary.surface import SurfaceMesh
 from secondary.tetmesh import TetMesh
 from tests.conftest import box_tets
+from tests.secondary.surface_meshes import grid
 
 RESIDUAL_TOL = 1e-8
 
@@ -177,18 +178,13 @@ def test_linear_material_converges_in_one_newton_step():
 
 
 def _cape(n=6):
-    """A 1 m x 1 m cloth grid hanging in the x-y plane; weights fade from the top edge."""
-    g = np.linspace(0.0, 1.0, n + 1)
-    X = np.array([[x, -y, 0.0] for y in g for x in g])
-    idx = np.arange(len(X)).reshape(n + 1, n + 1)
-    F = []
-    for i in range(n):
-        for j in range(n):
-            a, b, c, d = idx[i, j], idx[i, j + 1], idx[i + 1, j], idx[i + 1, j + 1]
-            F += [[a, c, b], [b, c, d]]
+    """A 1 m x 1 m cloth grid hanging in the x-y plane from its top edge at y = 0 (facing
+    +z); weights fade from the top edge."""
+    X, F = grid(n, n)
+    X[:, 1] *= -1.0  # hanging down from y = 0
     top = np.clip(1.0 + X[:, 1] * 3.0, 0.0, 1.0)  # 1 on the top edge, 0 below y = -1/3
     W = np.column_stack([top, 1.0 - top])
-    return SurfaceMesh(X, np.array(F)), W
+    return SurfaceMesh(X, F[:, ::-1]), W  # the flip reversed the winding: face +z again
 
 
 def test_mass_spring_cape_follows_the_rig_and_keeps_the_constraint():

@@ -12,19 +12,13 @@ from secondary.incremental_potential import IncrementalPotential
 from secondary.solver import Solver, SolverSettings
 from secondary.springs import MassSpring
 from secondary.surface import SurfaceMesh
+from tests.secondary.surface_meshes import grid
 from tests.stability.scenes import Bar, jerk_and_stop, material, rotation
 
 
 def _cloth(n=4):
-    g = np.linspace(0.0, 1.0, n + 1)
-    X = np.array([[x, y, 0.0] for y in g for x in g])
-    idx = np.arange(len(X)).reshape(n + 1, n + 1)
-    F = []
-    for i in range(n):
-        for j in range(n):
-            a, b, c, d = idx[i, j], idx[i, j + 1], idx[i + 1, j], idx[i + 1, j + 1]
-            F += [[a, c, b], [b, c, d]]
-    return SurfaceMesh(X, np.array(F))
+    """A 1 m x 1 m cloth square of n x n squares in z = 0."""
+    return SurfaceMesh(*grid(n, n))
 
 
 def _damping_of_a_rigid_rotation(mesh, mat_, turn):

@@ -13,7 +13,7 @@ from tests.pipeline.preview.conftest import require_preview_extra
 require_preview_extra()
 
 from pipeline.errors import InputError  # noqa: E402
-from pipeline.preview import PreviewOptions, render_preview  # noqa: E402
+from pipeline.preview import PreviewOptions, preview_frames, render_preview  # noqa: E402
 from pipeline.preview.encode import open_writer, output_format, png_frame_path  # noqa: E402
 from tests.pipeline.preview.helpers import sphere, write_cache  # noqa: E402
 
@@ -27,10 +27,35 @@ def _cache(tmp_path, frames=7):
     return write_cache(tmp_path / "c.usdc", P, F, f)
 
 
+#: mean absolute error (levels of 255) of a decoded frame against the frame written.
+#: MP4 (H.264 at crf 18, 4:2:0 chroma): measured 2.3 to 2.9 on these 96 x 64 frames, most
+#: of it at the text's and the sphere's edges.
+MP4_MEAN_ERROR = 4.0
+#: GIF (one 255-colour palette for the shot, Floyd-Steinberg dithered): measured 1.9 to
+#: 2.0; dithering spreads the palette's error over neighbours (single pixels are off by
+#: up to about 20) but keeps the mean near half a palette step.
+GIF_MEAN_ERROR = 3.0
+
+
+def _check_decoded(decoded, written, bound):
+    """Each decoded frame is within `bound` of the frame written in its place, and nearer
+    to it than to any other frame of the shot (consecutive frames differ by 3 to 4
+    levels on average, so a dropped, repeated or reordered frame is seen)."""
+    d = np.stack(decoded).astype(int)
+    w = np.stack(written).astype(int)
+    assert d.shape == w.shape
+    err = np.abs(d[:, None] - w[None]).mean(axis=(2, 3, 4))  # (decoded, written)
+    assert np.all(np.diag(err) < bound), np.diag(err)
+    np.testing.assert_array_equal(np.argmin(err, axis=1), np.arange(len(d)))
+    # no colour cast: the mean error per channel is far below a range or matrix mix-up
+    assert np.all(np.abs((d - w).mean(axis=(0, 1, 2))) < 2.0)
+
+
 def test_mp4_decodes_to_the_frames_written(tmp_path):
     ffmpeg = pytest.importorskip("imageio_ffmpeg")
     out = tmp_path / "p.mp4"
-    res = render_preview(_cache(tmp_path), out, options=PreviewOptions(size=(96, 64)))
+    cache, options = _cache(tmp_path), PreviewOptions(size=(96, 64))
+    res = render_preview(cache, out, options=options)
     assert res.files == [out] and res.frames.size == 7
     gen = ffmpeg.read_frames(str(out))
     meta = gen.__next__()
@@ -39,19 +64,24 @@ def test_mp4_decodes_to_the_frames_written(tmp_path):
     assert len(frames) == 7 and all(f.size == 96 * 64 * 3 for f in frames)
     assert meta["codec"] == "h264"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files
+    written = [im for _, im in preview_frames(cache, None, options)]
+    _check_decoded([f.reshape(64, 96, 3) for f in frames], written, MP4_MEAN_ERROR)
 
 
 def test_gif_decodes_to_the_frames_written(tmp_path):
     from PIL import Image, ImageSequence
 
     out = tmp_path / "p.gif"
-    render_preview(_cache(tmp_path), out, options=PreviewOptions(size=(80, 60)))
+    cache, options = _cache(tmp_path), PreviewOptions(size=(80, 60))
+    render_preview(cache, out, options=options)
     with Image.open(out) as im:
         assert im.size == (80, 60)
         assert im.n_frames == 7
         assert im.info["loop"] == 0
         frames = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
     assert not np.array_equal(frames[0], frames[-1])  # it moves
+    _check_decoded(frames, [im for _, im in preview_frames(cache, None, options)],
+                   GIF_MEAN_ERROR)
 
 
 def test_png_frames_are_numbered(tmp_path):

@@ -14,6 +14,7 @@ from pipeline.demo_shot import build_demo_cache  # noqa: E402
 from pipeline.errors import InputError  # noqa: E402
 from pipeline.usd.meshes import open_mesh_cache, read_mesh_points  # noqa: E402
 from tests.pipeline.preview.helpers import sphere, write_cache  # noqa: E402
+from tests.pipeline.usd.helpers import POS_RTOL, bake_skinning, baked_world_points  # noqa: E402
 
 USDA = """#usda 1.0
 (
@@ -73,7 +74,9 @@ def test_usdskel_character_is_skinned_as_usdskel_does(tmp_path):
     assert c.prims == (prim,) and c.skinned == (True,)
     chars, _ = usd.read_characters(path, prims=[prim], frames=[1.0, 18.0, 30.0])
     P = read_mesh_points(c)[prim]
-    np.testing.assert_array_equal(P, chars[0].primary_points)
+    # against UsdSkel.BakeSkinning of the file, through pxr's own transforms
+    expect = baked_world_points(bake_skinning(path), prim, [1.0, 18.0, 30.0])
+    np.testing.assert_allclose(P, expect, atol=POS_RTOL * chars[0].extent_diagonal)
     assert np.abs(P[1] - P[0]).max() > 0.1  # it moves: the skeleton's animation applies
     np.testing.assert_array_equal(c.faces[0], chars[0].faces)
 

@@ -131,13 +131,12 @@ def test_side_by_side_differs_only_where_the_motion_projects(tmp_path):
         diff = np.abs(left.astype(int) - right.astype(int)).max(axis=2) > 0
         assert not diff[~region].any()
         assert region.mean() < 0.5 and _mask(left)[~region].sum() > 300
-        # where it projects to more than a pixel, they differ
+        # every frame's motion projects to more than a pixel (about 4, 8 and 12), and
+        # there they differ
         shift = np.linalg.norm(cam.project(Q[k][moved], pw, SIZE[1])[:, :2]
                                - cam.project(X[moved], pw, SIZE[1])[:, :2], axis=1)
-        if shift.max() > 1.0:
-            assert diff[region].sum() > 20
-        else:
-            assert shift.max() < 1.0
+        assert shift.max() > 1.0
+        assert diff[region].sum() > 20
 
 
 def test_heat_colours_the_moved_part_from_the_layers_input(tmp_path):

@@ -143,8 +143,9 @@ def test_cull_mask_knows_closed_open_and_inverted_meshes():
 
 @pytest.mark.parametrize("flip", [False, True])
 def test_open_and_inside_out_meshes_still_draw(flip):
-    """A single quad is drawn from both sides; an inside-out closed cube draws its
-    outside (culling follows the winding)."""
+    """A single quad is drawn from both sides; a closed cube, wound either way, draws the
+    same picture culled as unculled (culling follows the winding and skips only hidden
+    faces), while the opposite cull sign shows its inside."""
     quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0.0]])
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     if flip:
@@ -154,8 +155,19 @@ def test_open_and_inside_out_meshes_still_draw(flip):
     assert r.render(quad, faces, cam, cull=np.full(2, cull_mask(quad, faces))).coverage.sum() > 300
     P, F = _cube()
     F = F[:, ::-1] if flip else F
-    cov = r.render(P, F, cam, cull=np.full(len(F), cull_mask(P, F), np.int8)).coverage
-    assert cov.sum() > 100
+
+    def draw(sign):
+        frame = r.render(P, F, cam, cull=None if sign is None else np.full(len(F), sign, np.int8))
+        return frame.rgb.copy(), frame.coverage.copy()
+
+    sign = cull_mask(P, F)
+    assert sign == (-1 if flip else 1)
+    culled, unculled, wrong = draw(sign), draw(None), draw(-sign)
+    assert unculled[1].sum() > 100  # the cube is in the picture
+    assert np.array_equal(culled[0], unculled[0])
+    assert np.array_equal(culled[1], unculled[1])
+    # the wrong sign culls the faces towards the eye: same silhouette, the inside shows
+    assert not np.array_equal(wrong[0], unculled[0])
 
 
 def test_points_behind_the_camera_are_not_drawn():

@@ -29,6 +29,27 @@ def bake_skinning(path: Path):
     return stage
 
 
+def baked_frames(baked, prim: str) -> list:
+    """The time codes at which BakeSkinning wrote `prim`'s points (the skeleton's keys):
+    the only ones where the baked points are UsdSkel's skinning, not an interpolation."""
+    return list(baked.GetPrimAtPath(prim).GetAttribute("points").GetTimeSamples())
+
+
+def baked_world_points(baked, prim: str, frames) -> np.ndarray:
+    """(F, n, 3) world-space points of `prim` on a `bake_skinning` stage at `frames`
+    (each one of `baked_frames`), through pxr's own local-to-world transform."""
+    p = baked.GetPrimAtPath(prim)
+    attr, xf = p.GetAttribute("points"), UsdGeom.Xformable(p)
+    samples = set(attr.GetTimeSamples())
+    out = []
+    for t in frames:
+        assert t in samples, f"{prim}: BakeSkinning wrote no sample at {t}"
+        P = np.asarray(attr.Get(t), float)
+        M = np.array(xf.ComputeLocalToWorldTransform(t))  # row vectors: p M
+        out.append(P @ M[:3, :3] + M[3, :3])
+    return np.stack(out)
+
+
 def skinned_targets(stage):
     cache = UsdSkel.Cache()
     out = set()
