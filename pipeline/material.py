@@ -43,21 +43,20 @@ NYQUIST_SHARE = 0.5
 def material_from_moduli(model: str, E, nu, arap_modulus: str = "2mu"):
     """A tet material from Young's modulus and Poisson's ratio (floats or per-element
     ``(t,)`` arrays). ``arap_modulus``: see :func:`make_material`."""
-    try:
+    makers = {"linear": lambda mu, lam: mat.Linear(mu=mu, lam=lam),
+              "arap": lambda mu, lam: mat.ARAP(k=lam if arap_modulus == "lambda" else 2 * mu),
+              "corotated": lambda mu, lam: mat.FixedCorotated(mu=mu, lam=lam),
+              "neohookean": mat.StableNeoHookean.from_lame}
+    if model not in makers:
+        raise InputError(f"unknown material model {model!r}", key="material.model")
+    try:  # a modulus near the float limit overflows lambda: the material refuses it
         mu, lam = mat.lame(E, nu)
+        if np.ndim(mu) == 0:
+            mu, lam = float(mu), float(lam)
+        return makers[model](mu, lam)
     except ValueError as err:
-        raise InputError(str(err), key="material") from None
-    if np.ndim(mu) == 0:
-        mu, lam = float(mu), float(lam)
-    if model == "linear":
-        return mat.Linear(mu=mu, lam=lam)
-    if model == "arap":
-        return mat.ARAP(k=lam if arap_modulus == "lambda" else 2.0 * mu)
-    if model == "corotated":
-        return mat.FixedCorotated(mu=mu, lam=lam)
-    if model == "neohookean":
-        return mat.StableNeoHookean.from_lame(mu, lam)
-    raise InputError(f"unknown material model {model!r}", key="material.model")
+        raise InputError(f"{err} (from youngs_modulus and poisson_ratio)",
+                         key="material") from None
 
 
 def make_material(cfg: MaterialConfig, arap_modulus: str = "2mu"):
