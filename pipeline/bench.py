@@ -9,8 +9,8 @@ its first ``frames`` frames and started at rest:
    Newton to ``reference_tolerance``; cached in ``<out>/cache/``, so a rerun skips it);
 2. the full-space tolerance table: the same character at Newton tolerances
    ``tolerances`` and at the shot's own settings (:func:`pipeline.bench_full.tolerance_rows`);
-3. every subspace configuration, types x modes x clusters
-   (:mod:`pipeline.bench_subspace`).
+3. every subspace configuration, types x modes x clusters (skinning eigenmodes also x
+   constraints x methods; both x iteration counts) (:mod:`pipeline.bench_subspace`).
 
 Each row has its ms per frame (median and p90, the solve alone and with the map to the
 render vertices) and its error against the reference (:mod:`pipeline.bench_error`). The
@@ -37,8 +37,8 @@ from .bench_error import ERROR_DEFINITION
 from .bench_full import (FULL_HEADER, TOLERANCES, full_line, reference_row, reference_solve,
                          tolerance_rows)
 from .bench_plot import MISSING_MATPLOTLIB, plot_cases
-from .bench_subspace import (SUBSPACE_HEADER, configurations, failure_row, run_configuration,
-                             subspace_line)
+from .bench_subspace import (CONSTRAINTS, METHODS, configurations, failure_row,
+                             run_configuration, subspace_header, subspace_line)
 from .errors import InputError
 from .report import versions, write_json_atomic
 
@@ -63,6 +63,14 @@ class BenchSettings:
         Subspace types (``skinning_eigenmodes``, ``linear_modes``).
     modes, clusters : tuple of int
         Subspace sizes (clusters for skinning eigenmodes only; capped at one per tet).
+    constraints : tuple of str
+        How skinning eigenmodes keep the rig constraint: ``basis``, ``weights`` (the
+        authors').
+    methods : tuple of str or None
+        Reduced solves of skinning eigenmodes, ``local_global`` or ``newton`` (None: the
+        shot's, else local-global for ARAP and Newton otherwise). Linear modes: Newton.
+    iterations : tuple of int or None
+        Reduced iterations per frame: a fixed count, or None (to the tolerance).
     tolerances : tuple of float
         Newton tolerances of the full-space table (besides the shot's own).
     reference_tolerance : float
@@ -76,6 +84,9 @@ class BenchSettings:
     types: tuple = SUBSPACE_TYPES
     modes: tuple = (4, 8, 16, 32, 64)
     clusters: tuple = (10, 50, 100, 400)
+    constraints: tuple = ("basis",)
+    methods: tuple = (None,)
+    iterations: tuple = (None,)
     tolerances: tuple = TOLERANCES
     reference_tolerance: float = 1e-9
     repeats: int = 3
@@ -89,6 +100,15 @@ class BenchSettings:
             if any(int(v) < 1 for v in getattr(self, name)):
                 raise InputError(f"{name} must be whole numbers of at least 1",
                                  key=f"--{name}")
+        for name, allowed in (("constraints", CONSTRAINTS), ("methods", METHODS + (None,))):
+            bad = [v for v in getattr(self, name) if v not in allowed]
+            if bad or not getattr(self, name):
+                raise InputError(f"{name}: {bad[0] if bad else 'none'!r} is not one of "
+                                 f"{', '.join(str(a) for a in allowed)}",
+                                 key=f"--{name[:-1]}")
+        if not self.iterations or any(i is not None and int(i) < 1 for i in self.iterations):
+            raise InputError("iterations must be whole numbers of at least 1 or None (to "
+                             "the tolerance)", key="--iterations")
         if self.frames is not None and self.frames < 1:
             raise InputError("frames must be at least 1", key="--frames")
         if self.repeats < 1:
@@ -138,9 +158,11 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
                              "full space only")
     else:
         configs = configurations(settings.types, settings.modes, settings.clusters,
-                                 ch.mesh.n_tets, case.shot_subspace)
-        if echo:
-            echo(SUBSPACE_HEADER)
+                                 ch.mesh.n_tets, case.shot_subspace, settings.constraints,
+                                 settings.methods, settings.iterations)
+        width = max([12] + [len(c.name) for c in configs])
+        if echo and configs:
+            echo(subspace_header(width))
         with tempfile.TemporaryDirectory(prefix="secondary-bench-") as work:
             for cfg in configs:
                 try:
@@ -149,11 +171,11 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
                 except (ValueError, SimulationError) as err:
                     failed.append(failure_row(cfg, err))
                     if echo:
-                        echo(f"  {cfg.name:12s} {failed[-1]['status']}: {err}")
+                        echo(f"  {cfg.name:{width}s} {failed[-1]['status']}: {err}")
                     continue
                 rows.append(row)
                 if echo:
-                    echo(subspace_line(row))
+                    echo(subspace_line(row, width))
     data["rows"] = rows
     data["failed"] = failed
     data["pareto"] = pareto_front(rows)

@@ -1,10 +1,10 @@
 """The plot of ``secondary bench``: ms per frame against error, log-log.
 
-One panel per case (character and model): each subspace type and cluster count a line
-over its mode counts (labelled by the modes), the full-space rows at their Newton
-tolerances as black squares, and the converged reference (error 0) as a dotted line at
-its ms per frame. Needs matplotlib (the ``plot`` extra); :func:`plot_cases` returns None
-without it.
+One panel per case (character and model): each subspace type, cluster count, constraint,
+method and iteration count a line over its mode counts (labelled by the modes), the
+full-space rows at their Newton tolerances as black squares, and the converged reference
+(error 0) as a dotted line at its ms per frame. Needs matplotlib (the ``plot`` extra);
+:func:`plot_cases` returns None without it.
 """
 
 from __future__ import annotations
@@ -27,7 +27,10 @@ def _panel(ax, case: dict) -> None:
         if r["type"] == "full":
             continue
         label = r["config"].split()[0] + (f", K={r['clusters']}" if r["clusters"] else "")
-        label += f" ({r['solve']['method'].replace('_', '-')})"
+        if r.get("constraint") == "weights":
+            label += ", weights"
+        label += f" ({r['solve']['method'].replace('_', '-')}"
+        label += f", {r['solve']['iterations']} it)" if r["solve"]["iterations"] else ")"
         groups.setdefault((r["type"] != "skinning_eigenmodes", r["clusters"] or 0, label),
                           []).append(r)
     for (*_, label), rs in sorted(groups.items()):

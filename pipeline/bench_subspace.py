@@ -1,6 +1,7 @@
 """The reduced-subspace rows of ``secondary bench``: one configuration, timed and measured.
 
-A configuration is a subspace type and size (:class:`Configuration`). Its row: the
+A configuration is a subspace type and size, and how it is solved
+(:class:`Configuration`). Its row: the
 precompute (build the subspace, the reduced solver and the render map; best of the
 repeats) and the same from a saved file (``cached_precompute_s``: load, solver, map),
 the median and p90 ms per frame of the reduced solve alone and with the map to the
@@ -8,12 +9,16 @@ render vertices in float32 (each frame the best of the repeats; a configuration 
 than :data:`SLOW_MS` a frame runs once), iterations, the largest constraint residual,
 and the errors of :mod:`pipeline.bench_error` against the full-space reference.
 
-The solve: skinning eigenmodes with cluster cubature, local-global for ARAP and Newton
-otherwise; linear modes with Newton on the exact energy over all tets. The iteration
-policy is the shot's ``subspace`` config where it gives one, else
-:class:`secondary.subspace.ReducedSettings`' defaults (to a change of 1e-6 of the body's
-size, at most 200). Each frame is given the rig parameters when the case has them
-(the fast path a rig with affine handles or joints allows), else the rig displacement.
+The solve: skinning eigenmodes with cluster cubature, by the configuration's ``method``
+when it names one, else the shot's ``subspace`` method, else local-global for ARAP and
+Newton otherwise; linear modes with Newton on the exact energy over all tets. Skinning
+eigenmodes keep the rig constraint on the basis (``constraint: basis``) or, as the
+authors do, on every weight (``weights``). The iteration policy is the configuration's
+fixed ``iterations`` when it gives them, else the shot's ``subspace`` config where it
+gives one, else :class:`secondary.subspace.ReducedSettings`' defaults (to a change of
+1e-6 of the body's size, at most 200). Each frame is given the rig parameters when the
+case has them (the fast path a rig with affine handles or joints allows), else the rig
+displacement.
 """
 
 from __future__ import annotations
@@ -33,42 +38,68 @@ from .bench_cases import BenchCase
 from .bench_error import frame_times, render_error
 
 __all__ = ["Configuration", "configurations", "reduced_settings", "run_configuration",
-           "failure_row", "SLOW_MS", "SUBSPACE_HEADER", "subspace_line"]
+           "failure_row", "SLOW_MS", "CONSTRAINTS", "METHODS", "SUBSPACE_HEADER",
+           "subspace_header", "subspace_line"]
 
 #: a configuration slower than this (ms a frame, median) is run once
 SLOW_MS = 50.0
 
 SHORT = {"skinning_eigenmodes": "eig", "linear_modes": "lin"}
 
+#: how skinning eigenmodes keep the rig constraint (:class:`secondary.subspace.SubspaceSpec`)
+CONSTRAINTS = ("basis", "weights")
+
+#: the reduced solves a configuration may name (None: picked by the material)
+METHODS = ("local_global", "newton")
+
 
 @dataclass(frozen=True)
 class Configuration:
-    """A subspace to measure: ``type``, ``modes`` and (skinning eigenmodes) ``clusters``."""
+    """A subspace to measure: ``type``, ``modes`` and (skinning eigenmodes) ``clusters``,
+    ``constraint`` (one of :data:`CONSTRAINTS`) and ``method`` (one of :data:`METHODS`;
+    None: by the material); ``iterations`` a fixed count per frame (None: to the
+    tolerance). The name is ``eig 16x100`` or ``lin 64``, followed by what was asked of
+    it beyond the defaults (``eig 16x100 weights newton 5it``)."""
 
     type: str
     modes: int
     clusters: int | None = None
+    constraint: str = "basis"
+    method: str | None = None
+    iterations: int | None = None
 
     @property
     def name(self) -> str:
         size = f"{self.modes}" if self.clusters is None else f"{self.modes}x{self.clusters}"
-        return f"{SHORT.get(self.type, self.type)} {size}"
+        words = [SHORT.get(self.type, self.type), size]
+        if self.constraint != "basis":
+            words.append(self.constraint)
+        if self.method is not None:
+            words.append(self.method.replace("_", "-"))
+        if self.iterations is not None:
+            words.append(f"{self.iterations}it")
+        return " ".join(words)
 
     def spec(self) -> SubspaceSpec:
-        return SubspaceSpec(type=self.type, modes=self.modes, clusters=self.clusters or 1)
+        return SubspaceSpec(type=self.type, modes=self.modes, clusters=self.clusters or 1,
+                            constraint=self.constraint)
 
 
-def configurations(types, modes, clusters, n_tets: int, shot_subspace=None) -> list:
-    """Every configuration of the sweep: skinning eigenmodes at each modes x clusters
-    (clusters capped at one per tet, duplicates dropped), linear modes at each modes,
-    and the shot's own subspace if it is not among them."""
+def configurations(types, modes, clusters, n_tets: int, shot_subspace=None,
+                   constraints=("basis",), methods=(None,), iterations=(None,)) -> list:
+    """Every configuration of the sweep: skinning eigenmodes at each modes x clusters x
+    constraints x methods x iterations (clusters capped at one per tet, duplicates
+    dropped), linear modes at each modes x iterations (always Newton, the constraint on
+    the basis), and the shot's own subspace if it is not among them."""
     out = []
     for kind in types:
         for m in modes:
             if kind == "skinning_eigenmodes":
-                out += [Configuration(kind, int(m), int(min(k, n_tets))) for k in clusters]
+                out += [Configuration(kind, int(m), int(min(k, n_tets)), c, meth, it)
+                        for k in clusters for c in constraints for meth in methods
+                        for it in iterations]
             else:
-                out.append(Configuration(kind, int(m)))
+                out += [Configuration(kind, int(m), iterations=it) for it in iterations]
     own = shot_subspace
     if own is not None and getattr(own, "modes", None):
         k = getattr(own, "clusters", None)
@@ -82,7 +113,7 @@ def reduced_settings(case: BenchCase, cfg: Configuration) -> ReducedSettings:
     """How the configuration is solved (see the module docstring)."""
     own = case.shot_subspace
     eig = cfg.type == "skinning_eigenmodes"
-    method = getattr(own, "method", None) if own is not None else None
+    method = cfg.method or (getattr(own, "method", None) if own is not None else None)
     if method is None or not eig:
         method = "local_global" if eig and isinstance(case.character.material, ARAP) \
             else "newton"
@@ -90,6 +121,8 @@ def reduced_settings(case: BenchCase, cfg: Configuration) -> ReducedSettings:
     if own is not None:
         policy = {"iterations": own.iterations, "tolerance": own.tolerance,
                   "max_iterations": own.max_iterations}
+    if cfg.iterations is not None:
+        policy["iterations"] = cfg.iterations
     return ReducedSettings(method=method, cubature="clusters" if eig else "all_tets",
                            **policy)
 
@@ -167,6 +200,7 @@ def run_configuration(case: BenchCase, cfg: Configuration, ref_render: np.ndarra
             break
     file.unlink(missing_ok=True)
     return {"config": cfg.name, "type": cfg.type, "modes": cfg.modes,
+            "constraint": cfg.constraint if cfg.type == "skinning_eigenmodes" else None,
             "clusters": sub.n_clusters if sub.kron else None,
             "reduced_coordinates": int(sub.dim), "solve": rs.as_dict(),
             "rig_input": "parameters" if case.rig_params is not None else "displacement",
@@ -183,10 +217,15 @@ SUBSPACE_HEADER = ("  subspace     coords     K   pre s  cached s  solve ms med/
                    "+map ms med/p90   its      err   err10  maxdev")
 
 
-def subspace_line(r: dict) -> str:
-    """One row of the subspace table."""
+def subspace_header(width: int = 12) -> str:
+    """The subspace table's header, its first column ``width`` wide."""
+    return f"  {'subspace':{width}s}" + SUBSPACE_HEADER[14:]
+
+
+def subspace_line(r: dict, width: int = 12) -> str:
+    """One row of the subspace table, its name ``width`` wide."""
     k = "-" if r["clusters"] is None else str(r["clusters"])
-    return (f"  {r['config']:12s} {r['reduced_coordinates']:6d} {k:>5s} "
+    return (f"  {r['config']:{width}s} {r['reduced_coordinates']:6d} {k:>5s} "
             f"{r['precompute_s']:7.2f} {r['cached_precompute_s']:8.3f}  "
             f"{r['ms_solve_median']:7.2f} / {r['ms_solve_p90']:6.2f}  "
             f"{r['ms_with_map_median']:7.2f} / {r['ms_with_map_p90']:6.2f} "
@@ -198,4 +237,5 @@ def failure_row(cfg: Configuration, err: Exception) -> dict:
     """What a configuration that could not run says."""
     kind = "blew up" if isinstance(err, SimulationError) else "skipped"
     return {"config": cfg.name, "type": cfg.type, "modes": cfg.modes,
-            "clusters": cfg.clusters, "status": kind, "message": str(err)}
+            "clusters": cfg.clusters, "constraint": cfg.constraint, "method": cfg.method,
+            "iterations": cfg.iterations, "status": kind, "message": str(err)}

@@ -240,6 +240,26 @@ def _list_of(kind, what: str, choices=None):
     return parse
 
 
+def _iteration_list(text: str) -> tuple:
+    """An argparse type: comma-separated iteration counts, ``tolerance`` for None."""
+    out = []
+    for v in (v.strip() for v in text.split(",") if v.strip()):
+        if v.lower() == "tolerance":
+            out.append(None)
+            continue
+        try:
+            n = int(v)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise argparse.ArgumentTypeError(
+                f"expected whole numbers of at least 1 or 'tolerance', got {v!r}")
+        out.append(n)
+    if not out:
+        raise argparse.ArgumentTypeError("expected at least one iteration count or 'tolerance'")
+    return tuple(dict.fromkeys(out))
+
+
 def cmd_bench(args) -> int:
     import functools
 
@@ -248,8 +268,9 @@ def cmd_bench(args) -> int:
     settings = BenchSettings(
         frames=args.frames, models=tuple(args.model) if args.model else (None,),
         types=args.subspace_type, modes=args.modes, clusters=args.clusters,
-        tolerances=args.tolerances, reference_tolerance=args.reference_tolerance,
-        repeats=args.repeats)
+        constraints=args.constraint, methods=args.method or (None,),
+        iterations=args.iterations, tolerances=args.tolerances,
+        reference_tolerance=args.reference_tolerance, repeats=args.repeats)
     run_bench(scenes=args.scene, shots=[args.shot] if args.shot else (), settings=settings,
               out=Path(args.out), echo=functools.partial(print, flush=True))
     return 0
@@ -389,6 +410,18 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--subspace-type", type=_list_of(str, "types", SUBSPACE_TYPES),
                    default=",".join(SUBSPACE_TYPES), metavar="LIST",
                    help="subspace types (default: both; none: the full space only)")
+    b.add_argument("--constraint", type=_list_of(str, "constraints", ("basis", "weights")),
+                   default="basis", metavar="LIST",
+                   help="how skinning eigenmodes keep the rig constraint: basis, weights "
+                        "(the authors'), or both (default basis)")
+    b.add_argument("--method", type=_list_of(str, "methods", ("local_global", "newton")),
+                   metavar="LIST",
+                   help="reduced solves of skinning eigenmodes: local_global, newton, or "
+                        "both (default: local_global for ARAP, newton otherwise; linear "
+                        "modes: newton)")
+    b.add_argument("--iterations", type=_iteration_list, default="tolerance", metavar="LIST",
+                   help="reduced iterations per frame: fixed counts and/or 'tolerance' "
+                        "(until a change of 1e-6 of the body's size; default)")
     b.add_argument("--tolerances", type=_list_of(float, "numbers"), default="1e-2,1e-3,1e-4,1e-6",
                    metavar="LIST", help="Newton tolerances of the full-space table, besides "
                                         "the shot's own (none: only the shot's)")
