@@ -31,7 +31,7 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 from pipeline.errors import InputError
 
 from .bounds import skel_root_extents
-from .output import file_format, layer_data_value, write_layer_atomically
+from .output import file_format, layer_data_value, same_file, write_layer_atomically
 from .skel import under_skel_root
 from .stage import check_finite, check_frames, open_stage, stage_name
 
@@ -139,7 +139,7 @@ def write_augmented_layer(
 
 
 def _refuse_overwriting_input(out: Path, inp: Path) -> None:
-    if out.exists() and os.path.samefile(out, inp) or out.resolve() == inp.resolve():
+    if same_file(out, inp):
         raise InputError(
             "the output would overwrite the input; choose another output path", path=out
         )

@@ -42,14 +42,14 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
     file_format(out)
     if input_path is not None:
         inp = Path(input_path)
-        if _same_file(out, inp):
+        if same_file(out, inp):
             raise InputError("the output would overwrite the input; choose another output "
                              "path", path=out)
         if inp.suffix.lower() in USD_EXTENSIONS:
             from .dependencies import stage_files
 
             opened = stage_files(inp if stage is None else stage)
-            layer = next((f for f in opened if _same_file(out, f)), None)
+            layer = next((f for f in opened if same_file(out, f)), None)
             if layer is not None:
                 raise InputError(
                     f"the output is a layer that the input {inp} opens (a sublayer, "
@@ -72,7 +72,7 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
 USD_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def same_file(a: Path, b: Path) -> bool:
     """Whether two paths name one file (after symbolic links; hard links too when both
     exist)."""
     if a.resolve() == b.resolve():
