@@ -2,7 +2,7 @@
 
 * The **stiffness map** (``primvars:secondary:stiffness``, or the primvar that
   ``stiffness_map`` names): a positive factor per render vertex, carried onto the sim
-  vertices with the skinning weights' transfer (:func:`pipeline.simmesh.transfer_weights`)
+  vertices with the skinning weights' transfer (:class:`pipeline.simmesh.WeightTransfer`)
   and averaged over each element's vertices; it multiplies the material's stiffness per
   element (per spring on a mass_spring surface). Physics: the constraint still holds.
 * The **mask** (``primvars:secondary:mask``, or ``mask_map``): a weight in [0, 1] per
@@ -26,7 +26,6 @@ import numpy as np
 
 from .config import MASK_PRIMVAR, STIFFNESS_PRIMVAR
 from .errors import InputError
-from .simmesh import transfer_weights
 
 __all__ = ["PaintMaps", "read_paint_maps", "carry_to_sim", "element_average", "MAJORITY"]
 
@@ -63,19 +62,19 @@ class PaintMaps:
     warnings: list = field(default_factory=list)
 
 
-def carry_to_sim(values: np.ndarray, render_points: np.ndarray, mesh) -> np.ndarray:
-    """Nonnegative per-render-vertex ``values`` (r,) onto the sim vertices (n,), by the
-    skinning weights' transfer (inverse-distance average on the shell, harmonic inside);
-    on a surface sim mesh (the render surface itself) the values as they are."""
+def carry_to_sim(values: np.ndarray, transfer) -> np.ndarray:
+    """Nonnegative per-render-vertex ``values`` (r,) onto the sim vertices (n,) by the
+    character's :class:`~pipeline.simmesh.WeightTransfer` (the skinning weights' own:
+    inverse-distance average on the shell, harmonic inside); ``transfer`` None (a
+    surface sim mesh: the render surface itself) gives the values as they are."""
     v = np.asarray(values, dtype=float)
-    if getattr(mesh, "element_kind", "tet") != "tet":
+    if transfer is None:
         return v.copy()
     top = float(v.max()) if v.size else 0.0
     if top <= 0.0:
-        return np.zeros(mesh.n_vertices)
+        return np.zeros(len(transfer.X))
     w = v / top  # a partition of unity [w, 1 - w]: the transfer normalises its rows
-    W = transfer_weights(render_points, np.stack([w, 1.0 - w], axis=1), mesh.X, T=mesh.T)
-    return W[:, 0] * top
+    return transfer.carry(np.stack([w, 1.0 - w], axis=1))[:, 0] * top
 
 
 def element_average(vertex_values: np.ndarray, mesh) -> np.ndarray:
@@ -109,7 +108,7 @@ def _joint_columns(names, joint_names, prim: str, where, key: str) -> list:
     return cols
 
 
-def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
+def read_paint_maps(cfg, read_primvars, *, prim: str, transfer, mesh,
                     sim_weights=None, joint_names=(), config_path=None,
                     stage_path=None) -> PaintMaps:
     """Read and carry a character's paint maps and regions.
@@ -122,8 +121,9 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
         (the stage reader, :func:`pipeline.usd.read_point_primvars`, bound to the prim;
         the names in ``ids`` are region ids, read per point by majority, not averaged).
     prim : str
-    render_points : (r, 3) float
-        The render vertices at rest (metres, world).
+    transfer : WeightTransfer or None
+        The character's transfer from its render vertices onto the sim vertices (None
+        for a surface sim mesh, which is the render surface).
     mesh : TetMesh or SurfaceMesh
         The sim mesh.
     sim_weights : (n, m) float, optional
@@ -152,7 +152,7 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
                              f"down to {float(stiff.min()):g}: it multiplies the stiffness, "
                              "so it must be positive (0.2 is soft, 100 is nearly rigid)",
                              stage_path, f"{prim}: primvars:{cfg.stiffness_map}")
-        out.vertex_stiffness = carry_to_sim(stiff, render_points, mesh)
+        out.vertex_stiffness = carry_to_sim(stiff, transfer)
         out.element_stiffness = element_average(out.vertex_stiffness, mesh)
         out.info["stiffness_map"] = {
             "primvar": f"primvars:{cfg.stiffness_map}",
@@ -172,7 +172,7 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
                                 "zero_points": int(np.sum(mask == 0))}
     if cfg.regions:
         out.element_region, out.info["regions"] = _regions(
-            cfg, values, prim, render_points, mesh, sim_weights, joint_names,
+            cfg, values, prim, transfer, mesh, sim_weights, joint_names,
             config_path, stage_path)
         for i, what in enumerate(out.info["regions"]):
             if what.get("render_points") == 0:
@@ -190,7 +190,7 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, render_points, mesh,
     return out
 
 
-def _regions(cfg, values, prim, render_points, mesh, sim_weights, joint_names,
+def _regions(cfg, values, prim, transfer, mesh, sim_weights, joint_names,
              config_path, stage_path):
     n_el = mesh.n_tets if getattr(mesh, "element_kind", "tet") == "tet" else len(mesh.edges)
     label = np.full(n_el, -1, dtype=np.int64)
@@ -214,7 +214,7 @@ def _regions(cfg, values, prim, render_points, mesh, sim_weights, joint_names,
                                  f"{key} names: paint the region ids, or fix the name",
                                  stage_path, f"{prim}: {key}.primvar")
             inside = (np.rint(ids) == region.value).astype(float)
-            share = carry_to_sim(inside, render_points, mesh)
+            share = carry_to_sim(inside, transfer)
             what = {"primvar": f"primvars:{region.primvar}", "value": region.value,
                     "render_points": int(inside.sum())}
         members = element_average(share, mesh) > MAJORITY

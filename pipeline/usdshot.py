@@ -43,8 +43,8 @@ from .material import character_material
 from .paint import read_paint_maps
 from .simulate import SimCharacter, simulate, solver_settings
 from .stiffness import material_range_error
-from .simmesh import (DisplacementTransfer, embed, tet_mesh_from_file, tetrahedralize, transfer_weights,
-                      voxel_tet_mesh)
+from .simmesh import (DisplacementTransfer, WeightTransfer, embed, tet_mesh_from_file,
+                      tetrahedralize, voxel_tet_mesh)
 
 __all__ = ["run_usd_shot", "simulate_usd_stage", "usd_characters"]
 
@@ -211,13 +211,15 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model, stage)
     rest_m = ch.rest_points * to_m
     surface = isinstance(mesh, SurfaceMesh)
-    E = sp.identity(len(rest_m), format="csr") if surface else \
-        embed(mesh.X, mesh.T, rest_m).matrix
+    emb = None if surface else embed(mesh.X, mesh.T, rest_m)
+    E = sp.identity(len(rest_m), format="csr") if surface else emb.matrix
+    # one transfer for the skinning weights and every paint map (None: the surface itself)
+    transfer = None if surface else WeightTransfer(rest_m, mesh.X, T=mesh.T, embedding=emb)
     if rig == "skel":
         if ch.kind != "skel":
             raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
                              shot.path, f"{ch.prim}: rig")
-        W = ch.weights if surface else transfer_weights(rest_m, ch.weights, mesh.X, T=mesh.T)
+        W = ch.weights if surface else transfer.carry(ch.weights)
         S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
         S[..., 3, :3] *= to_m
         # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
@@ -253,7 +255,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     paint = read_paint_maps(
         cfg, lambda names, ids: usd.read_point_primvars(stage, ch.prim, names,
                                                         float(ch.frames[0]), ids=ids),
-        prim=ch.prim, render_points=rest_m, mesh=mesh,
+        prim=ch.prim, transfer=transfer, mesh=mesh,
         sim_weights=W if rig == "skel" else None,
         joint_names=tuple(ch.joint_names) if rig == "skel" else (), config_path=shot.path,
         stage_path=shot.input)

@@ -35,7 +35,7 @@ from .medit import read_medit
 from .tetfile import tet_mesh_from_file
 from .tetwild import tetrahedralize
 from .voxel import voxel_tet_mesh
-from .weight_transfer import transfer_weights
+from .weight_transfer import WeightTransfer, transfer_weights
 
 __all__ = [
     "Embedding",
@@ -47,6 +47,7 @@ __all__ = [
     "signed_volumes",
     "embed",
     "transfer_weights",
+    "WeightTransfer",
     "tetrahedralize",
     "DisplacementTransfer",
 ]

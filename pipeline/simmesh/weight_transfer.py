@@ -13,7 +13,7 @@ from .block_cg import block_cg
 from .checks import cells_array, points_array
 from .embedding import embed
 
-__all__ = ["transfer_weights"]
+__all__ = ["WeightTransfer", "transfer_weights"]
 
 
 def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
@@ -51,55 +51,112 @@ def transfer_weights(render_points, render_weights, X, *, T=None, k: int = 8,
     -------
     W : (n, m) float
     """
-    P = points_array(render_points, "render points")
-    X = points_array(X, "sim vertices")
-    Wr = np.asarray(render_weights, dtype=np.float64)
-    if Wr.ndim != 2 or Wr.shape[0] != len(P):
-        raise InputError(
-            f"render weights must have shape ({len(P)}, m), got {Wr.shape}"
-        )
-    if not np.all(np.isfinite(Wr)):
-        raise InputError("render weights have non-finite values")
-    if len(P) == 0:
-        raise InputError("no render points to carry weights from")
-    Wr = np.clip(Wr, 0.0, None)
-    top = float(Wr.max()) if Wr.size else 0.0
-    if top > 1.0:  # the averages are scale-free; huge weights would overflow in them
-        Wr = Wr / top
-    if not np.any(Wr.sum(axis=1) > 0):
-        raise InputError("every render vertex has zero total weight")
-    k = int(min(max(1, k), len(P)))
-    W = _inverse_distance_average(cKDTree(P), P, Wr, X, k, power)
-    if T is None:
-        return W
+    return WeightTransfer(render_points, X, T=T, k=k, power=power).carry(render_weights)
 
-    T = cells_array(T, len(X), 4, "tetrahedra")
-    n = len(X)
-    emb = embed(X, T, P)
-    shell = np.zeros(n, dtype=bool)
-    shell[T[emb.tet].ravel()] = True
-    used = np.zeros(n, dtype=bool)
-    used[T.ravel()] = True
-    free = np.flatnonzero(used & ~shell)
-    if free.size == 0:
+
+class WeightTransfer:
+    """What carrying values from the render vertices onto the sim vertices costs once: the
+    nearest render vertices of each sim vertex with their inverse-distance weights, and
+    (with ``T``) the shell, the free vertices and the graph Laplacian of the harmonic
+    extension. Built once per character, :meth:`carry` then carries its skinning weights
+    and every paint map and region indicator (:func:`transfer_weights` is one carry).
+
+    Parameters are those of :func:`transfer_weights`; ``embedding``: the render vertices'
+    :class:`~pipeline.simmesh.embedding.Embedding` in ``T`` when it is already built. The
+    geometry is built at the first :meth:`carry` (a character that carries nothing pays
+    nothing).
+    """
+
+    def __init__(self, render_points, X, *, T=None, k: int = 8, power: float = 2.0,
+                 embedding=None):
+        P = points_array(render_points, "render points")
+        X = points_array(X, "sim vertices")
+        if len(P) == 0:
+            raise InputError("no render points to carry weights from")
+        self.P, self.X = P, X
+        self._k, self._power, self._T, self._embedding = k, power, T, embedding
+        self._ready = False
+
+    def _prepare(self) -> None:
+        P, X, power = self.P, self.X, self._power
+        self._tree = cKDTree(P)
+        k = int(min(max(1, self._k), len(P)))
+        # the lengths' scale: of the render points, or of the queries when those coincide
+        scale = max(float(np.ptp(P, axis=0).max()), float(np.ptp(X, axis=0).max()) if len(X)
+                    else 0.0, 1e-300)
+        d, self._idx = _nearest(self._tree, X, k, len(P), scale)
+        exact = d[:, 0] <= 1e-12 * scale
+        with np.errstate(divide="ignore"):
+            w = 1.0 / np.maximum(d, 1e-12 * scale) ** power
+        w[exact] = 0.0
+        w[exact, 0] = 1.0
+        self._w = w
+        self._harmonic = None if self._T is None else self._extension(self._T,
+                                                                      self._embedding)
+        self._ready = True
+
+    def _extension(self, T, embedding):
+        """(free, fixed, L_ff, L_f,fixed) of the harmonic extension, or None."""
+        X, P = self.X, self.P
+        T = cells_array(T, len(X), 4, "tetrahedra")
+        n = len(X)
+        emb = embedding if embedding is not None else embed(X, T, P)
+        shell = np.zeros(n, dtype=bool)
+        shell[T[emb.tet].ravel()] = True
+        used = np.zeros(n, dtype=bool)
+        used[T.ravel()] = True
+        free = np.flatnonzero(used & ~shell)
+        if free.size == 0:
+            return None
+        # graph Laplacian of the tet edges, each weighted by the number of tets around it
+        L, A = edge_graph_laplacian(T, n)
+        # components of free vertices that touch no shell vertex keep the average
+        ncomp, comp = connected_components(A, directed=False)
+        has_shell = np.zeros(ncomp, dtype=bool)
+        has_shell[comp[shell]] = True
+        free = free[has_shell[comp[free]]]
+        if free.size == 0:
+            return None
+        fixed = np.flatnonzero(~np.isin(np.arange(n), free))
+        Lf = L[free]
+        return free, fixed, Lf[:, free].tocsr(), Lf[:, fixed]
+
+    def carry(self, render_weights) -> np.ndarray:
+        """(n, m) weights on the sim vertices from ``render_weights`` (r, m): rows
+        nonnegative and summing to 1 (see :func:`transfer_weights`)."""
+        if not self._ready:
+            self._prepare()
+        P = self.P
+        Wr = np.asarray(render_weights, dtype=np.float64)
+        if Wr.ndim != 2 or Wr.shape[0] != len(P):
+            raise InputError(
+                f"render weights must have shape ({len(P)}, m), got {Wr.shape}"
+            )
+        if not np.all(np.isfinite(Wr)):
+            raise InputError("render weights have non-finite values")
+        Wr = np.clip(Wr, 0.0, None)
+        top = float(Wr.max()) if Wr.size else 0.0
+        if top > 1.0:  # the averages are scale-free; huge weights would overflow in them
+            Wr = Wr / top
+        if not np.any(Wr.sum(axis=1) > 0):
+            raise InputError("every render vertex has zero total weight")
+        W = np.einsum("qk,qkm->qm", self._w, Wr[self._idx])
+        s = W.sum(axis=1)
+        bad = s <= 0
+        if np.any(bad):  # all neighbours had zero weight: widen to the nearest weighted
+            weighted = np.flatnonzero(Wr.sum(axis=1) > 0)
+            _, j = cKDTree(P[weighted]).query(self.X[bad])
+            W[bad] = Wr[weighted[j]]
+            s = W.sum(axis=1)
+        W = W / s[:, None]
+        if self._harmonic is None:
+            return W
+        free, fixed, Lff, Lfx = self._harmonic
+        rhs = -(Lfx @ W[fixed])
+        Wf = block_cg(Lff, rhs, W[free])
+        Wf = np.clip(Wf, 0.0, None)
+        W[free] = Wf / Wf.sum(axis=1, keepdims=True)
         return W
-    # graph Laplacian of the tet edges, each weighted by the number of tets around it
-    L, A = edge_graph_laplacian(T, n)
-    # components of free vertices that touch no shell vertex keep the average
-    ncomp, comp = connected_components(A, directed=False)
-    has_shell = np.zeros(ncomp, dtype=bool)
-    has_shell[comp[shell]] = True
-    free = free[has_shell[comp[free]]]
-    if free.size == 0:
-        return W
-    fixed = np.flatnonzero(~np.isin(np.arange(n), free))
-    Lf = L[free]
-    Lff = Lf[:, free].tocsr()
-    rhs = -(Lf[:, fixed] @ W[fixed])
-    Wf = block_cg(Lff, rhs, W[free])
-    Wf = np.clip(Wf, 0.0, None)
-    W[free] = Wf / Wf.sum(axis=1, keepdims=True)
-    return W
 
 
 #: render points as near as this (relative to the body's size) tie: the lower index wins,
@@ -120,27 +177,3 @@ def _nearest(tree, Q, k: int, n_points: int, scale: float):
     order = np.lexsort((idx, key), axis=1)[:, :k]
     rows = np.arange(len(Q))[:, None]
     return d[rows, order], idx[rows, order]
-
-
-def _inverse_distance_average(tree, P, Wr, Q, k: int, power: float) -> np.ndarray:
-    """Rows (q, m) summing to 1: the ``1 / d**power`` average of the weights ``Wr`` (r, m)
-    of the ``k`` render points ``P`` (r, 3) (in ``tree``) nearest each query ``Q`` (q, 3);
-    a coincident render point wins outright."""
-    # the lengths' scale: of the render points, or of the queries when those coincide
-    scale = max(float(np.ptp(P, axis=0).max()), float(np.ptp(Q, axis=0).max()) if len(Q)
-                else 0.0, 1e-300)
-    d, idx = _nearest(tree, Q, k, len(P), scale)
-    exact = d[:, 0] <= 1e-12 * scale
-    with np.errstate(divide="ignore"):
-        w = 1.0 / np.maximum(d, 1e-12 * scale) ** power
-    w[exact] = 0.0
-    w[exact, 0] = 1.0
-    W = np.einsum("qk,qkm->qm", w, Wr[idx])
-    s = W.sum(axis=1)
-    bad = s <= 0
-    if np.any(bad):  # all neighbours had zero weight: widen to the nearest weighted
-        weighted = np.flatnonzero(Wr.sum(axis=1) > 0)
-        _, j = cKDTree(P[weighted]).query(Q[bad])
-        W[bad] = Wr[weighted[j]]
-        s = W.sum(axis=1)
-    return W / s[:, None]
