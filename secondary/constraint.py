@@ -18,8 +18,24 @@ import scipy.sparse as sp
 
 from .tolerances import RANK_TOLERANCE
 
-__all__ = ["OrthonormalConstraint", "KKTSolver", "relative_residual"]
+__all__ = ["OrthonormalConstraint", "KKTSolver", "relative_residual", "orthonormal_rows"]
 
+
+def orthonormal_rows(A) -> np.ndarray:
+    """(N, r) orthonormal basis of the row space of ``A`` (k, N), dense or sparse: rows
+    scaled to unit length (zero rows dropped), then a column-pivoted thin QR of the
+    transpose; ``r`` is the numerical rank, the pivots above ``RANK_TOLERANCE`` of the
+    largest. Used for the solver's constraint and for the conditions of the subspaces
+    and the dials, so that all of them drop the same dependent rows."""
+    A = A.toarray() if sp.issparse(A) else np.asarray(A, dtype=float)
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 0
+    if not np.any(keep):
+        return np.zeros((A.shape[1], 0))
+    Qf, R, _ = sla.qr((A[keep] / norms[keep, None]).T, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    rank = int(np.sum(d > RANK_TOLERANCE * d[0]))
+    return np.ascontiguousarray(Qf[:, :rank])
 
 
 def relative_residual(C, u: np.ndarray, C_norm: float) -> float:
@@ -54,19 +70,9 @@ class OrthonormalConstraint:
     @classmethod
     def from_matrix(cls, C) -> "OrthonormalConstraint":
         Cd = C.toarray() if sp.issparse(C) else np.asarray(C, dtype=float)
-        k, N = Cd.shape
-        norms = np.linalg.norm(Cd, axis=1)
-        keep = norms > 0
-        Cs = Cd[keep] / norms[keep, None]
-        if len(Cs):
-            Qf, R, _ = sla.qr(Cs.T, mode="economic", pivoting=True)
-            d = np.abs(np.diag(R))
-            rank = int(np.sum(d > RANK_TOLERANCE * d[0]))
-            Q = np.ascontiguousarray(Qf[:, :rank])
-        else:
-            Q = np.zeros((N, 0))
-        C_norm = float(np.linalg.norm(Cd, 2)) if len(Cs) else 0.0
-        return cls(C=C, Q=Q, C_norm=C_norm, dropped=k - Q.shape[1])
+        Q = orthonormal_rows(Cd)
+        C_norm = float(np.linalg.norm(Cd, 2)) if Q.shape[1] else 0.0
+        return cls(C=C, Q=Q, C_norm=C_norm, dropped=Cd.shape[0] - Q.shape[1])
 
     @property
     def n_rows(self) -> int:

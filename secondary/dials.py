@@ -30,7 +30,8 @@ from .elastic import ElasticEnergy
 from .integrators import step_form
 from .linsolve import make_spd_solver
 from .subspace.basis import constraint_matrix
-from .subspace.constrained_eigs import DENSE_LIMIT, constrained_lowest_modes, orthonormal_rows
+from .constraint import orthonormal_rows
+from .subspace.constrained_eigs import DENSE_LIMIT, constrained_lowest_modes
 from .tolerances import (CONSISTENT_MODE_ITERATIONS, CONSISTENT_MODE_RTOL,
                          FREE_MODE_TOLERANCE, MODE_SHIFT)
 

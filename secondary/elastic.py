@@ -15,7 +15,8 @@ from .materials.svd import svd_rv
 from .tetmesh import TetMesh
 from .tolerances import CUBIC_LEADING_TOL, FLATTENED_VOLUME_FRACTION, REAL_ROOT_TOL
 
-__all__ = ["ElasticEnergy", "rotate_element_blocks"]
+__all__ = ["ElasticEnergy", "rotate_element_blocks", "reference_gradients",
+           "inverted_elements"]
 
 
 class ElasticEnergy:
@@ -58,31 +59,18 @@ class ElasticEnergy:
 
         Returns the number of flattened elements.
         """
-        G = self.mesh.shape_gradients
+        G, self._flat = reference_gradients(self.mesh, x_ref)
         weight = self.mesh.volumes
-        flat = 0
-        if x_ref is not None:
-            P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[self.mesh.T]
-            Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
-            ok = np.abs(np.linalg.det(Dr)) > FLATTENED_VOLUME_FRACTION * 6.0 * self.mesh.volumes
-            G = G.copy()
-            if np.any(ok):
-                Dinv = np.linalg.inv(Dr[ok])
-                G[ok, 1:, :] = Dinv
-                G[ok, 0, :] = -Dinv.sum(axis=1)
-            flat = int(np.sum(~ok))
-            if flat:
-                weight = np.where(ok, weight, 0.0)
-        self._flat = None if not flat else ~ok
+        if self._flat is not None:
+            weight = np.where(self._flat, 0.0, weight)
         self._G = G
         self._vol = weight
         self._D = tet_gradient_blocks(G, weight)
-        return flat
+        return 0 if self._flat is None else int(np.sum(self._flat))
 
     def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
         """(t, 3, 3) deformation gradients at positions ``x`` (from the reference shape)."""
-        x = np.asarray(x).reshape(-1, 3)
-        return np.einsum("tai,taj->tij", x[self.mesh.T], self._G, optimize=True)
+        return _deformation_gradients(self.mesh, x, self._G)
 
     def element_energies(self, x: np.ndarray) -> np.ndarray:
         """(t,) energies ``vol_e * psi(F_e)`` in joules."""
@@ -112,11 +100,7 @@ class ElasticEnergy:
         :meth:`set_reference`, so that an element the rig itself turns inside out is
         not counted: only what the physics inverts is). Flattened elements (no reference
         shape) are not counted."""
-        det = np.linalg.det(self.deformation_gradients(x))
-        inv = det <= 0
-        if self._flat is not None:
-            inv &= ~self._flat
-        return np.flatnonzero(inv)
+        return _inverted(self.deformation_gradients(x), self._flat)
 
     def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:
         """Largest ``alpha`` in (0, 1] keeping every non-inverted element non-inverted.
@@ -159,6 +143,50 @@ class ElasticEnergy:
             self._K0 = tet_element_hessians(H, G, vol, tet_gradient_blocks(G, vol))
         U, _, Vt = svd_rv(self.mesh.deformation_gradients(x))
         return rotate_element_blocks(self._K0, U @ Vt)
+
+
+def reference_gradients(mesh: TetMesh, x_ref: np.ndarray | None = None):
+    """Shape gradients measuring strain from the shape ``x_ref`` (3n,) (None: the rest
+    shape), as :meth:`ElasticEnergy.set_reference` uses them.
+
+    Returns (G (t, 4, 3), flat): ``flat`` (t,) bool marks the elements ``x_ref`` flattens
+    (|det| at most ``FLATTENED_VOLUME_FRACTION`` of the rest volume: no reference shape,
+    their rows of ``G`` stay the rest ones), None when there are none.
+    """
+    G = mesh.shape_gradients
+    if x_ref is None:
+        return G, None
+    P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[mesh.T]
+    Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
+    ok = np.abs(np.linalg.det(Dr)) > FLATTENED_VOLUME_FRACTION * 6.0 * mesh.volumes
+    G = G.copy()
+    if np.any(ok):
+        Dinv = np.linalg.inv(Dr[ok])
+        G[ok, 1:, :] = Dinv
+        G[ok, 0, :] = -Dinv.sum(axis=1)
+    return G, (None if np.all(ok) else ~ok)
+
+
+def inverted_elements(mesh: TetMesh, x: np.ndarray, x_ref: np.ndarray | None = None):
+    """Indices of the tets inverted at positions ``x`` (3n,): ``det F <= 0`` with ``F``
+    measured from ``x_ref`` (None: the rest shape), the tets ``x_ref`` flattens not
+    counted. The count of :attr:`secondary.StepResult.inverted`, the same as
+    :meth:`ElasticEnergy.inverted` after ``set_reference(x_ref)``, without building the
+    energy."""
+    G, flat = reference_gradients(mesh, x_ref)
+    return _inverted(_deformation_gradients(mesh, x, G), flat)
+
+
+def _deformation_gradients(mesh, x, G) -> np.ndarray:
+    x = np.asarray(x).reshape(-1, 3)
+    return np.einsum("tai,taj->tij", x[mesh.T], G, optimize=True)
+
+
+def _inverted(F: np.ndarray, flat) -> np.ndarray:
+    inv = np.linalg.det(F) <= 0
+    if flat is not None:
+        inv &= ~flat
+    return np.flatnonzero(inv)
 
 
 def rotate_element_blocks(K: np.ndarray, R: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ numbers the bundled shots produce, so each says what it trades.
 from __future__ import annotations
 
 __all__ = [
-    "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP", "STALE_RATE_CAP",
+    "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
     "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
@@ -48,10 +48,6 @@ ENERGY_ROUND_OFF = 1e-13
 #: an inversion-free first step shorter than this fraction of the Newton step is not
 #: taken (it would stall Newton where the rig itself drives elements through inversion)
 MIN_SAFE_STEP = 1e-2
-
-#: the largest contraction rate of a stale (reused) Hessian that the convergence test
-#: used to correct for (kept for callers; the test now corrects for any rate below 1)
-STALE_RATE_CAP = 0.9
 
 #: Newton's iteration cap when the config sets none. A solve with the exact Hessian takes
 #: 3 to 15; one with projected Hessians, converging linearly at rates of 0.9 to 0.96,
@@ -106,7 +102,9 @@ RANK_TOLERANCE = 1e-13
 MASS_FLOOR_MARGIN = 0.05
 
 #: with ``rest_shape="rig"``, an element whose rig shape has |det| below this fraction of
-#: its rest volume is flattened: no reference shape, no elastic energy for that step
+#: its rest volume is flattened: no reference shape, no elastic energy for that step (a
+#: subspace's cubature cluster likewise, by the determinant of its mean rig deformation
+#: gradient, the same ratio of volumes)
 FLATTENED_VOLUME_FRACTION = 1e-3
 
 #: the inversion-free step solves a cubic per element: a leading coefficient below this
@@ -138,7 +136,9 @@ PAIR_SUM_FLOOR = 1e-8
 FREE_MODE_TOLERANCE = 1e-12
 #: the consistent-mass mode's subspace iteration factorises ``K + sigma M`` with
 #: ``sigma`` this fraction of the largest ``K_ii / m_i`` (positive definite where the
-#: rig leaves a rigid motion, and too small to change the lowest mode's convergence)
+#: rig leaves a rigid motion, and too small to change the lowest mode's convergence);
+#: the shift-inverse Lanczos of the constrained eigenmodes
+#: (:func:`secondary.subspace.constrained_eigs.constrained_lowest_modes`) shifts by the same
 MODE_SHIFT = 1e-8
 #: that iteration stops when ``w^2`` changes by less than this fraction between
 #: iterations (w^2 to about 10 digits, far more than a dial needs; looser would save an

@@ -9,7 +9,7 @@ One module per operator, each on plain arrays ``X (n, 3)`` and ``T (t, 4)`` or
 - :mod:`.laplacian`: cotangent Laplacians of tets and triangles, the edge graph Laplacian.
 - :mod:`.masses`: lumped and consistent vertex masses (volumes, areas).
 - :mod:`.boundary`: boundary faces and vertices of a tet mesh.
-- :mod:`.triangles`: triangle areas, normals and edges.
+- :mod:`.triangles`: triangle areas and edges.
 
 This package imports nothing from the rest of the project.
 """
@@ -20,8 +20,7 @@ from .gradients import (deformation_gradient_operator, deformation_gradients,
 from .laplacian import edge_graph_laplacian, tet_laplacian, triangle_laplacian
 from .masses import tet_consistent_mass, tet_vertex_masses, triangle_vertex_masses
 from .tolerances import DEGENERATE_RTOL, degenerate_threshold
-from .triangles import (TriangleEdges, degenerate_triangles, triangle_areas, triangle_edges,
-                        triangle_normals)
+from .triangles import TriangleEdges, degenerate_triangles, triangle_areas, triangle_edges
 from .volumes import (degenerate_tets, nonpositive_tets, orient_tets, orient_to_majority,
                       signed_volumes)
 
@@ -33,6 +32,6 @@ __all__ = [
     "tet_laplacian", "triangle_laplacian", "edge_graph_laplacian",
     "tet_vertex_masses", "tet_consistent_mass", "triangle_vertex_masses",
     "boundary_faces", "boundary_vertices",
-    "triangle_areas", "triangle_normals", "degenerate_triangles", "TriangleEdges",
+    "triangle_areas", "degenerate_triangles", "TriangleEdges",
     "triangle_edges",
 ]

@@ -1,4 +1,4 @@
-"""Triangles: areas, normals and the unique edges with their adjacency."""
+"""Triangles: areas and the unique edges with their adjacency."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import numpy as np
 
 from .tolerances import DEGENERATE_RTOL, degenerate_threshold
 
-__all__ = ["triangle_areas", "triangle_normals", "degenerate_triangles", "TriangleEdges",
-           "triangle_edges"]
+__all__ = ["triangle_areas", "degenerate_triangles", "TriangleEdges", "triangle_edges"]
 
 
 def _doubled_area_vectors(X: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -33,24 +32,6 @@ def triangle_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
         ``|(x1 - x0) x (x2 - x0)| / 2``, in the square of the units of ``X``.
     """
     return 0.5 * np.linalg.norm(_doubled_area_vectors(X, F), axis=1)
-
-
-def triangle_normals(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit normals of triangles, counter-clockwise (right-handed) about ``(x0, x1, x2)``.
-
-    Parameters
-    ----------
-    X : (n, 3) float
-    F : (f, 3) int
-
-    Returns
-    -------
-    (f, 3) float
-        Unit vectors; zero rows for zero-area triangles.
-    """
-    c = _doubled_area_vectors(X, F)
-    norm = np.linalg.norm(c, axis=1, keepdims=True)
-    return np.divide(c, norm, out=np.zeros_like(c), where=norm > 0)
 
 
 def degenerate_triangles(areas: np.ndarray, rtol: float = DEGENERATE_RTOL) -> np.ndarray:

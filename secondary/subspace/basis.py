@@ -34,9 +34,10 @@ import scipy.sparse as sp
 
 from secondary import (ElasticEnergy, consistent_mass, leaking_weights, lumped_mass,
                        vertex_masses)
+from secondary.constraint import orthonormal_rows
 
 from .clusters import cluster_tets
-from .constrained_eigs import constrained_lowest_modes, orthonormal_rows
+from .constrained_eigs import constrained_lowest_modes
 from .cubature import dirichlet_coefficient
 from .eigenmodes import skinning_eigenmodes, vertex_conditions
 
@@ -176,9 +177,11 @@ class Subspace:
             d["clusters"] = self.n_clusters
         return d | self.info
 
-    def check_constraint(self, C) -> float:
-        """``|C B|_F / (|C|_2 |B|_2)``; raises :class:`SubspaceError` above tolerance."""
-        res = constraint_residual_of_basis(C, self.Y if self.kron else self.B, self.kron)
+    def check_constraint(self, C, C_norm: float | None = None, CB=None) -> float:
+        """``|C B|_F / (|C|_2 |B|_2)``; raises :class:`SubspaceError` above tolerance.
+        ``C_norm`` (``|C|_2``) and ``CB`` (:func:`constraint_image`) when already known."""
+        res = constraint_residual_of_basis(C, self.Y if self.kron else self.B, self.kron,
+                                           C_norm, CB)
         if not res <= CONSTRAINT_TOLERANCE:
             raise SubspaceError(f"the subspace basis violates the rig constraint: |C B| / "
                                 f"(|C| |B|) = {res:.2e} > {CONSTRAINT_TOLERANCE:.0e} (it was "
@@ -186,9 +189,10 @@ class Subspace:
         return res
 
 
-def constraint_matrix(mesh, J, settings):
+def constraint_matrix(mesh, J, settings, leaking=None):
     """The constraint ``C = J^T M`` (``J^T M Phi`` with momentum leaking) of a solver.
 
+    ``leaking`` (n,): the momentum-leaking weights ``Phi`` when already computed.
     Returns (C (k, 3n), M (3n, 3n) sparse, lumped vertex masses (n,)), built exactly as
     :class:`secondary.Solver` builds them from ``settings``.
     """
@@ -200,22 +204,33 @@ def constraint_matrix(mesh, J, settings):
                          f"{mesh.n_dofs} dofs (3 per vertex)")
     MJ = M @ J
     if settings.momentum_leaking:
-        MJ = sp.diags(np.repeat(leaking_weights(mesh), 3)) @ MJ
+        phi = leaking_weights(mesh) if leaking is None else leaking
+        MJ = sp.diags(np.repeat(phi, 3)) @ MJ
     C = MJ.T
     C = C.toarray() if sp.issparse(C) else np.asarray(C)
     return C, M, vertex_masses(mesh, settings.density)
 
 
-def constraint_residual_of_basis(C, basis: np.ndarray, kron: bool) -> float:
+def constraint_image(C, basis: np.ndarray, kron: bool) -> np.ndarray:
+    """(k, d) ``C B`` for a basis ``B`` = ``basis`` (3n, d), or ``kron(basis, I_3)`` with
+    ``basis`` (n, q) when ``kron`` (columns ordered as ``z = Z.ravel()``, ``Z`` (q, 3))."""
     C = C.toarray() if sp.issparse(C) else np.asarray(C, dtype=float)
-    C_norm = np.linalg.norm(C, 2)
-    if C_norm == 0 or basis.shape[1] == 0:
-        return 0.0
     if kron:
         n = basis.shape[0]
-        CB = np.einsum("kvr,vq->kqr", C.reshape(-1, n, 3), basis)
-    else:
-        CB = C @ basis
+        return np.einsum("kvr,vq->kqr", C.reshape(len(C), n, 3), basis).reshape(len(C), -1)
+    return C @ basis
+
+
+def constraint_residual_of_basis(C, basis: np.ndarray, kron: bool, C_norm=None,
+                                 CB=None) -> float:
+    """``|C B|_F / (|C|_2 |B|_2)``, from ``C_norm`` and ``CB`` when given."""
+    if C_norm is None:
+        C = C.toarray() if sp.issparse(C) else np.asarray(C, dtype=float)
+        C_norm = np.linalg.norm(C, 2)
+    if C_norm == 0 or basis.shape[1] == 0:
+        return 0.0
+    if CB is None:
+        CB = constraint_image(C, basis, kron)
     return float(np.linalg.norm(CB) / (C_norm * np.linalg.norm(basis, 2)))
 
 

@@ -24,33 +24,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from secondary import make_spd_solver
+from secondary.tolerances import MODE_SHIFT
 
-__all__ = ["constrained_lowest_modes", "orthonormal_rows", "DENSE_LIMIT"]
+__all__ = ["constrained_lowest_modes", "DENSE_LIMIT"]
 
 #: problems with at most this many unknowns are solved densely
 DENSE_LIMIT = 1500
-
-#: relative pivot below which a condition row is exactly dependent on the others
-RANK_TOLERANCE = 1e-12
-
-#: the shift ``sigma`` is this fraction of the largest ``K_ii / m_i``
-SHIFT = 1e-8
-
-
-def orthonormal_rows(A) -> np.ndarray:
-    """(N, r) orthonormal basis of the row space of ``A`` (k, N): rows scaled to unit
-    length, then a column-pivoted thin QR of the transpose; ``r`` is the numerical rank
-    (pivots above ``RANK_TOLERANCE`` of the largest)."""
-    A = A.toarray() if sp.issparse(A) else np.asarray(A, dtype=float)
-    norms = np.linalg.norm(A, axis=1)
-    keep = norms > 0
-    if not np.any(keep):
-        return np.zeros((A.shape[1], 0))
-    As = A[keep] / norms[keep, None]
-    Qf, R, _ = sla.qr(As.T, mode="economic", pivoting=True)
-    d = np.abs(np.diag(R))
-    rank = int(np.sum(d > RANK_TOLERANCE * d[0]))
-    return np.ascontiguousarray(Qf[:, :rank])
 
 
 def constrained_lowest_modes(K, m: np.ndarray, Q: np.ndarray, k: int, solver_factory=None):
@@ -78,7 +57,7 @@ def constrained_lowest_modes(K, m: np.ndarray, Q: np.ndarray, k: int, solver_fac
     if not 1 <= k <= N - r:
         raise ValueError(f"asked for {k} modes, the constrained space has dimension {N - r}")
     s = np.sqrt(m)
-    sigma = SHIFT * float(np.max(K.diagonal() / m))
+    sigma = MODE_SHIFT * float(np.max(K.diagonal() / m))
     if N <= DENSE_LIMIT or k > N // 4:
         values, vectors = _dense(K, m, s, Q, k)
     else:

@@ -189,6 +189,15 @@ class ClusterCubature:
             psi = psi - 0.5 * self.c * np.einsum("cij,cij->c", Fbar, Fbar)
         return float(self.s @ psi)
 
+    def remainder_difference(self, Fbar: np.ndarray, dF: np.ndarray) -> float:
+        """``sum_c s_c (r(Fbar_c + dF_c) - r(Fbar_c))`` cluster by cluster (normalised
+        units), the quadratic split's part exactly: ``c (Fbar : dF + |dF|^2 / 2)``."""
+        dpsi = self.material.energy(Fbar + dF) - self.material.energy(Fbar)
+        if self.c:
+            dpsi = dpsi - self.c * (np.einsum("cij,cij->c", Fbar, dF)
+                                    + 0.5 * np.einsum("cij,cij->c", dF, dF))
+        return float(self.s @ dpsi)
+
     def remainder_gradient(self, Fbar: np.ndarray) -> np.ndarray:
         """(K, 3, 3) ``dr/dSigma_c = psi'(Fbar_c) - c Fbar_c``."""
         return self.material.gradient(Fbar) - self.c * Fbar

@@ -16,7 +16,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .constrained_eigs import constrained_lowest_modes, orthonormal_rows
+from secondary.constraint import orthonormal_rows
+from secondary.mesh import tet_laplacian
+
+from .constrained_eigs import constrained_lowest_modes
 
 __all__ = ["weight_conditions", "vertex_conditions", "weighted_laplacian",
            "skinning_eigenmodes", "free_dimension"]
@@ -56,12 +59,8 @@ def weighted_laplacian(mesh, weights=None) -> sp.csr_matrix:
     if weights is None:
         return mesh.laplacian
     a = np.broadcast_to(np.asarray(weights, dtype=float), (mesh.n_tets,))
-    G = mesh.shape_gradients
-    Ke = (a * mesh.volumes)[:, None, None] * np.matmul(G, np.transpose(G, (0, 2, 1)))
-    rows = np.broadcast_to(mesh.T[:, :, None], Ke.shape).ravel()
-    cols = np.broadcast_to(mesh.T[:, None, :], Ke.shape).ravel()
-    n = mesh.n_vertices
-    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n, n))
+    return tet_laplacian(mesh.X, mesh.T, volumes=a * mesh.volumes,
+                         gradients=mesh.shape_gradients)
 
 
 def skinning_eigenmodes(mesh, C, n_modes: int, masses: np.ndarray, stiffness=None,

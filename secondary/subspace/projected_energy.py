@@ -86,11 +86,13 @@ class ProjectedEnergy:
         """``E(z + a d) - E(z)`` to round-off of the difference."""
         return self.potential.difference(self.B @ z, self.B @ d, a)
 
-    def gradient(self, z, Fbar=None):
+    def gradient(self, z):
+        """(d,) ``B^T g(B z)``."""
         return self.B.T @ self.potential.gradient(self.B @ z)
 
-    def hessian(self, z, Fbar=None, project=True):
-        H = self.potential.hessian(self.B @ z, project="psd" if project else "none")
+    def hessian(self, z):
+        """(d, d) ``B^T H(B z) B``, the element Hessians projected PSD."""
+        H = self.potential.hessian(self.B @ z, project="psd")
         HB = sp.csr_matrix(H) @ self.B
         R = self.B.T @ HB
         return 0.5 * (R + R.T)

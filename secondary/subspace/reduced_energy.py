@@ -6,10 +6,11 @@ incremental potential of :class:`secondary.IncrementalPotential` becomes
     E(Z) = 1/2 |Z - Zp|^2 + h alpha/2 |Z - Z_n|^2 + h beta/2 |z - z_n|^2_{B^T K0 B}
            + h^2 [ 1/2 tr(Z^T Lq Z) + tr(Z^T (l - g)) + sum_c s_c r(Fbar_c(Z)) ]
 
-(constants dropped): ``Zp = B^T M (u_n + h v_n - u_r)`` the inertial prediction, ``Lq``
-the exact quadratic part of the elastic energy, ``l`` its coupling to the rig,
-``g = B^T M gravity``, and the cluster remainder of :class:`ClusterCubature`, with
-``Sigma_c(Z) = Sigma0_c + Z^T H_c`` (``Fbar = Sigma / s``). Everything the rig enters
+(constants dropped; the damping with the rest stiffness ``K0``, where the full space
+turns each tet's with its rotation): ``Zp = B^T M (u_n + h v_n - u_r)`` the inertial
+prediction, ``Lq`` the exact quadratic part of the elastic energy, ``l`` its coupling to
+the rig, ``g = B^T M gravity``, and the cluster remainder of :class:`ClusterCubature`,
+with ``Sigma_c(Z) = Sigma0_c + Z^T H_c`` (``Fbar = Sigma / s``). Everything the rig enters
 (``Zp``'s ``B^T M u_r``, ``l``, ``Sigma0``) is linear in the rig's positions
 ``x_r = X + u_r`` and comes from one ``(2q + 3K) x n`` operator, or from the rig's
 parameters when ``x_r = J p``. Only ``q x q``, ``12m`` and ``K``-sized arrays are
@@ -28,14 +29,12 @@ import scipy.sparse as sp
 
 from secondary import ElasticEnergy
 from secondary.materials import ARAP
+from secondary.tolerances import FLATTENED_VOLUME_FRACTION
 
 from .cubature import ClusterCubature
 from .rotations import closest_rotations, ritz_rotations
 
 __all__ = ["ClusteredEnergy"]
-
-#: a cluster whose mean rig deformation gradient has |det| below this is flattened
-FLAT_DETERMINANT = 1e-3
 
 
 class ClusteredEnergy:
@@ -144,7 +143,7 @@ class ClusteredEnergy:
         if self.rest_shape == "rig":
             Fr = sigma0 / cub.s[:, None, None]
             det = np.linalg.det(Fr)
-            ok = np.abs(det) > FLAT_DETERMINANT
+            ok = np.abs(det) > FLATTENED_VOLUME_FRACTION  # det of a mean F: a volume ratio
             Gref = np.zeros_like(Fr)
             Gref[ok] = np.linalg.inv(Fr[ok])
             self.flattened = int(np.sum(~ok))
@@ -194,6 +193,7 @@ class ClusteredEnergy:
         return self.sigma0 + S
 
     def energy(self, Z) -> float:
+        """The step energy at ``Z`` (q, 3), constants dropped."""
         h = self._h
         d = Z - self.Zp
         E = 0.5 * np.sum(d * d)
@@ -206,11 +206,27 @@ class ClusteredEnergy:
                       + self.cub.remainder(Fbar))
         return float(E)
 
-    def gradient(self, Z, Fbar=None) -> np.ndarray:
+    def difference(self, Z, D, a: float) -> float:
+        """``E(Z + a D) - E(Z)`` term by term (the quadratic terms exactly, the remainder
+        cluster by cluster), so that a line search still sees decreases near convergence."""
+        h, s = self._h, self.cub.s[:, None, None]
+        aD = a * D
+        dE = np.sum(aD * (Z - self.Zp)) + 0.5 * np.sum(aD * aD)
+        dE += h * self.alpha * (np.sum(aD * (Z - self.Zn)) + 0.5 * np.sum(aD * aD))
+        if self.K0r is not None:
+            KD = (self.K0r @ aD.ravel()).reshape(self.q, 3)
+            dE += h * self.beta * (np.sum(KD * (Z - self.Zn)) + 0.5 * np.sum(KD * aD))
+        LD = self.Lq @ aD
+        dE += h * h * (np.sum(LD * Z) + 0.5 * np.sum(LD * aD) + np.sum(aD * (self.lin - self.g)))
+        F0 = self.sigma(Z) / s
+        dF = (aD.T @ self.Heff_flat).reshape(3, self.K, 3).transpose(1, 0, 2) / s
+        dE += h * h * self.cub.remainder_difference(F0, dF)
+        return float(dE)
+
+    def gradient(self, Z) -> np.ndarray:
         """(q, 3) dE/dZ."""
         h = self._h
-        if Fbar is None:
-            Fbar = self.sigma(Z) / self.cub.s[:, None, None]
+        Fbar = self.sigma(Z) / self.cub.s[:, None, None]
         P = self.cub.remainder_gradient(Fbar)  # (K, 3, 3) [c, i, j]
         Pf = P.transpose(0, 2, 1).reshape(-1, 3)  # [(c, j), i]
         g = (1.0 + h * self.alpha) * Z + h * h * (self.Lq @ Z) - self.rhs0
@@ -219,12 +235,11 @@ class ClusteredEnergy:
             g += h * self.beta * (self.K0r @ Z.ravel()).reshape(self.q, 3)
         return g
 
-    def hessian(self, Z, Fbar=None, project=True) -> np.ndarray:
-        """(3q, 3q) d2E/dz2 on ``z = Z.ravel()`` (PSD when ``project``)."""
+    def hessian(self, Z) -> np.ndarray:
+        """(3q, 3q) d2E/dz2 on ``z = Z.ravel()``, the remainder's projected PSD."""
         h, q, K = self._h, self.q, self.K
-        if Fbar is None:
-            Fbar = self.sigma(Z) / self.cub.s[:, None, None]
-        Hr = self.cub.remainder_hessian(Fbar, project).reshape(K, 3, 3, 3, 3)  # c,i,j,i',j'
+        Fbar = self.sigma(Z) / self.cub.s[:, None, None]
+        Hr = self.cub.remainder_hessian(Fbar).reshape(K, 3, 3, 3, 3)  # c,i,j,i',j'
         He = self.Heff_flat.reshape(q, K, 3)  # k, c, j
         T = np.einsum("cijab,kcb->cjiak", Hr, He, optimize=True)  # c, j, i, i', k'
         Hz = (He.reshape(q, -1) @ T.reshape(3 * K, -1)).reshape(q, 3, 3, q)  # k, i, i', k'
@@ -236,13 +251,14 @@ class ClusteredEnergy:
 
     # ------------------------------------------------------------------ local-global
 
-    def local_global(self, Z, exact_rotations=False, rotation_steps=1):
-        """One local-global iteration (ARAP): cluster rotations, then the linear solve."""
+    def local_global(self, Z, exact_rotations=False):
+        """One local-global iteration (ARAP): cluster rotations (exact, or one warm-started
+        Rayleigh-Ritz step), then the linear solve."""
         S = self.sigma(Z)
         if exact_rotations:
             R = closest_rotations(S)
         else:
-            R, self.quat = ritz_rotations(S, self.quat, rotation_steps)
+            R, self.quat = ritz_rotations(S, self.quat)
         rhs = self.rhs0 + (self._h ** 2) * (self.Heff_flat @ R.transpose(0, 2, 1).reshape(-1, 3))
         if self._system.shape[0] == self.q:
             return self._system @ rhs

@@ -28,18 +28,18 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..constraint import OrthonormalConstraint
-from ..elastic import ElasticEnergy
+from ..elastic import inverted_elements
+from ..interventions import describe_failure
 from ..leaking import leaking_weights
+from ..line_search import backtracking
 from ..solver import SimulationError, StepResult, check_rig_displacement
+from ..tolerances import ENERGY_ROUND_OFF, ZERO_DISPLACEMENT
 
-from .basis import Subspace, SubspaceError, constraint_matrix
+from .basis import Subspace, SubspaceError, constraint_image, constraint_matrix
 from .projected_energy import ProjectedEnergy
 from .reduced_energy import ClusteredEnergy
 
 __all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult"]
-
-#: secondary displacements below this fraction of the body's size are round-off of zero
-ROUND_OFF = 1e-13
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,8 @@ class ReducedSettings:
     acceleration : int
         Local-global: Anderson acceleration over this many past iterates (0: plain).
     armijo : float
-        Newton's sufficient-decrease constant.
+        Newton's sufficient-decrease constant (the line search gives up below
+        ``SolverSettings.newton.min_step``, as in the full space).
     """
 
     method: str = "local_global"
@@ -110,7 +111,7 @@ class ReducedFrame:
     iterations : int
         Local-global or Newton iterations, summed over substeps.
     converged : bool
-        Every substep reached the tolerance (always True with a fixed count).
+        Every substep reached the tolerance (with a fixed count: no line search failed).
     change : float
         The last iteration's change of ``u_c``, relative to the body's size.
     max_energy_change : float
@@ -118,6 +119,9 @@ class ReducedFrame:
     flattened : int
         Clusters (or tets) the rig flattens, with ``rest_shape="rig"``.
     seconds : float
+    failure : str or None
+        Why a substep did not converge (the first): ``"max_iterations"`` or
+        ``"line_search"`` (Newton could not lower the energy: its last iterate is kept).
     """
 
     z: np.ndarray
@@ -127,6 +131,7 @@ class ReducedFrame:
     max_energy_change: float
     flattened: int
     seconds: float
+    failure: str | None = None
 
 
 class ReducedStepResult(StepResult):
@@ -164,6 +169,17 @@ class ReducedSolver:
     ``u_r = J p - X`` (an LBS rig with affine handles), a frame costs ``O(p (d + K))`` for
     the rig's terms; given ``u_r`` alone, ``O(n d)``.
 
+    With stiffness damping (``settings.stiffness_damping``, e.g. from a damping ratio)
+    the cluster cubature damps with the rest reduced stiffness ``B^T K0 B``, not turned
+    with each cluster as the full space turns each tet's (``K_R``), so where the rig
+    turns the body far from its rest pose the secondary motion is damped differently:
+    with one cluster per tet in the whole constrained space, otherwise equal to the full
+    solve to 1e-8, a twisting bar's motion differs by 2e-2 of its size (0.16 with
+    ``rest_shape="rig"``). Turning it per cluster would cost ``O(K q^2)`` a step (the
+    contraction alone 5.5 ms at 16 modes and 100 clusters, where a whole local-global
+    frame takes 0.7 ms). ``"all_tets"`` is the full space's incremental potential and
+    damps as it does.
+
     Parameters
     ----------
     mesh : TetMesh
@@ -171,7 +187,8 @@ class ReducedSolver:
     J : (3n, p) array or sparse matrix
         Rig Jacobian (also lets :meth:`step` take the rig's parameters).
     settings : SolverSettings
-        As for :class:`secondary.Solver` (``newton`` and ``linear_solver`` unused).
+        As for :class:`secondary.Solver` (``linear_solver`` unused; of ``newton`` only
+        ``min_step``, the line search's).
     subspace : Subspace
         Built for this mesh, rig and settings (checked: ``C B = 0``).
     reduced : ReducedSettings
@@ -188,18 +205,21 @@ class ReducedSolver:
             raise SubspaceError(f"the subspace was built on a mesh of {subspace.n_vertices} "
                                 f"vertices and {subspace.n_tets} tets, this one has "
                                 f"{mesh.n_vertices} and {mesh.n_tets}: rebuild it")
-        integrator = getattr(settings, "integrator", "backward_euler")
-        if integrator != "backward_euler":
+        if settings.integrator != "backward_euler":
             raise ValueError(f"the reduced solve integrates with backward Euler only, the "
-                             f"settings ask for {integrator!r}")
+                             f"settings ask for {settings.integrator!r}")
         self.mesh, self.material, self.settings = mesh, material, settings
         self.subspace, self.reduced = subspace, reduced
-        self.substeps = settings.substeps
-        max_h = getattr(settings, "max_time_step", None)
-        if max_h is not None:
-            self.substeps = max(self.substeps, int(np.ceil(settings.time_step / max_h - 1e-9)))
-        C, self.M, masses = constraint_matrix(mesh, J, settings)
-        self.basis_residual = subspace.check_constraint(C)
+        self.substeps = settings.frame_substeps
+        self.leaking = leaking_weights(mesh) if settings.momentum_leaking else None
+        C, self.M, masses = constraint_matrix(mesh, J, settings, leaking=self.leaking)
+        # the constraint as the full-space solver reports it (rows kept, rows dropped),
+        # its norm and C B computed once
+        self.constraint = OrthonormalConstraint.from_matrix(C)
+        self._C_norm = self.constraint.C_norm
+        self._CB = constraint_image(C, subspace.Y if subspace.kron else subspace.B,
+                                    subspace.kron)
+        self.basis_residual = subspace.check_constraint(C, C_norm=self._C_norm, CB=self._CB)
         self.J = sp.csr_matrix(J)
         self._X = mesh.X.ravel()
         clusters = reduced.cubature == "clusters"
@@ -215,20 +235,8 @@ class ReducedSolver:
                              "use method 'newton'")
         self.size = mesh.diameter
         self._scale = np.sqrt(masses.sum()) * self.size  # |dz| -> rms change / size
-        Cd = np.asarray(C)
-        self._C_norm = float(np.linalg.norm(Cd, 2))
-        if subspace.kron:
-            Y = subspace.Y
-            CB = np.einsum("kvr,vq->kqr", Cd.reshape(len(Cd), -1, 3), Y).reshape(len(Cd), -1)
-            self._gram = Y.T @ Y
-        else:
-            CB = Cd @ subspace.B
-            self._gram = subspace.B.T @ subspace.B
-        self._CB = CB
-        self._elastic = None
-        # the constraint as the full-space solver reports it (rows kept, rows dropped)
-        self.constraint = OrthonormalConstraint.from_matrix(C)
-        self.leaking = leaking_weights(mesh) if settings.momentum_leaking else None
+        basis = subspace.Y if subspace.kron else subspace.B
+        self._gram = basis.T @ basis
         self.reset()
 
     @property
@@ -276,12 +284,10 @@ class ReducedSolver:
                              "initial_velocity 'rig' with a subspace")
         self._pending, self._pending_notes = [], []
         self.note_intervention(intervention, note)
-        self._u_r_last = (np.zeros(self.mesh.n_dofs) if u_r0 is None and rig_params is None
-                          else (self._check(u_r0) if u_r0 is not None
-                                else self.J @ np.asarray(rig_params, float) - self._X))
         self._checked = False
         if u_r0 is None and rig_params is None:
             u_r0 = np.zeros(self.mesh.n_dofs)
+        self._last_rig = _copies(u_r0, rig_params)
         terms = self._rig(u_r0, rig_params)
         self.energy.reset(terms)
         self._terms = terms
@@ -296,34 +302,35 @@ class ReducedSolver:
         terms = self._rig(u_r, rig_params)
         substeps = self.substeps
         h = self.settings.time_step / substeps
-        its, converged, change, max_dE, flattened = 0, True, 0.0, -np.inf, 0
+        its, failure, change, max_dE, flattened = 0, None, 0.0, -np.inf, 0
         for s in range(1, substeps + 1):
             w = s / substeps
             step_terms = terms if s == substeps else _lerp(self._terms, terms, w)
             z0 = self.energy.begin_step(h, step_terms)
             flattened = max(flattened, self.energy.flattened)
             if self.reduced.method == "local_global":
-                z, k, ok, change = self._local_global(z0)
-                dE = None
+                z, k, reason, change = self._local_global(z0)
             else:
-                z, k, ok, change, dE = self._newton(z0)
+                z, k, reason, change, dE = self._newton(z0)
+                max_dE = max(max_dE, dE)
             if not np.all(np.isfinite(z)):
                 raise SimulationError("the reduced solve produced NaN or infinite values")
             self.energy.end_step(z, h)
             its += k
-            converged &= ok
-            if dE is not None:
-                max_dE = max(max_dE, dE)
+            failure = failure or reason
         self._terms = terms
+        self._last_rig = _copies(u_r, rig_params)  # for rig_jump, computed when asked
         z = self.energy.Z.ravel().copy() if isinstance(self.energy, ClusteredEnergy) \
             else self.energy.z.copy()
-        return ReducedFrame(z=z, iterations=its, converged=bool(converged), change=change,
+        return ReducedFrame(z=z, iterations=its, converged=failure is None, change=change,
                             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
-                            flattened=flattened, seconds=time.perf_counter() - t0)
+                            flattened=flattened, seconds=time.perf_counter() - t0,
+                            failure=failure)
 
     def _local_global(self, Z):
         """Local-global iterations, Anderson-accelerated (window ``acceleration``): the
-        fixed point is the same; the history restarts whenever the residual grows."""
+        fixed point is the same; the history restarts whenever the residual grows.
+        Returns (Z, iterations, failure reason or None, change)."""
         r = self.reduced
         n = r.iterations or r.max_iterations
         m = r.acceleration
@@ -336,7 +343,7 @@ class ReducedSolver:
             res = float(np.linalg.norm(F))
             change = res / self._scale
             if r.iterations is None and change <= r.tolerance:
-                return G, k, True, change
+                return G, k, None, change
             if m and res > prev:
                 G_hist, F_hist = [], []
             prev = res
@@ -353,9 +360,17 @@ class ReducedSolver:
                 Z = (G.ravel() - gamma @ dG).reshape(Z.shape)
             else:
                 Z = G
-        return Z, n, r.iterations is not None, change
+        return Z, n, None if r.iterations is not None else "max_iterations", change
 
     def _newton(self, z):
+        """Projected Newton with the full space's backtracking line search
+        (:func:`secondary.line_search.backtracking` on the energy's ``difference``).
+
+        Returns (z, iterations, failure reason or None, change, the largest energy change
+        of an accepted step or -inf). A step the line search cannot take ends the solve
+        with ``"line_search"`` and the last iterate, unless the decrease it predicts is
+        below the round-off of the energy (``ENERGY_ROUND_OFF``, as in the full space):
+        then it is as converged as double precision allows."""
         r = self.reduced
         n = r.iterations or r.max_iterations
         shape = z.shape
@@ -369,25 +384,21 @@ class ReducedSolver:
             except np.linalg.LinAlgError:
                 d = -sla.solve(H + 1e-12 * np.trace(H) * np.eye(len(H)), g.ravel(),
                                assume_a="sym").reshape(shape)
-            slope = float(np.sum(g * d))
             step_norm = float(np.linalg.norm(d)) / self._scale
-            if step_norm <= r.tolerance * 1e-3 or slope >= 0:
-                return z, k, True, step_norm, max_dE if np.isfinite(max_dE) else None
-            a = 1.0
-            E0 = None if hasattr(E, "difference") else E.energy(z)
-            while True:
-                dE = E.difference(z, d, a) if E0 is None else E.energy(z + a * d) - E0
-                # a decrease lost in the round-off of the energy is not tested
-                lost = E0 is not None and -slope <= ROUND_OFF * (abs(E0) + 1.0)
-                if lost or dE <= r.armijo * a * slope or a < 1e-10:
-                    break
-                a *= 0.5
+            if step_norm <= r.tolerance * 1e-3:
+                return z, k, None, step_norm, max_dE
+            slope = float(np.sum(g * d))
+            a, dE = backtracking(E, z, d, slope, 1.0, r.armijo, self.settings.newton.min_step)
+            if a is None:
+                lost = 0.0 <= -slope <= ENERGY_ROUND_OFF * max(abs(E.energy(z)),
+                                                               np.finfo(float).tiny)
+                return z, k, None if lost else "line_search", step_norm, max_dE
             z = z + a * d
             max_dE = max(max_dE, dE)
             change = a * step_norm
             if r.iterations is None and change <= r.tolerance:
-                return z, k, True, change, max_dE
-        return z, n, r.iterations is not None, change, max_dE
+                return z, k, None, change, max_dE
+        return z, n, None if r.iterations is not None else "max_iterations", change, max_dE
 
     def note_intervention(self, intervention, note=None) -> None:
         """Report ``intervention`` (a name) and ``note`` (a warning) with the next frame."""
@@ -397,8 +408,9 @@ class ReducedSolver:
             self._pending_notes.append(note)
 
     def rig_jump(self, u_r) -> float:
-        """How far, in body sizes, the rig moves a sim vertex since the last frame."""
-        off = np.asarray(u_r, dtype=float).ravel() - self._u_r_last
+        """How far, in body sizes, the rig moves a sim vertex since the last frame (of
+        :meth:`step` or :meth:`advance`, or the pose of :meth:`reset`)."""
+        off = np.asarray(u_r, dtype=float).ravel() - self._rig_displacement(*self._last_rig)
         return float(np.max(np.linalg.norm(off.reshape(-1, 3), axis=1))) / self.size
 
     def step(self, u_r=None, rig_params=None):
@@ -416,13 +428,17 @@ class ReducedSolver:
         if not disp <= self.settings.max_displacement:
             raise SimulationError("the secondary motion grew larger than the body "
                                   f"({disp:.3g} of its size) in the subspace")
-        residual = self.constraint_residual(frame.z) if disp > ROUND_OFF else 0.0
+        # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
+        residual = self.constraint_residual(frame.z) if disp > ZERO_DISPLACEMENT else 0.0
         rig = (u_r, rig_params)
-        self._u_r_last = (self._check(u_r) if u_r is not None
-                          else self.J @ np.asarray(rig_params, float) - self._X)
         interventions, warnings = self._pending, self._pending_notes
         self._pending, self._pending_notes = [], []
-        if not frame.converged and self.reduced.iterations is None:
+        if frame.failure == "line_search":
+            interventions.append("unconverged")
+            warnings.append(f"{describe_failure('line_search')} in the reduced Newton solve "
+                            f"(a step of {frame.change:.2e} of the body size): kept the last "
+                            "iterate")
+        elif frame.failure is not None:
             interventions.append("unconverged")
             warnings.append(
                 f"the reduced solve did not reach its tolerance within {frame.iterations} "
@@ -482,22 +498,38 @@ class ReducedSolver:
             return float(np.sum(Z * (self._gram @ Z)))
         return float(z @ (self._gram @ z))
 
+    def _rig_displacement(self, u_r, rig_params) -> np.ndarray:
+        """(3n,) ``u_r``, or ``J p - X`` from the rig parameters."""
+        if u_r is not None:
+            return self._check(u_r)
+        return self.J @ np.asarray(rig_params, dtype=float).ravel() - self._X
+
     def _inverted(self, u_c, rig) -> int:
-        u_r, p = rig
-        if u_r is None:
-            u_r = self.J @ np.asarray(p, dtype=float) - self._X
-        if self._elastic is None:
-            self._elastic = ElasticEnergy(self.mesh, self.material)
-        return len(self._elastic.inverted(self._X + np.asarray(u_r).ravel() + u_c))
+        """Tets with ``det F <= 0`` at the end of the frame, counted as the full space
+        counts them (:func:`secondary.elastic.inverted_elements`): from the rest shape,
+        or from the rig's shape with ``rest_shape="rig"`` (so that a tet the rig itself
+        turns inside out is not counted, nor one it flattens)."""
+        u_r = self._rig_displacement(*rig)
+        x_r = self._X + u_r
+        x_ref = x_r if self.settings.rest_shape == "rig" else None
+        return len(inverted_elements(self.mesh, x_r + u_c, x_ref))
 
     def describe(self) -> dict:
         """What the report should say about this solver."""
+        if self.reduced.cubature == "clusters":
+            energy = "exact quadratic part over all tets, remainder at one point per cluster"
+            if self.settings.stiffness_damping > 0:
+                energy += ("; stiffness damping with the rest stiffness (not turned with "
+                           "each cluster as the full space turns each tet's)")
+        else:
+            energy = "every tet (exact)"
         return self.subspace.describe() | {
-            "solve": self.reduced.as_dict(),
-            "energy": ("exact quadratic part over all tets, remainder at one point per "
-                       "cluster" if self.reduced.cubature == "clusters"
-                       else "every tet (exact)"),
+            "solve": self.reduced.as_dict(), "energy": energy,
             "basis_constraint_residual": self.basis_residual}
+
+
+def _copies(*arrays):
+    return tuple(None if a is None else np.array(a, dtype=float) for a in arrays)
 
 
 def _lerp(a, b, w):

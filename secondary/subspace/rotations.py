@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from secondary.materials.svd import svd_rv
+
 __all__ = ["horn_matrices", "quaternion_rotations", "ritz_rotations", "closest_rotations"]
 
 
@@ -100,11 +102,7 @@ def ritz_rotations(S: np.ndarray, q: np.ndarray, steps: int = 1):
 
 
 def closest_rotations(S: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) exact closest rotations (rotation-variant SVD, ``det R = +1``)."""
-    U, _, Vt = np.linalg.svd(S)
-    R = U @ Vt
-    neg = np.linalg.det(R) < 0
-    if np.any(neg):
-        U[neg, :, 2] *= -1.0
-        R[neg] = U[neg] @ Vt[neg]
-    return R
+    """(K, 3, 3) exact closest rotations ``U V^T`` of the rotation-variant SVD
+    (:func:`secondary.materials.svd.svd_rv`, ``det R = +1``), as the materials take them."""
+    U, _, Vt = svd_rv(S)
+    return U @ Vt

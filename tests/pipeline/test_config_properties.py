@@ -5,7 +5,7 @@ traceback; and a loaded config's digest, materials and solver settings never fai
 
 from __future__ import annotations
 
-import copy
+import json
 import math
 
 import yaml
@@ -18,7 +18,7 @@ from pipeline.config import (DEFAULT_MATERIAL, LINEAR_SOLVERS, TET_MODELS, Chara
 from pipeline.errors import InputError
 from pipeline.simulate import make_material, solver_settings
 
-SETTINGS = settings(max_examples=150, deadline=None,
+SETTINGS = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 
 #: values of any kind a YAML file can hold (finite or not)
@@ -158,7 +158,9 @@ def _one_key_changed(data):
 
     def change(choice):
         (path, stray), value = choice
-        out = copy.deepcopy(data)
+        # a copy with no shared mappings (deepcopy keeps a mapping that the strategy
+        # drew once for two places shared, so a change would land in both)
+        out = json.loads(json.dumps(data))
         for p, container, k in _key_paths(out):
             if p == path:
                 if stray:
@@ -225,7 +227,7 @@ def test_defaults_and_characters_combine_without_a_traceback(defaults, character
     _use(shot)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(st.text(alphabet=st.sampled_from(list("ab:-[]{}&*!|>'\"#\n ,.0123456789e")),
                max_size=80))
 def test_any_text_is_a_config_or_an_input_error(tmp_path_factory, text):

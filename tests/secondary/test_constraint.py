@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from secondary.constraint import KKTSolver, OrthonormalConstraint
+from secondary.constraint import KKTSolver, OrthonormalConstraint, orthonormal_rows
 from secondary.linsolve import available_backends, make_spd_solver
 
 
@@ -30,6 +30,10 @@ def test_dependent_and_zero_rows_are_dropped(rng):
     u = con.project(rng.normal(size=N))
     assert con.residual(u) < 1e-14
     assert con.residual(np.zeros(N)) == 0.0
+    # the subspaces' and the dials' conditions are orthonormalised by the same function
+    np.testing.assert_array_equal(orthonormal_rows(C), con.Q)
+    assert orthonormal_rows(np.zeros((2, N))).shape == (N, 0)
+    assert OrthonormalConstraint.from_matrix(np.zeros((2, N))).C_norm == 0.0
 
 
 @pytest.mark.parametrize("backend", available_backends())

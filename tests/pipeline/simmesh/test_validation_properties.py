@@ -15,7 +15,7 @@ from rigs import harmonic_weights, lbs_jacobian
 from secondary.surface import SurfaceMesh
 from secondary.tetmesh import TetMesh
 
-SETTINGS = settings(max_examples=120, deadline=None,
+SETTINGS = settings(max_examples=120, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 coords = st.one_of(st.floats(-10, 10), st.sampled_from([0.0, 1.0, np.nan, np.inf, 1e300]))

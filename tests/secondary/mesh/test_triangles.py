@@ -1,21 +1,18 @@
-"""Triangle areas, normals, degenerate triangles and the edge adjacency."""
+"""Triangle areas, degenerate triangles and the edge adjacency."""
 
 import numpy as np
 
-from secondary.mesh import degenerate_triangles, triangle_areas, triangle_edges, triangle_normals
+from secondary.mesh import degenerate_triangles, triangle_areas, triangle_edges
 from tests.secondary.surface_meshes import grid, octahedron
 
 
-def test_areas_and_normals(rng):
+def test_areas(rng):
     X = np.array([[0, 0, 0], [2, 0, 0], [0, 3, 0], [1, 1, 0.0]])
     F = np.array([[0, 1, 2], [0, 2, 1], [0, 1, 1]])
     np.testing.assert_allclose(triangle_areas(X, F), [3.0, 3.0, 0.0])
-    np.testing.assert_allclose(triangle_normals(X, F), [[0, 0, 1], [0, 0, -1], [0, 0, 0]])
-    # rotating the mesh rotates the normals and keeps the areas
+    # rotating the mesh keeps the areas
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     np.testing.assert_allclose(triangle_areas(X @ Q.T, F), triangle_areas(X, F), atol=1e-12)
-    np.testing.assert_allclose(triangle_normals(X @ Q.T, F), triangle_normals(X, F) @ Q.T,
-                               atol=1e-12)
 
 
 def test_degenerate_triangles_relative_to_the_mean_area():

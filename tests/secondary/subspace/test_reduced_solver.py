@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from secondary import ARAP, NewtonSettings, Solver, SolverSettings, StableNeoHookean
+from secondary.elastic import inverted_elements
 from secondary.subspace import (ReducedSettings, ReducedSolver, SubspaceError, SubspaceSpec,
                                 build_subspace, constraint_matrix)
 from secondary.subspace.eigenmodes import free_dimension
@@ -24,15 +25,14 @@ def _full_subspace(mesh, J, settings, material, constraint="basis"):
     return build_subspace(mesh, J, settings, spec, material)
 
 
-@pytest.mark.parametrize("rest_shape,constraint", [("rest", "basis"), ("rest", "weights"),
-                                                   ("rig", "basis")])
-@pytest.mark.parametrize("method,cubature", SOLVES)
-def test_whole_constrained_space_equals_the_full_solve(method, cubature, rest_shape,
-                                                       constraint):
+def _full_and_reduced(method, cubature, rest_shape="rest", constraint="basis", **options):
+    """(largest |u_c| of the full solve, largest difference of the reduced one from it)
+    over the bar's wave, in the whole constrained space; ``options`` of SolverSettings."""
     mesh, J = bar()
     material = ARAP(k=4e4)
     settings = SolverSettings(time_step=1 / 24, rest_shape=rest_shape,
-                              newton=NewtonSettings(tolerance=TOL, reuse_factorization=False))
+                              newton=NewtonSettings(tolerance=TOL, reuse_factorization=False),
+                              **options)
     sub = _full_subspace(mesh, J, settings, material, constraint)
     C, _, _ = constraint_matrix(mesh, J, settings)
     assert sub.dim == mesh.n_dofs - np.linalg.matrix_rank(C)
@@ -52,7 +52,37 @@ def test_whole_constrained_space_equals_the_full_solve(method, cubature, rest_sh
         worst = max(worst, np.max(np.abs(a.u_c - b.u_c)))
         largest = max(largest, np.max(np.abs(a.u_c)))
     assert largest > 3e-3 * mesh.diameter  # a visible secondary motion
+    return largest, worst
+
+
+@pytest.mark.parametrize("rest_shape,constraint", [("rest", "basis"), ("rest", "weights"),
+                                                   ("rig", "basis")])
+@pytest.mark.parametrize("method,cubature", SOLVES)
+def test_whole_constrained_space_equals_the_full_solve(method, cubature, rest_shape,
+                                                       constraint):
+    largest, worst = _full_and_reduced(method, cubature, rest_shape, constraint)
     assert worst < 1e-6 * largest
+
+
+@pytest.mark.parametrize("options", [{"mass_damping": 2.0}, {"gravity": (0.0, -9.81, 0.0)},
+                                     {"mass": "consistent"}], ids=["mass_damping", "gravity",
+                                                                   "consistent_mass"])
+@pytest.mark.parametrize("method,cubature", SOLVES)
+def test_whole_constrained_space_equals_the_full_solve_with_damping_gravity_and_mass(
+        method, cubature, options):
+    largest, worst = _full_and_reduced(method, cubature, **options)
+    assert worst < 1e-6 * largest
+
+
+@pytest.mark.parametrize("rest_shape", ["rest", "rig"])
+def test_stiffness_damping_is_the_full_spaces_with_all_tets_and_rest_with_clusters(rest_shape):
+    # all tets: the full space's incremental potential, K_R turned with each tet
+    largest, worst = _full_and_reduced("newton", "all_tets", rest_shape, stiffness_damping=0.02)
+    assert worst < 1e-6 * largest
+    # clusters, even one per tet: the rest stiffness (docs/config.md, subspace), which
+    # damps the twisting bar differently (2e-2 of the motion; 0.16 with the rig's shape)
+    largest, worst = _full_and_reduced("newton", "clusters", rest_shape, stiffness_damping=0.02)
+    assert 1e-3 * largest < worst < 0.3 * largest
 
 
 @pytest.mark.parametrize("method", ["local_global", "newton"])
@@ -160,3 +190,106 @@ def test_state_round_trip_resumes_the_same_frames():
     assert np.array_equal(np.array(rest), np.array(again))
     with pytest.raises(ValueError, match="missing"):
         b.set_state({k: v for k, v in saved.items() if k != "energy_0"})
+
+
+def _mirrored_wave(mesh, J, frames=8):
+    """The bar mirrored across y = 0 by both handles (every tet inverted from the rest
+    shape, none from the rig's), handle 1 jerking up and twisting, with a bulge outside
+    the rig's span (so that the rig's rest shape leaves a secondary motion)."""
+    mirror = np.diag([1.0, -1.0, 1.0])
+    bulge = np.zeros_like(mesh.X)
+    bulge[:, 2] = 0.3 * np.sin(np.pi * mesh.X[:, 0] / np.ptp(mesh.X[:, 0])) * mesh.X[:, 1] ** 2
+    out = []
+    for f in range(frames):
+        s = min(f / 3.0, 1.0)
+        A = np.stack([affine(mirror, [0, 0, 0]),
+                      affine(mirror @ rotation([1, 0, 0], 0.3 * s), [0, 0.4 * s, 0])])
+        out.append(J @ A.reshape(-1) - mesh.X.ravel() + s * bulge.ravel())
+    return out
+
+
+def test_inverted_tets_are_counted_as_the_full_space_counts_them_with_the_rigs_shape():
+    mesh, J = bar(4, 2, 2)
+    material = ARAP(k=4e4)
+    settings = SolverSettings(time_step=1 / 24, rest_shape="rig")
+    sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=8, clusters=10), material)
+    full = Solver(mesh, material, J, settings)
+    red = ReducedSolver(mesh, material, J, settings, sub, ReducedSettings(method="newton"))
+    frames = _mirrored_wave(mesh, J)
+    full.reset(frames[0])
+    red.reset(frames[0])
+    moved = 0.0
+    for u_r in frames:
+        a, b = full.step(u_r), red.step(u_r)
+        # the rig turns every tet inside out: from the rest shape all would count
+        assert len(inverted_elements(mesh, mesh.X.ravel() + u_r)) == mesh.n_tets
+        assert b.inverted == a.inverted == 0
+        # the same count as the full solver's energy gives for the reduced frame
+        assert b.inverted == len(full.elastic.inverted(mesh.X.ravel() + u_r + b.u_c))
+        moved = max(moved, b.secondary_displacement)
+    assert moved > 1e-3
+
+
+def _wrong_difference(value):
+    def difference(self, Z, D, a):
+        return value
+    return difference
+
+
+@pytest.mark.parametrize("value", [1.0, np.nan], ids=["uphill", "nan"])
+@pytest.mark.parametrize("cubature", ["clusters", "all_tets"])
+def test_a_newton_step_the_line_search_cannot_take_is_reported_unconverged(
+        monkeypatch, cubature, value):
+    mesh, J = bar(4, 2, 2)
+    material = ARAP(k=4e4)
+    settings = SolverSettings(time_step=1 / 24)
+    sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=6, clusters=8), material)
+    red = ReducedSolver(mesh, material, J, settings, sub,
+                        ReducedSettings(method="newton", cubature=cubature))
+    frames = wave(mesh, J)
+    red.reset(frames[0][0])
+    assert red.step(frames[1][0]).converged  # the true energy descends
+    # an energy whose every change is uphill (or NaN): no step is acceptable
+    monkeypatch.setattr(type(red.energy), "difference", _wrong_difference(value))
+    res = red.step(frames[2][0])
+    assert not res.converged
+    assert res.interventions == ["unconverged"]
+    assert "line search" in res.warnings[0]
+    assert np.all(np.isfinite(res.u_c))
+    # so with a fixed iteration count
+    fixed = ReducedSolver(mesh, material, J, settings, sub,
+                          ReducedSettings(method="newton", cubature=cubature, iterations=3))
+    fixed.reset(frames[0][0])
+    res = fixed.step(frames[1][0])
+    assert not res.converged and res.interventions == ["unconverged"]
+
+
+def test_rig_jump_is_measured_from_the_last_advanced_frame():
+    mesh, J = bar(4, 2, 2)
+    material = ARAP(k=4e4)
+    settings = SolverSettings(time_step=1 / 24)
+    sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=6, clusters=8), material)
+    red = ReducedSolver(mesh, material, J, settings, sub)
+    frames = wave(mesh, J)
+    red.reset(rig_params=frames[0][1])
+    assert red.rig_jump(frames[0][0]) < 1e-12
+    red.advance(rig_params=frames[3][1])
+    assert red.rig_jump(frames[3][0]) < 1e-12
+    red.advance(frames[4][0])
+    assert red.rig_jump(frames[4][0]) == 0.0
+    assert red.rig_jump(frames[3][0]) > 1e-3
+
+
+def test_exact_cluster_rotations_reach_the_same_frames():
+    mesh, J = bar(4, 2, 2)
+    material = ARAP(k=4e4)
+    settings = SolverSettings(time_step=1 / 24)
+    sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=6, clusters=8), material)
+    a, b = (ReducedSolver(mesh, material, J, settings, sub,
+                          ReducedSettings(tolerance=TOL, max_iterations=5000,
+                                          exact_rotations=exact)) for exact in (False, True))
+    for u_r, _ in wave(mesh, J, frames=8):
+        ra, rb = a.step(u_r), b.step(u_r)
+        assert ra.converged and rb.converged
+        assert np.max(np.abs(ra.u_c - rb.u_c)) <= 1e-7 * max(np.max(np.abs(ra.u_c)), 1e-3)
+    assert ra.secondary_displacement > 1e-3
