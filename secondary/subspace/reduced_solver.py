@@ -24,18 +24,17 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..constraint import OrthonormalConstraint
 from ..elastic import inverted_elements
 from ..interventions import describe_failure
 from ..leaking import leaking_weights
-from ..line_search import backtracking
 from ..solver import SimulationError, StepResult, check_rig_displacement
-from ..tolerances import ENERGY_ROUND_OFF, ZERO_DISPLACEMENT
+from ..tolerances import ZERO_DISPLACEMENT
 
 from .basis import Subspace, SubspaceError, constraint_image, constraint_matrix
+from .iterations import local_global, newton
 from .projected_energy import ProjectedEnergy
 from .reduced_energy import ClusteredEnergy
 
@@ -328,77 +327,13 @@ class ReducedSolver:
                             failure=failure)
 
     def _local_global(self, Z):
-        """Local-global iterations, Anderson-accelerated (window ``acceleration``): the
-        fixed point is the same; the history restarts whenever the residual grows.
-        Returns (Z, iterations, failure reason or None, change)."""
-        r = self.reduced
-        n = r.iterations or r.max_iterations
-        m = r.acceleration
-        change = np.inf
-        G_hist, F_hist = [], []  # images and residuals of the last iterates
-        prev = np.inf
-        for k in range(1, n + 1):
-            G = self.energy.local_global(Z, exact_rotations=r.exact_rotations)
-            F = G - Z
-            res = float(np.linalg.norm(F))
-            change = res / self._scale
-            if r.iterations is None and change <= r.tolerance:
-                return G, k, None, change
-            if m and res > prev:
-                G_hist, F_hist = [], []
-            prev = res
-            if m:
-                G_hist.append(G.ravel())
-                F_hist.append(F.ravel())
-                if len(F_hist) > m + 1:
-                    G_hist.pop(0)
-                    F_hist.pop(0)
-            if m and len(F_hist) > 1:
-                dF = np.diff(np.array(F_hist), axis=0)  # (j, d)
-                dG = np.diff(np.array(G_hist), axis=0)
-                gamma, *_ = np.linalg.lstsq(dF.T, F.ravel(), rcond=None)
-                Z = (G.ravel() - gamma @ dG).reshape(Z.shape)
-            else:
-                Z = G
-        return Z, n, None if r.iterations is not None else "max_iterations", change
+        """:func:`.iterations.local_global` on this solver's energy and policy."""
+        return local_global(self.energy, Z, self.reduced, self._scale)
 
     def _newton(self, z):
-        """Projected Newton with the full space's backtracking line search
-        (:func:`secondary.line_search.backtracking` on the energy's ``difference``).
-
-        Returns (z, iterations, failure reason or None, change, the largest energy change
-        of an accepted step or -inf). A step the line search cannot take ends the solve
-        with ``"line_search"`` and the last iterate, unless the decrease it predicts is
-        below the round-off of the energy (``ENERGY_ROUND_OFF``, as in the full space):
-        then it is as converged as double precision allows."""
-        r = self.reduced
-        n = r.iterations or r.max_iterations
-        shape = z.shape
-        change, max_dE = np.inf, -np.inf
-        E = self.energy
-        for k in range(1, n + 1):
-            g = E.gradient(z)
-            H = E.hessian(z)
-            try:
-                d = -sla.cho_solve(sla.cho_factor(H), g.ravel()).reshape(shape)
-            except np.linalg.LinAlgError:
-                d = -sla.solve(H + 1e-12 * np.trace(H) * np.eye(len(H)), g.ravel(),
-                               assume_a="sym").reshape(shape)
-            step_norm = float(np.linalg.norm(d)) / self._scale
-            if step_norm <= r.tolerance * 1e-3:
-                return z, k, None, step_norm, max_dE
-            slope = float(np.sum(g * d))
-            a, dE = backtracking(E, z, d, slope, 1.0, r.armijo, self.settings.newton.min_step)
-            if a is None:
-                lost = 0.0 <= -slope <= ENERGY_ROUND_OFF * max(abs(E.energy(z)),
-                                                               np.finfo(float).tiny)
-                return z, k, None if lost else "line_search", step_norm, max_dE
-            z = z + a * d
-            max_dE = max(max_dE, dE)
-            change = a * step_norm
-            if r.iterations is None and change <= r.tolerance:
-                return z, k, None, change, max_dE
-        return z, n, None if r.iterations is not None else "max_iterations", change, max_dE
+        """:func:`.iterations.newton` on this solver's energy and policy."""
+        return newton(self.energy, z, self.reduced, self._scale,
+                      self.settings.newton.min_step)
 
     def note_intervention(self, intervention, note=None) -> None:
         """Report ``intervention`` (a name) and ``note`` (a warning) with the next frame."""
