@@ -62,7 +62,7 @@ def check_config(shot) -> list[str]:
         lines.append(
             f"{s.prim}: {len(s.frames)} frames [{s.frames[0]:g}, {s.frames[-1]:g}], sim mesh "
             f"{s.mesh.n_vertices} vertices / "
-            + (f"{s.mesh.n_tets} tets, " if hasattr(s.mesh, "n_tets") else
+            + (f"{s.mesh.n_tets} tets, " if s.mesh.element_kind == "tet" else
                f"{s.mesh.n_faces} triangles (mass-spring), ") +
             f"{s.embedding.shape[0]} render points, rig parameters {s.J.shape[1]}, "
             f"dt {s.settings.time_step:.4g} s x {s.settings.substeps} substep(s)")

@@ -80,7 +80,7 @@ def carry_to_sim(values: np.ndarray, transfer) -> np.ndarray:
 def element_average(vertex_values: np.ndarray, mesh) -> np.ndarray:
     """Per element: the mean of its vertices' values (tets; the edges of a surface)."""
     v = np.asarray(vertex_values, dtype=float)
-    if getattr(mesh, "element_kind", "tet") == "tet":
+    if mesh.element_kind == "tet":
         return v[mesh.T].mean(axis=1)
     return v[mesh.edges].mean(axis=1)
 
@@ -192,7 +192,7 @@ def read_paint_maps(cfg, read_primvars, *, prim: str, transfer, mesh,
 
 def _regions(cfg, values, prim, transfer, mesh, sim_weights, joint_names,
              config_path, stage_path):
-    n_el = mesh.n_tets if getattr(mesh, "element_kind", "tet") == "tet" else len(mesh.edges)
+    n_el = mesh.n_tets if mesh.element_kind == "tet" else len(mesh.edges)
     label = np.full(n_el, -1, dtype=np.int64)
     info = []
     for i, region in enumerate(cfg.regions):

@@ -23,7 +23,6 @@ from secondary.solver import SimulationError, Solver, SolverSettings
 from secondary.tetmesh import TetMesh
 
 from .config import CharacterConfig, MaterialConfig, ShotConfig
-from .material import make_material  # noqa: F401 (re-exported: tests and benches use it)
 from .errors import InputError, NumericalError
 from .report import CharacterReport
 from .signals import Terminated
@@ -32,7 +31,7 @@ from .startup import ShotSolverSettings
 from .constraint_rows import dropped_rows_warning
 from .stiffness import stiffness_warning
 
-__all__ = ["SimCharacter", "make_material", "solver_settings", "make_solver", "setup_warnings",
+__all__ = ["SimCharacter", "solver_settings", "make_solver", "setup_warnings",
            "simulate", "STANDARD_GRAVITY"]
 
 log = logging.getLogger(__name__)
@@ -129,7 +128,7 @@ def make_solver(ch: SimCharacter):
         from .subspace import make_reduced_solver
 
         key = f"{ch.prim}: subspace"
-        if getattr(ch.mesh, "element_kind", "tet") != "tet":
+        if ch.mesh.element_kind != "tet":
             raise InputError("a subspace needs a tet sim mesh (mass_spring surfaces run in "
                              "the full space): remove 'subspace'", key=key)
         if getattr(ch.settings, "initial_velocity", "rest") == "rig":

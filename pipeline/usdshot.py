@@ -210,7 +210,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         raise InputError(bad[1], shot.path, f"{ch.prim}: {bad[0]}")
     mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model, stage)
     rest_m = ch.rest_points * to_m
-    surface = isinstance(mesh, SurfaceMesh)
+    surface = mesh.element_kind != "tet"
     emb = None if surface else embed(mesh.X, mesh.T, rest_m)
     E = sp.identity(len(rest_m), format="csr") if surface else emb.matrix
     # one transfer for the skinning weights and every paint map (None: the surface itself)

@@ -130,7 +130,7 @@ def sphere_5x():
     substep, no intervention."""
     from pipeline.config import MaterialConfig
     from pipeline.refscene import read_reference_scene
-    from pipeline.simulate import make_material
+    from pipeline.material import make_material
     from secondary.tetmesh import TetMesh
     from tests.conftest import assets_dir
 

@@ -85,10 +85,6 @@ class MeshCache:
     input_path: str | None = None
     notes: tuple = field(default=())
 
-    @property
-    def n_triangles(self) -> int:
-        return int(sum(f.shape[0] for f in self.faces))
-
 
 def _renders(prim: Usd.Prim, t0: float, notes: list) -> bool:
     img = UsdGeom.Imageable(prim)

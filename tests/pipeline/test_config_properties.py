@@ -16,7 +16,8 @@ from pipeline.config import (DEFAULT_MATERIAL, LINEAR_SOLVERS, TET_MODELS, Chara
                              MaterialConfig, ShotConfig, SimMeshConfig, SolverConfig,
                              SubspaceConfig, load_shot, shot_from_dict)
 from pipeline.errors import InputError
-from pipeline.simulate import make_material, solver_settings
+from pipeline.material import make_material
+from pipeline.simulate import solver_settings
 
 SETTINGS = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -12,7 +12,7 @@ import pytest
 
 from pipeline.config import MaterialConfig
 from pipeline.refscene import read_reference_scene
-from pipeline.simulate import make_material
+from pipeline.material import make_material
 from secondary.materials.base import Material
 from secondary.solver import SimulationError, Solver, SolverSettings
 from secondary.tetmesh import TetMesh
