@@ -10,6 +10,7 @@ import numpy as np
 import trimesh
 
 from pipeline.usd import JointAnimation, SkelAsset, write_skel_asset
+from tests.pipeline.usd.helpers import rot_z, translate
 
 BOX_PRIM = "/Root/Body"
 LENGTH = 2.0
@@ -22,19 +23,6 @@ def box_points():
     return np.asarray(v, float), np.asarray(f, np.int64)
 
 
-def _translation(t):
-    M = np.eye(4)
-    M[3, :3] = t
-    return M
-
-
-def _rot_z(a):
-    M = np.eye(4)
-    c, s = np.cos(a), np.sin(a)
-    M[:2, :2] = [[c, s], [-s, c]]  # row-vector convention
-    return M
-
-
 def box_asset(frames: int = 24, primvars=None) -> SkelAsset:
     P, F = box_points()
     x = P[:, 0]
@@ -42,13 +30,13 @@ def box_asset(frames: int = 24, primvars=None) -> SkelAsset:
     w_tip = s * s * (3 - 2 * s)
     idx = np.tile([0, 1], (len(P), 1))
     wts = np.stack([1 - w_tip, w_tip], axis=1)
-    bind = np.stack([_translation((-1.0, 0, 0)), _translation((0.0, 0, 0))])
+    bind = np.stack([translate(-1.0, 0, 0), translate(0.0, 0, 0)])
     t = np.arange(frames) / 24.0
     local = np.zeros((frames, 2, 4, 4))
     for i, ti in enumerate(t):
         bounce = 0.25 * np.sin(2 * np.pi * 1.5 * ti) * min(1.0, 4 * ti)
-        local[i, 0] = _translation((-1.0, bounce, 0))
-        local[i, 1] = _rot_z(0.5 * np.sin(2 * np.pi * ti)) @ _translation((1.0, 0, 0))
+        local[i, 0] = translate(-1.0, bounce, 0)
+        local[i, 1] = rot_z(0.5 * np.sin(2 * np.pi * ti)) @ translate(1.0, 0, 0)
     return SkelAsset(
         points=P, face_vertex_counts=np.full(len(F), 3), face_vertex_indices=F.ravel(),
         joints=["root", "root/tip"], bind_transforms=bind, joint_indices=idx,

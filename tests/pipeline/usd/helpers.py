@@ -16,6 +16,21 @@ QUAD_INDICES = [0, 1, 4, 3, 1, 2, 5, 4]
 GRID = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]], float)
 
 
+def translate(x, y, z):
+    """A row-vector 4x4 translation."""
+    M = np.eye(4)
+    M[3, :3] = (x, y, z)
+    return M
+
+
+def rot_z(a):
+    """A row-vector 4x4 rotation by ``a`` radians about z."""
+    M = np.eye(4)
+    c, s = np.cos(a), np.sin(a)
+    M[:2, :2] = [[c, s], [-s, c]]  # row-vector convention
+    return M
+
+
 def by_prim(chars):
     return {c.prim: c for c in chars}
 

@@ -11,19 +11,7 @@ from pxr import Sdf, Usd
 from pipeline.errors import InputError
 from pipeline.usd import (JointAnimation, SkelAsset, read_characters, stage_info,
                           write_augmented_layer, write_skel_asset)
-
-
-def _translate(x, y, z):
-    M = np.eye(4)
-    M[3, :3] = (x, y, z)
-    return M
-
-
-def _rot_z(a):
-    M = np.eye(4)
-    c, s = np.cos(a), np.sin(a)
-    M[:2, :2] = [[c, s], [-s, c]]  # row-vector convention
-    return M
+from tests.pipeline.usd.helpers import rot_z, translate
 
 
 def _bar(n_seg=4):
@@ -43,14 +31,14 @@ def _bar(n_seg=4):
 def test_skel_asset_round_trip(tmp_path, method):
     P, counts, indices = _bar()
     n = P.shape[0]
-    bind = np.stack([np.eye(4), _translate(1.0, 0, 0)])  # joint world (skel-space) bind poses
+    bind = np.stack([np.eye(4), translate(1.0, 0, 0)])  # joint world (skel-space) bind poses
     w1 = np.clip(P[:, 0] - 0.5, 0.0, 1.0)
     JI = np.tile([0, 1], (n, 1))
     JW = np.stack([1 - w1, w1], axis=1)
     F = 5
     angles = np.linspace(0.0, 0.8, F)
-    local = np.stack([np.stack([np.eye(4), _rot_z(a) @ _translate(1.0, 0, 0)]) for a in angles])
-    root = _translate(0.0, 2.0, 0.0)
+    local = np.stack([np.stack([np.eye(4), rot_z(a) @ translate(1.0, 0, 0)]) for a in angles])
+    root = translate(0.0, 2.0, 0.0)
     path = tmp_path / "bar.usda"
     asset = SkelAsset(
         joints=["a", "b"], joint_parents=[-1, 0], bind_transforms=bind, points=P,
