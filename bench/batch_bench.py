@@ -35,7 +35,7 @@ import yaml
 
 import pipeline  # noqa: F401  (first: the BLAS threads)
 from pipeline.batch import run_batch
-from pipeline.demo_shot import build_demo_cache
+from pipeline.demo.shot import build_demo_cache
 
 REPO = Path(__file__).resolve().parents[1]
 

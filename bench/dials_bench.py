@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 import pipeline  # noqa: F401  (first: the BLAS threads)
-from pipeline.config import shot_from_dict
-from pipeline.demo_shot import build_demo_cache
-from pipeline.simulate import make_solver
-from pipeline.usdshot import usd_characters
+from pipeline.config.shot import shot_from_dict
+from pipeline.demo.shot import build_demo_cache
+from pipeline.shot.simulate import make_solver
+from pipeline.shot.usd_shot import usd_characters
 from secondary.dials import first_constrained_mode
 
 REPO = Path(__file__).resolve().parents[1]

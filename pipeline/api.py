@@ -12,7 +12,7 @@
 without ``input`` and ``output``: the stage is the input and the returned layer the
 output), simulates every character, and returns an anonymous ``Sdf.Layer`` of ``over``
 specs: the points and extents per frame, skinning switched off, stale normals blocked,
-as ``secondary run`` writes them (the same code: :func:`pipeline.usdshot.simulate_usd_stage`).
+as ``secondary run`` writes them (the same code: :func:`pipeline.shot.usd_shot.simulate_usd_stage`).
 It writes no file: no checkpoint, no report, no provenance; the subspace cache goes
 where the config's ``subspace.cache`` or ``$SECONDARY_CACHE`` says, else stays in
 memory. The stage is read, never modified. USD stages only: a reference scene
@@ -28,10 +28,10 @@ from collections.abc import Mapping
 from typing import Callable, NamedTuple
 
 from . import usd
-from .config import shot_from_dict
-from .shotrun import ShotRun
+from .config.shot import shot_from_dict
+from .shot.context import ShotRun
 from .usd import apply_in_session, apply_to_edit_target, stage_over
-from .usdshot import simulate_usd_stage
+from .shot.usd_shot import simulate_usd_stage
 
 __all__ = ["Augmented", "Cancelled", "augment", "augment_with_report", "apply_in_session",
            "apply_to_edit_target", "stage_over"]

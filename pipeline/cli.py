@@ -13,11 +13,11 @@ import logging
 import sys
 from pathlib import Path
 
-from .config import TET_MODELS
+from .config.shot import TET_MODELS
 from .errors import CheckFailed, SecondaryError
 from .progress import FrameProgress as Progress
-from .refscene import REFERENCE_SCENES
-from .signals import EXIT_TERMINATED, Terminated, sigterm_raises
+from .reference.scene import REFERENCE_SCENES
+from .output.signals import EXIT_TERMINATED, Terminated, sigterm_raises
 
 __all__ = ["main"]
 
@@ -68,13 +68,13 @@ def _positive(text: str) -> int:
 
 
 def cmd_run(args) -> int:
-    from .config import load_shot
-    from .run import run_shot
+    from .config.shot import load_shot
+    from .shot.run import run_shot
 
     shot = load_shot(args.shot).with_overrides(frames=args.frames, output=args.out,
                                                checkpoint_every=args.checkpoint_every)
     if args.skip_up_to_date:
-        from .provenance import up_to_date
+        from .output.provenance import up_to_date
 
         current = up_to_date(shot)
         if current:
@@ -99,7 +99,7 @@ def cmd_check(args) -> int:
         if failed:
             raise CheckFailed(f"{failed} shot(s) of {args.shot} fail their check")
         return 0
-    from .check import check_shot
+    from .shot.check import check_shot
 
     for line in check_shot(args.shot):
         print(line)
@@ -122,7 +122,7 @@ def cmd_batch(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .demo_shot import run_demo
+    from .demo.shot import run_demo
     from .preview import MissingExtra, preview_demo
 
     report = run_demo(Path(args.out), progress_factory=None if args.quiet else Progress)
@@ -141,7 +141,7 @@ def cmd_demo(args) -> int:
 
 def _write_json(path, data) -> None:
     from .errors import InputError
-    from .report import write_json_atomic
+    from .files.atomic import write_json_atomic
 
     try:
         write_json_atomic(path, data)
@@ -154,7 +154,7 @@ def cmd_compare(args) -> int:
     from .errors import InputError
 
     if args.report:
-        from .compare_report import compare_reports
+        from .compare.reports import compare_reports
 
         for name in ("tol", "prim", "plot"):
             if getattr(args, name) is not None:
@@ -169,7 +169,7 @@ def cmd_compare(args) -> int:
             raise CheckFailed(f"the reports differ: {'; '.join(res.failures[:3])}"
                               + (" ..." if len(res.failures) > 3 else ""))
         return 0
-    from .compare import compare_caches
+    from .compare.caches import compare_caches
 
     result = compare_caches(args.a, args.b, prims=args.prim)
     for line in result.lines():
@@ -178,7 +178,7 @@ def cmd_compare(args) -> int:
         _write_json(args.json, result.as_dict(args.tol))
     if args.plot:
         from . import usd
-        from .compare_plot import plot_deviation
+        from .compare.plot import plot_deviation
 
         mpu = usd.stage_info(args.a).meters_per_unit
         print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
@@ -263,7 +263,7 @@ def _iteration_list(text: str) -> tuple:
 def cmd_bench(args) -> int:
     import functools
 
-    from .bench import BenchSettings, run_bench
+    from .bench.run import BenchSettings, run_bench
 
     settings = BenchSettings(
         frames=args.frames, models=tuple(args.model) if args.model else (None,),

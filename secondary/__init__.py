@@ -20,11 +20,12 @@ from .mesh import boundary_faces, signed_volumes
 from .newton import NewtonResult, NewtonSettings, newton
 from .solver import SimulationError, Solver, SolverSettings, StepResult
 from .springs import MassSpring, SpringEnergy
+from .stepping import FrameSolver
 from .surface import SurfaceMesh
 from .tetmesh import TetMesh
 
 __all__ = [
-    "Solver", "SolverSettings", "StepResult", "SimulationError", "INTEGRATORS", "INTERVENTIONS",
+    "Solver", "SolverSettings", "StepResult", "SimulationError", "FrameSolver", "INTEGRATORS", "INTERVENTIONS",
     "TetMesh", "SurfaceMesh", "signed_volumes", "boundary_faces",
     "Material", "Linear", "ARAP", "FixedCorotated", "StableNeoHookean", "MassSpring", "lame",
     "ElasticEnergy", "SpringEnergy", "IncrementalPotential",

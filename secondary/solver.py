@@ -44,6 +44,7 @@ from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .newton import NewtonSettings, newton
+from .stepping import rig_displacement_of
 from .tolerances import BLOW_UP_LIMIT, DEFAULT_RIG_CUT, ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
@@ -277,14 +278,18 @@ class Solver:
         return self.linear_solver.name
 
     def reset(self, u_r0: np.ndarray | None = None, velocity: np.ndarray | None = None,
-              intervention: str | None = None, note: str | None = None) -> None:
-        """Start the secondary motion afresh: the body on the rig pose ``u_r0`` (N,) (m),
+              intervention: str | None = None, note: str | None = None, *,
+              rig_params: np.ndarray | None = None) -> None:
+        """Start the secondary motion afresh: the body on the rig pose ``u_r0`` (N,) (m)
+        or ``rig_params`` (:mod:`secondary.stepping`; neither: at rest),
         with no secondary displacement, moving with the rig at ``velocity`` (N,) (m/s;
         None: at rest). There is no earlier state (BDF2's first step is a
         backward-Euler one). ``intervention`` (a name) and ``note`` (its warning) are reported
         with the next frame (:meth:`note_intervention`).
         """
         N = self.mesh.n_dofs
+        if rig_params is not None:
+            u_r0 = rig_displacement_of(self.J, self.mesh.X, u_r0, rig_params)
         u_r0 = np.zeros(N) if u_r0 is None else self._check(u_r0)
         v0 = np.zeros(N) if velocity is None else self._check(velocity)
         self.u = u_r0.copy()
@@ -372,8 +377,10 @@ class Solver:
         self.u_r = u_r.copy()
         return iterations, factorizations, failure, max_dE
 
-    def step(self, u_r: np.ndarray) -> StepResult:
-        """Simulate one frame to the rig displacement ``u_r`` (N,) and return its result.
+    def step(self, u_r: np.ndarray | None = None, rig_params: np.ndarray | None = None
+             ) -> StepResult:
+        """Simulate one frame to the rig displacement ``u_r`` (N,), or to the pose of
+        ``rig_params`` (:mod:`secondary.stepping`), and return its result.
 
         Raises
         ------
@@ -381,7 +388,7 @@ class Solver:
             When the frame is not finite or blows up even at ``max_substeps``.
         """
         t0 = time.perf_counter()
-        u_r = self._check(u_r)
+        u_r = self._check(rig_displacement_of(self.J, self.mesh.X, u_r, rig_params))
         cut = self.settings.rig_cut
         if cut is not None:
             jump = self.rig_jump(u_r)

@@ -52,12 +52,12 @@ MIN_SAFE_STEP = 1e-2
 #: Newton's iteration cap when the config sets none. A solve with the exact Hessian takes
 #: 3 to 15; one with projected Hessians, converging linearly at rates of 0.9 to 0.96,
 #: can need 60 to 150 to bound its error (on the neo-Hookean bar with rig-inverted
-#: elements of tests/stability). The cap was 50, and a frame reaching it was re-run with
-#: substeps, which changed its answer by 10% from the converged one-substep answer.
+#: elements of tests/stability). With a cap of 50 such a frame reaches the cap and is re-run
+#: with substeps, which moves its answer by 10% from the converged one-substep answer.
 DEFAULT_MAX_ITERATIONS = 200
 #: from this iteration on, a solve whose observed rate cannot reach the tolerance within
 #: the cap stops early (and the frame is retried with substeps): a cap of 200 then costs
-#: little more than 50 did on a frame that does not converge
+#: little more than a cap of 50 on a frame that does not converge
 STALL_CHECK_AFTER = 50
 #: steps over which that rate is observed (the geometric mean of their ratios)
 RATE_WINDOW = 10

@@ -4,9 +4,15 @@
   a cycle hidden in a function is still a cycle);
 - ``rigs`` and ``secondary`` never import ``pipeline``; ``secondary`` never imports
   ``rigs``; both use numpy and scipy only (no pxr, yaml or trimesh);
-- ``pxr`` is imported only under ``pipeline/usd/`` (benchmarks and tests call the
-  project's functions);
-- no module much over 500 lines.
+- ``pxr`` is imported only under ``pipeline/usd/`` in the project, and never by the
+  benchmarks (tests may import it to build their stages: OpenUSD's own tests do);
+- the top of ``pipeline/`` holds the entry points alone (the command line, the
+  in-process API, errors, progress; at most 12 modules), every other module in a
+  subpackage named after its job;
+- no module over 500 lines;
+- ``tests/`` mirrors the packages: every test folder is a package's (or the stability
+  suite), the tests' imports join the graph (no cycle through a test either), and
+  benchmarks never import tests.
 """
 
 from __future__ import annotations
@@ -19,13 +25,19 @@ import pytest
 from tests.conftest import REPO
 
 PACKAGES = ("secondary", "rigs", "pipeline")
-#: a module may grow a little past the ~500 lines the house aims for, not far past
-MAX_MODULE_LINES = 600
+#: the longest a module may be
+MAX_MODULE_LINES = 500
+#: what may stand directly in pipeline/: the entry points
+PIPELINE_TOP = {"__init__.py", "api.py", "cli.py", "errors.py", "progress.py"}
+#: the most modules directly in pipeline/
+MAX_PIPELINE_TOP = 12
+#: test folders that mirror no package
+TEST_SUITES = {"stability"}
 
 
-def _modules() -> dict[str, Path]:
+def _modules(packages=PACKAGES) -> dict[str, Path]:
     out = {}
-    for pkg in PACKAGES:
+    for pkg in packages:
         for path in sorted((REPO / pkg).rglob("*.py")):
             parts = path.relative_to(REPO).with_suffix("").parts
             if parts[-1] == "__init__":
@@ -35,10 +47,11 @@ def _modules() -> dict[str, Path]:
 
 
 MODULES = _modules()
+TESTS = _modules(("tests",))
 
 
 def _is_package(name: str) -> bool:
-    return MODULES[name].name == "__init__.py"
+    return (MODULES.get(name) or TESTS[name]).name == "__init__.py"
 
 
 def _imports(name: str, path: Path) -> set[str]:
@@ -64,22 +77,25 @@ def _imports(name: str, path: Path) -> set[str]:
 
 
 GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+TEST_GRAPH = {name: _imports(name, path) for name, path in TESTS.items()}
 
 
-def _internal(targets) -> set[str]:
+def _internal(targets, modules=None) -> set[str]:
     """The project's modules among ``targets`` (a submodule import resolves to itself)."""
+    modules = MODULES if modules is None else modules
     out = set()
     for t in targets:
-        while t and t not in MODULES:
+        while t and t not in modules:
             t = t.rpartition(".")[0]
         if t:
             out.add(t)
     return out
 
 
-def _cycles() -> list[list[str]]:
+def _cycles(graph=None) -> list[list[str]]:
     """Strongly connected components with more than one module (Tarjan)."""
-    edges = {m: sorted(_internal(GRAPH[m]) - {m}) for m in MODULES}
+    graph = GRAPH if graph is None else graph
+    edges = {m: sorted(_internal(graph[m], graph) - {m}) for m in graph}
     index, low, stack, on, comps = {}, {}, [], set(), []
     counter = [0]
 
@@ -105,7 +121,7 @@ def _cycles() -> list[list[str]]:
             if len(comp) > 1:
                 comps.append(sorted(comp))
 
-    for v in MODULES:
+    for v in graph:
         if v not in index:
             visit(v)
     return comps
@@ -113,7 +129,7 @@ def _cycles() -> list[list[str]]:
 
 def test_the_graph_sees_the_packages():
     assert "secondary.solver" in MODULES and "pipeline.cli" in MODULES
-    assert any(t.startswith("secondary") for t in GRAPH["pipeline.simulate"])
+    assert any(t.startswith("secondary") for t in GRAPH["pipeline.shot.simulate"])
 
 
 def test_no_import_cycle():
@@ -164,3 +180,45 @@ def test_modules_stay_small():
     long = {name: n for name, path in MODULES.items()
             if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES}
     assert long == {}
+
+
+def test_no_import_cycle_through_the_tests():
+    assert _cycles(GRAPH | TEST_GRAPH) == []
+
+
+def test_the_top_of_pipeline_holds_the_entry_points_alone():
+    top = {p.name for p in (REPO / "pipeline").glob("*.py")}
+    assert top <= PIPELINE_TOP, f"pipeline/ modules that belong in a subpackage: {top - PIPELINE_TOP}"
+    assert len(top) <= MAX_PIPELINE_TOP
+
+
+def test_every_pipeline_subpackage_is_a_package_with_its_job_said():
+    for d in sorted(p for p in (REPO / "pipeline").iterdir()
+                    if p.is_dir() and p.name != "__pycache__"):
+        init = d / "__init__.py"
+        assert init.is_file(), f"pipeline/{d.name}/ has no __init__.py"
+        assert ast.get_docstring(ast.parse(init.read_text())), (
+            f"pipeline/{d.name}/__init__.py: say in its docstring what the package does")
+
+
+def test_tests_mirror_the_packages():
+    strays = []
+    for init in sorted((REPO / "tests").rglob("__init__.py")):
+        rel = init.parent.relative_to(REPO / "tests")
+        if not rel.parts or rel.parts[0] in TEST_SUITES:
+            continue
+        if not (REPO / rel).is_dir():
+            strays.append(str(rel))
+    assert strays == [], f"test folders that mirror no package: {strays}"
+
+
+def test_benchmarks_never_import_tests():
+    offenders = []
+    for path in sorted((REPO / "bench").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n.split(".")[0] == "tests" for n in names):
+                offenders.append(str(path.relative_to(REPO)))
+    assert offenders == []

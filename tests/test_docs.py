@@ -1,6 +1,6 @@
 """The contracts in ``docs/`` cover what the code accepts and writes.
 
-- every key the shot-config loader accepts (read from ``pipeline/config.py`` itself: the
+- every key the shot-config loader accepts (read from ``pipeline/config/shot.py`` and ``pipeline/config/material.py`` itself: the
   key lists its readers check and the choices they allow) has a row in
   ``docs/config.md``, under its section, with the loader's default;
 - every key of a real report (a few small, fast runs) is in ``docs/report.md``;
@@ -17,14 +17,15 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import cli, config
+from pipeline import cli
+from pipeline.config import shot as config
 from pipeline.errors import MissingUsd, SecondaryError
 from tests.conftest import REPO, assets_dir
 
 DOCS = REPO / "docs"
 CONFIG_PY = Path(config.__file__)
 #: the modules whose readers make up the shot config
-CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("materialconfig.py"))
+CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("material.py"))
 
 #: docs/config.md heading -> the reader whose keys its first table lists
 CONFIG_SECTIONS = {
@@ -142,7 +143,7 @@ def _resolve(node, cls_name, consts):
 
 
 def loader_keys() -> tuple[dict, dict]:
-    """What ``pipeline/config.py`` accepts, read from its source.
+    """What ``pipeline/config/shot.py`` and ``pipeline/config/material.py`` accepts, read from its source.
 
     Returns (section -> accepted keys, key -> allowed string choices). A section is the
     reader class (``cls.KEYS``) or, for a key list written inline on a sub-reader
@@ -209,7 +210,7 @@ def config_doc():
 def test_every_config_section_of_the_loader_has_a_section_in_the_docs():
     sections, _ = loader_keys()
     assert set(sections) == set(CONFIG_SECTIONS.values()), (
-        "pipeline/config.py reads key lists that docs/config.md (and CONFIG_SECTIONS here) "
+        "pipeline/config/ reads key lists that docs/config.md (and CONFIG_SECTIONS here) "
         f"do not cover: {sorted(set(sections) ^ set(CONFIG_SECTIONS.values()))}")
 
 
@@ -250,8 +251,8 @@ def test_every_config_choice_is_documented():
 
 
 def _report_runs(tmp_path) -> list:
-    from pipeline.demo_shot import build_demo_cache
-    from pipeline.run import run_shot
+    from pipeline.demo.shot import build_demo_cache
+    from pipeline.shot.run import run_shot
 
     cache = tmp_path / "anim.usdc"
     prim = build_demo_cache(cache)
@@ -395,12 +396,13 @@ def test_every_tet_mesh_file_format_is_documented():
 # ------------------------------------------------------------------ the module layout
 
 #: docs/architecture.md heading -> the folder its module table lists
-LAYOUT_TABLES = {"pipeline/": "pipeline", "pipeline/usd/": "pipeline/usd",
-                 "pipeline/simmesh/": "pipeline/simmesh", "secondary/": "secondary"}
+LAYOUT_TABLES = {f"{p}/": p for p in (
+    "pipeline", "pipeline/config", "pipeline/shot", "pipeline/physics", "pipeline/output",
+    "pipeline/files", "pipeline/reference", "pipeline/bench", "pipeline/compare",
+    "pipeline/demo", "pipeline/usd", "pipeline/simmesh", "secondary")}
 #: folders whose every module the page names
-LAYOUT_FOLDERS = ("pipeline", "pipeline/usd", "pipeline/simmesh", "pipeline/preview",
-                  "pipeline/batch", "secondary", "secondary/mesh", "secondary/materials",
-                  "rigs")
+LAYOUT_FOLDERS = tuple(LAYOUT_TABLES.values()) + (
+    "pipeline/preview", "pipeline/batch", "secondary/mesh", "secondary/materials", "rigs")
 # (secondary/subspace/ is being built: the page describes it as a whole)
 
 

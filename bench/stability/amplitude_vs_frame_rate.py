@@ -27,7 +27,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from secondary.solver import Solver, SolverSettings  # noqa: E402
-from tests.stability.scenes import Bar, jerk_and_stop, material  # noqa: E402
+from pipeline.demo.bars import Bar, jerk_and_stop, material  # noqa: E402
 
 METHODS = {
     "backward_euler": {},

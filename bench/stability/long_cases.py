@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 
 from secondary.newton import NewtonSettings  # noqa: E402
 from secondary.solver import Solver, SolverSettings  # noqa: E402
-from tests.stability.scenes import Bar, affine, material, rotation, wave  # noqa: E402
+from pipeline.demo.bars import Bar, affine, material, rotation, wave  # noqa: E402
 
 
 def _solve(bar, m, frames, rig, **settings):
@@ -101,17 +101,20 @@ def modulus(model, E, frames=48):
 def teleporting_demo(frames=48, at=24):
     """The demo character (voxel resolution 14) with its root joint teleported by 10 body
     sizes at frame 24: exit 0, ``rig_cut`` at frame 24 only, every frame converged."""
+    import yaml
+
     from pipeline.cli import main
-    from tests.conftest import write_shot
-    from tests.stability.test_rig_cut import _teleporting_demo
+    from pipeline.demo.shot import build_teleported_demo_cache
 
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        prim = _teleporting_demo(d / "anim.usdc", frames=frames, at=at)
-        shot = write_shot(d / "shot.yaml", input="anim.usdc", output="out.usdc",
-                          characters=[{"prim": prim, "material": {"youngs_modulus": 2.0e4,
-                                                                  "poisson_ratio": 0.45},
-                                       "sim_mesh": {"type": "voxel", "resolution": 14}}])
+        prim = build_teleported_demo_cache(d / "anim.usdc", frames=frames, at=at)
+        shot = d / "shot.yaml"
+        shot.write_text(yaml.safe_dump({
+            "input": "anim.usdc", "output": "out.usdc",
+            "characters": [{"prim": prim, "material": {"youngs_modulus": 2.0e4,
+                                                       "poisson_ratio": 0.45},
+                            "sim_mesh": {"type": "voxel", "resolution": 14}}]}))
         t0 = time.perf_counter()
         code = main(["run", str(shot)])
         ms = 1000 * (time.perf_counter() - t0) / frames
@@ -128,11 +131,11 @@ def teleporting_demo(frames=48, at=24):
 def sphere_5x():
     """The reference sphere with 5 times its animation: every frame converged in one
     substep, no intervention."""
-    from pipeline.config import MaterialConfig
-    from pipeline.refscene import read_reference_scene
-    from pipeline.material import make_material
+    from pipeline.config.shot import MaterialConfig
+    from pipeline.reference.scene import read_reference_scene
+    from pipeline.physics.material import make_material
     from secondary.tetmesh import TetMesh
-    from tests.conftest import assets_dir
+    from pipeline.reference.scene import assets_dir
 
     scene = read_reference_scene(assets_dir() / "complementary-dynamics-cpp" / "sphere"
                                  / "sphere.json")

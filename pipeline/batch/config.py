@@ -27,7 +27,7 @@ from pathlib import Path
 
 import yaml
 
-from pipeline.config import ShotConfig, _Reader, shot_from_dict
+from pipeline.config.shot import ShotConfig, _Reader, shot_from_dict
 from pipeline.errors import InputError
 
 __all__ = ["BatchConfig", "BATCH_KEYS", "load_batch", "is_batch_file", "merge_common",

@@ -9,13 +9,12 @@ temporary file and renamed.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.report import publish, report_path
+from pipeline.files.atomic import atomic_file
+from pipeline.output.report import report_path
 
 __all__ = ["contact_sheet", "PANEL", "GAP"]
 
@@ -71,13 +70,6 @@ def contact_sheet(cache, out, panel=PANEL, frames=None) -> Path:
     sheet = np.full((h, len(picked) * w + (len(picked) - 1) * GAP, 3), 12, dtype=np.uint8)
     for j, rgb in enumerate(picked):
         sheet[:, j * (w + GAP):j * (w + GAP) + w] = rgb
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            image.fromarray(sheet).save(f, format="PNG")
-        publish(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(out, "wb") as f:
+        image.fromarray(sheet).save(f, format="PNG")
     return out

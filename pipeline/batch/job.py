@@ -2,7 +2,7 @@
 its progress events and its summary entry.
 
 Both backends call these (a local worker process, a Dask task), so a shot runs the same
-way everywhere: :func:`pipeline.run.run_shot` with the batch's checkpoints, its log lines
+way everywhere: :func:`pipeline.shot.run.run_shot` with the batch's checkpoints, its log lines
 appended to the shot's log file, a bad shot turned into a ``failed`` entry with the
 message, and SIGTERM passed on (the run keeps its checkpoint and leaves no temporary).
 """
@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Callable
 
 from pipeline.errors import SecondaryError
-from pipeline.provenance import up_to_date
-from pipeline.report import report_path
-from pipeline.signals import Terminated
+from pipeline.output.provenance import up_to_date
+from pipeline.output.report import report_path
+from pipeline.output.signals import Terminated
 
 from .plan import entry, shot_from_job
 
@@ -115,7 +115,7 @@ def run_shot_job(job: dict, emit: Callable | None = None, attempt: int = 1) -> d
     ``emit(event)`` gets ``{"event": "frames", "id", "prim", "done", "total"}`` as the
     frames go. Raises :class:`Terminated` (after a log line) when SIGTERM stops it.
     """
-    from pipeline.run import run_shot
+    from pipeline.shot.run import run_shot
 
     t0 = time.perf_counter()
     out = job.get("output")

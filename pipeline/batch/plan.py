@@ -20,10 +20,10 @@ import json
 import logging
 from pathlib import Path
 
-from pipeline.config import ShotConfig, shot_from_dict
+from pipeline.config.shot import ShotConfig, shot_from_dict
 from pipeline.errors import InputError
-from pipeline.provenance import up_to_date
-from pipeline.report import report_path
+from pipeline.output.provenance import up_to_date
+from pipeline.output.report import report_path
 
 from .config import BatchConfig, shot_data
 

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.signals import Terminated
+from pipeline.output.signals import Terminated
 
 from pipeline.errors import InputError
 
@@ -161,7 +161,7 @@ def check_batch(path) -> tuple[list, int]:
     Returns (lines to print, number of shots that fail their check). Raises InputError
     when the batch file itself is bad.
     """
-    from pipeline.check import check_config
+    from pipeline.shot.check import check_config
     from pipeline.errors import SecondaryError
 
     batch = load_batch(path)

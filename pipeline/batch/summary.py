@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.report import write_json_atomic
+from pipeline.files.atomic import write_json_atomic
 
 __all__ = ["summary_path", "counts", "write_summary", "summary_table", "STATUSES"]
 

@@ -33,14 +33,14 @@ def _emit(event: dict) -> None:
 
 
 def main() -> int:
-    from pipeline.signals import EXIT_TERMINATED, Terminated, sigterm_raises
+    from pipeline.output.signals import EXIT_TERMINATED, Terminated, sigterm_raises
 
     from .job import run_preview_job, run_shot_job
 
     job = json.loads(sys.stdin.read())
     attempt = int(job.get("attempt", 1))
     if job["kind"] == "shot":
-        import pipeline.run  # noqa: F401  (the imports are part of the fixed cost "ready" says)
+        import pipeline.shot.run  # noqa: F401  (the imports are part of the fixed cost "ready" says)
     _emit({"event": "ready", "pid": __import__("os").getpid(),
            "import_s": round(time.perf_counter() - _T0, 3)})
     with sigterm_raises():

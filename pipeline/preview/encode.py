@@ -19,15 +19,13 @@ complete, so a farm job that dies leaves no half-written preview behind.
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.report import publish
+from pipeline.files.atomic import publish, staged_path, sync
 
 from .deps import require
 
@@ -70,13 +68,6 @@ def png_frame_path(path, frame: float, single: bool = False) -> Path:
     if single:
         return p
     return p.with_name(f"{p.stem}.{_frame_text(frame, 4)}{p.suffix}")
-
-
-def _temp_beside(path: Path, suffix: str) -> str:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    return tmp
 
 
 class FrameWriter:
@@ -124,9 +115,10 @@ class _PngWriter(FrameWriter):
 
     def _write(self, rgb, frame):
         out = png_frame_path(self.path, frame, self.single)
-        tmp = _temp_beside(out, ".png")
+        tmp = staged_path(out)
         try:
             self._image.fromarray(rgb, "RGB").save(tmp, format="PNG", compress_level=3)
+            sync(tmp)
             publish(tmp, out)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -141,9 +133,9 @@ class _Mp4Writer(FrameWriter):
             raise InputError(f"H.264 needs an even width and height, got {width}x{height}: "
                              "choose an even --size", path=path)
         ffmpeg = require("imageio_ffmpeg", "imageio-ffmpeg")
-        self._tmp = _temp_beside(self.path, ".mp4")
+        self._tmp = staged_path(self.path)
         self._gen = ffmpeg.write_frames(
-            self._tmp, (self.width, self.height), fps=float(fps), codec="libx264",
+            str(self._tmp), (self.width, self.height), fps=float(fps), codec="libx264",
             quality=None, macro_block_size=1, pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
             output_params=list(H264_PARAMS), ffmpeg_log_level="error")
         self._gen.send(None)
@@ -159,6 +151,7 @@ class _Mp4Writer(FrameWriter):
             except (OSError, RuntimeError) as exc:
                 Path(self._tmp).unlink(missing_ok=True)
                 raise InputError(f"ffmpeg could not write the video ({exc})", path=self.path)
+            sync(self._tmp)
             publish(self._tmp, self.path)
             self.files = [self.path]
         return self.files
@@ -209,11 +202,12 @@ class _GifWriter(FrameWriter):
             im = Image.fromarray(out, "P")
             im.putpalette(palette.getpalette()[:3 * 255] + [0, 0, 0])
             images.append(im)
-        tmp = _temp_beside(self.path, ".gif")
+        tmp = staged_path(self.path)
         try:
             images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                            duration=int(round(1000.0 / self.fps)), loop=0, optimize=False,
                            disposal=1, transparency=self.TRANSPARENT)
+            sync(tmp)
             publish(tmp, self.path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from pipeline.report import report_path
+from pipeline.output.report import report_path
 
 from .heat import HEAT_SRGB
 

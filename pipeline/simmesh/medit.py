@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.textparse import check_range, is_number, read_text, to_float, to_index
+from pipeline.files.textparse import check_range, is_number, read_text, to_float, to_index
 
 __all__ = ["read_medit", "MEDIT_SECTIONS"]
 

@@ -4,7 +4,6 @@ customLayerData values, and the atomic export every writer of the package uses."
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Mapping
 
@@ -12,7 +11,7 @@ import numpy as np
 from pxr import Sdf, Tf, Vt
 
 from pipeline.errors import InputError
-from pipeline.report import publish
+from pipeline.files.atomic import publish, staged_path, sync
 
 __all__ = ["file_format", "check_output_path", "layer_data_value", "write_layer_atomically",
            "reload_layer"]
@@ -36,7 +35,7 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
     (sublayers, references, payloads, value clips: overwriting one would destroy part of
     the input), an existing folder at the output's or its report's path, or a folder
     that cannot be made. ``stage``: the input stage when it is already open."""
-    from pipeline.report import report_path
+    from pipeline.output.report import report_path
 
     out = Path(out_path)
     file_format(out)
@@ -113,21 +112,18 @@ def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str, publish_to=Non
     On any failure the temporary file is removed and `out` is left as it was; OS and USD
     write errors become an InputError naming `out`. ``publish_to(tmp, out)``, when given,
     takes the finished temporary file over instead of the rename (a
-    :class:`pipeline.publish.OutputPair` publishes the cache with its report; it then
+    :class:`pipeline.output.pair.OutputPair` publishes the cache with its report; it then
     calls :func:`reload_layer` after its rename)."""
     tmp = None
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{out.name}.", suffix=f".tmp{out.suffix}", dir=out.parent
-        )
-        os.close(fd)
+        tmp = staged_path(out)
         try:
-            ok = layer.Export(tmp, args={"format": fmt})
+            ok = layer.Export(str(tmp), args={"format": fmt})
         except Tf.ErrorException as exc:
             raise OSError(" ".join(str(exc).split())) from None
         if not ok:
             raise OSError("USD could not export the layer")
+        sync(tmp)
         if publish_to is not None:
             publish_to(tmp, out)
             tmp = None

@@ -10,10 +10,12 @@ One module per operator, each on plain arrays ``X (n, 3)`` and ``T (t, 4)`` or
 - :mod:`.masses`: lumped and consistent vertex masses (volumes, areas).
 - :mod:`.boundary`: boundary faces and vertices of a tet mesh.
 - :mod:`.triangles`: triangle areas and edges.
+- :mod:`.box`: a box of cubes split into tets (generated scenes).
 
 This package imports nothing from the rest of the project.
 """
 
+from .box import box_tets
 from .boundary import boundary_faces, boundary_vertices
 from .gradients import (deformation_gradient_operator, deformation_gradients,
                         edge_matrix_inverses, shape_gradients)
@@ -33,5 +35,5 @@ __all__ = [
     "tet_vertex_masses", "tet_consistent_mass", "triangle_vertex_masses",
     "boundary_faces", "boundary_vertices",
     "triangle_areas", "degenerate_triangles", "TriangleEdges",
-    "triangle_edges",
+    "triangle_edges", "box_tets",
 ]

@@ -5,16 +5,16 @@ the caller's key (the pipeline stores a hash of everything the subspace depends 
 a SHA-256 digest of all of it. :func:`load_subspace` raises :class:`SubspaceCacheError`
 (naming the file and what is wrong) for a missing, truncated or corrupt file, another
 key, another format version, a digest that does not match, or arrays whose shapes do
-not fit together or the mesh; the caller then rebuilds. Writes are atomic (a temporary
-file in the same folder, then a rename), so a crash never leaves half a file in place.
+not fit together or the mesh; the caller then rebuilds. :func:`save_subspace` writes to
+an open file (or a path, in place): a caller that needs a crash-safe write hands it the
+file of an atomic writer (the pipeline's ``pipeline.files.atomic.atomic_file``), and a
+half-written file is caught by the digest on loading anyway.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
@@ -47,25 +47,19 @@ def _digest(meta: str, arrays: dict) -> str:
     return h.hexdigest()
 
 
-def save_subspace(subspace: Subspace, path, key: str) -> Path:
-    """Write ``subspace`` with its cache ``key`` to ``path`` (.npz); returns the path."""
-    path = Path(path)
+def save_subspace(subspace: Subspace, file, key: str):
+    """Write ``subspace`` with its cache ``key`` as ``.npz`` to ``file`` (a binary file
+    opened for writing, or a path written in place); returns ``file``."""
     arrays = {name: getattr(subspace, name) for name in _ARRAYS
               if getattr(subspace, name) is not None}
     meta = json.dumps({"format": FORMAT, "key": str(key), "spec": subspace.spec.as_dict(),
                        "n_vertices": subspace.n_vertices, "n_tets": subspace.n_tets,
                        "constraint_residual": subspace.constraint_residual,
                        "seconds": subspace.seconds, "info": subspace.info}, sort_keys=True)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, meta=np.array(meta), digest=np.array(_digest(meta, arrays)), **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    if isinstance(file, (str, Path)):
+        Path(file).parent.mkdir(parents=True, exist_ok=True)
+    np.savez(file, meta=np.array(meta), digest=np.array(_digest(meta, arrays)), **arrays)
+    return file
 
 
 def load_subspace(path, key: str, mesh=None) -> Subspace:

@@ -9,7 +9,7 @@ CPUs and BLAS builds round differently, and Newton stops within its tolerance (1
 the size) of the minimiser, not on it.
 
 Inputs are made, not stored: ``demo_anim.usdc`` is the demo character
-(``pipeline.demo_shot.build_demo_cache``), built into the run's folder; a reference scene
+(``pipeline.demo.shot.build_demo_cache``), built into the run's folder; a reference scene
 comes from ``../shared/assets`` (the shot is skipped without it).
 
 Usage::
@@ -64,8 +64,8 @@ def prepare(path: Path, workdir: Path, overrides=None):
     (``{"solver": {...}}`` and the like) are merged into the config's data first."""
     import yaml
 
-    from pipeline.config import shot_from_dict
-    from pipeline.refscene import assets_dir
+    from pipeline.config.shot import shot_from_dict
+    from pipeline.reference.scene import assets_dir
 
     data = yaml.safe_load(path.read_text())
     for key, value in (overrides or {}).items():
@@ -73,7 +73,7 @@ def prepare(path: Path, workdir: Path, overrides=None):
     shot = shot_from_dict(data, path)
     inp = shot.input
     if inp.name == DEMO_INPUT:
-        from pipeline.demo_shot import build_demo_cache
+        from pipeline.demo.shot import build_demo_cache
 
         inp = workdir / DEMO_INPUT
         if not inp.exists():
@@ -89,7 +89,7 @@ def run_golden(path: Path, workdir: Path, overrides=None):
     """Run a golden shot; returns its points as stored (see :func:`save`), or None
     without its input."""
     from pipeline import usd
-    from pipeline.run import run_shot
+    from pipeline.shot.run import run_shot
 
     shot = prepare(path, workdir, overrides)
     if shot is None:

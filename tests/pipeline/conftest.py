@@ -8,11 +8,11 @@ import pytest
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Fail if a shot gets as far as simulating (for input a runner must refuse first)."""
-    import pipeline.refshot
-    import pipeline.usdshot
+    import pipeline.shot.reference_shot
+    import pipeline.shot.usd_shot
 
     def refuse(*args, **kwargs):
         raise AssertionError("simulated a shot that should have been refused")
 
-    monkeypatch.setattr(pipeline.usdshot, "simulate", refuse)
-    monkeypatch.setattr(pipeline.refshot, "simulate", refuse)
+    monkeypatch.setattr(pipeline.shot.usd_shot, "simulate", refuse)
+    monkeypatch.setattr(pipeline.shot.reference_shot, "simulate", refuse)

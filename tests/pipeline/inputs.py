@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd
 
-from pipeline.demo import build_demo_character
-from pipeline.demo_shot import demo_asset  # noqa: F401 (the tests' demo, by field)
+from pipeline.demo.character import build_demo_character
+from pipeline.demo.shot import demo_asset  # noqa: F401 (the tests' demo, by field)
 from pipeline.usd import write_skel_asset
 from tests.conftest import require_asset
 

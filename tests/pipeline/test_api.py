@@ -2,7 +2,7 @@
 
 The check that matters: the layer `augment` returns, applied over the in-memory stage,
 composes the same points, bit for bit, as `secondary run` writes for the same stage
-saved to disk (one core, :func:`pipeline.usdshot.simulate_usd_stage`, behind both).
+saved to disk (one core, :func:`pipeline.shot.usd_shot.simulate_usd_stage`, behind both).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from pxr import Sdf, Usd, UsdGeom
 from pipeline import Cancelled, augment, usd
 from pipeline.api import augment_with_report
 from pipeline.cli import main
-from pipeline.demo_shot import build_demo_cache
+from pipeline.demo.shot import build_demo_cache
 from pipeline.errors import InputError
-from pipeline.report import report_path
+from pipeline.output.report import report_path
 from tests.conftest import REPO
 
 #: the demo's mesh, simulated over a stretch of its hop where the ears swing

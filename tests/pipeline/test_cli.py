@@ -19,7 +19,7 @@ from pxr import Sdf, Usd, UsdGeom
 
 from pipeline import usd
 from pipeline.cli import main
-from pipeline.report import report_path
+from pipeline.output.report import report_path
 from tests.conftest import require_asset, sha256, write_shot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -300,7 +300,7 @@ def test_demo(tmp_path, capsys, monkeypatch):
     """``secondary demo --out DIR`` builds the demo cache and runs the demo shot into DIR,
     writing nothing anywhere else (the test runs a copy of ``shots/demo.yaml`` from
     tmp_path to be sure of it)."""
-    import pipeline.demo_shot as demo_shot
+    import pipeline.demo.shot as demo_shot
 
     shots = tmp_path / "shots"
     shots.mkdir()

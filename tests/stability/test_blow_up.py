@@ -10,14 +10,14 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from pipeline.config import MaterialConfig
-from pipeline.refscene import read_reference_scene
-from pipeline.material import make_material
+from pipeline.config.shot import MaterialConfig
+from pipeline.reference.scene import read_reference_scene
+from pipeline.physics.material import make_material
 from secondary.materials.base import Material
 from secondary.solver import SimulationError, Solver, SolverSettings
 from secondary.tetmesh import TetMesh
 from tests.conftest import require_asset
-from tests.stability.scenes import Bar, wave
+from pipeline.demo.bars import Bar, wave
 
 
 def test_the_sphere_with_a_5x_animation_is_kept():

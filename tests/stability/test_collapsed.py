@@ -11,7 +11,7 @@ import pytest
 from secondary.materials import ARAP, FixedCorotated, StableNeoHookean
 from secondary.newton import NewtonSettings
 from secondary.solver import Solver, SolverSettings
-from tests.stability.scenes import Bar, affine, material
+from pipeline.demo.bars import Bar, affine, material
 
 
 def _collapse(bar, f):

@@ -13,7 +13,7 @@ from secondary.solver import Solver, SolverSettings
 from secondary.springs import MassSpring
 from secondary.surface import SurfaceMesh
 from tests.secondary.surface_meshes import grid
-from tests.stability.scenes import Bar, jerk_and_stop, material, rotation
+from pipeline.demo.bars import Bar, jerk_and_stop, material, rotation
 
 
 def _cloth(n=4):

@@ -10,9 +10,9 @@ jolts.
 import numpy as np
 import pytest
 
-from pipeline.startup import ShotSolverSettings, preroll_path, start
+from pipeline.shot.initial_state import ShotSolverSettings, preroll_path, start
 from secondary.solver import Solver
-from tests.stability.scenes import Bar, affine, material
+from pipeline.demo.bars import Bar, affine, material
 
 SPEED = 2.0  # m/s
 FRAMES = 24

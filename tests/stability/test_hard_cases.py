@@ -13,7 +13,7 @@ from rigs import lbs_jacobian
 from secondary.newton import NewtonSettings
 from secondary.solver import Solver, SolverSettings
 from secondary.tetmesh import TetMesh
-from tests.stability.scenes import Bar, affine, material, rotation, wave
+from pipeline.demo.bars import Bar, affine, material, rotation, wave
 
 RESIDUAL = 1e-8
 

@@ -1,7 +1,7 @@
 """Backward Euler and BDF2: order of convergence in time, energy, substeps by a target
 time step, and checkpoints of BDF2's two-step state.
 
-Scene: the 3 m bar of :mod:`tests.stability.scenes` whose far end is jerked up and
+Scene: the 3 m bar of :mod:`pipeline.demo.bars` whose far end is jerked up and
 stopped (``jerk_and_stop``), strain from the rest shape (so the bar bends and rings).
 """
 
@@ -11,7 +11,7 @@ import pytest
 from secondary.integrators import step_form
 from secondary.newton import NewtonSettings
 from secondary.solver import Solver, SolverSettings
-from tests.stability.scenes import Bar, excess_energy, jerk_and_stop, material
+from pipeline.demo.bars import Bar, excess_energy, jerk_and_stop, material
 
 TIGHT = NewtonSettings(tolerance=1e-10, reuse_factorization=False)
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from secondary.elastic import ElasticEnergy
 from secondary.solver import Solver, SolverSettings
-from tests.stability.scenes import Bar, affine, material
+from pipeline.demo.bars import Bar, affine, material
 
 
 def _mirrored():

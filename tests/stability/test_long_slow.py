@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from secondary.solver import Solver, SolverSettings
-from tests.stability.scenes import Bar, affine, material
+from pipeline.demo.bars import Bar, affine, material
 
 FRAMES = 1000
 FPS = 24

@@ -11,13 +11,11 @@ import numpy as np
 import pytest
 
 from pipeline.cli import main
-from pipeline.demo import build_demo_character
-from pipeline.report import report_path
-from pipeline.demo_shot import demo_asset
-from pipeline.usd.author import JointAnimation, write_skel_asset
+from pipeline.output.report import report_path
+from pipeline.demo.shot import build_teleported_demo_cache
 from secondary.solver import SimulationError, Solver, SolverSettings
 from tests.conftest import write_shot
-from tests.stability.scenes import Bar, affine, material
+from pipeline.demo.bars import Bar, affine, material
 
 CUT = 10
 
@@ -82,17 +80,6 @@ def test_the_cut_threshold_is_a_setting():
         SolverSettings(time_step=1 / 24, rig_cut=0.0)
 
 
-def _teleporting_demo(path, frames=12, at=6):
-    """The demo character's first ``frames`` frames, its root joint jumping by 10 body
-    sizes (along x) from frame ``at`` on."""
-    c = build_demo_character()
-    local = np.array(c.local_transforms[:frames], dtype=float)
-    size = float(np.linalg.norm(np.ptp(np.asarray(c.points), axis=0)))
-    local[at - 1:, 0, 3, 0] += 10.0 * size  # the root's translation (row-vector matrices)
-    return write_skel_asset(path, demo_asset(animation=JointAnimation(
-        local_transforms=local, frames=list(range(1, frames + 1)))))
-
-
 @pytest.mark.parametrize("start,how", [({}, "at rest on the rig"),
                                        ({"initial_velocity": "rig"}, "moving with the rig"),
                                        ({"preroll": 3}, "after a preroll of 3 frames")])
@@ -103,7 +90,7 @@ def test_a_teleporting_usd_shot_exits_0_with_the_intervention_in_its_report(tmp_
     warning that names the frame and how the motion restarted (as ``initial_velocity``
     and ``preroll`` say); every frame converged and its secondary displacement is finite
     and below the body's size."""
-    prim = _teleporting_demo(tmp_path / "anim.usdc")
+    prim = build_teleported_demo_cache(tmp_path / "anim.usdc")
     shot = write_shot(tmp_path / "shot.yaml", input="anim.usdc", output="out.usdc",
                       characters=[{"prim": prim, "sim_mesh": {"type": "voxel", "resolution": 5}}
                                   | start])

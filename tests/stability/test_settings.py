@@ -4,10 +4,10 @@ refused with the key named (exit code 2 through the command line)."""
 import pytest
 
 import secondary
-from pipeline import startup
-from pipeline.config import CharacterConfig, MaterialConfig, shot_from_dict
+from pipeline.shot import initial_state as startup
+from pipeline.config.shot import CharacterConfig, MaterialConfig, shot_from_dict
 from pipeline.errors import InputError
-from pipeline.simulate import solver_settings
+from pipeline.shot.simulate import solver_settings
 from secondary.tolerances import DEFAULT_MAX_ITERATIONS, DEFAULT_RIG_CUT
 
 BASE = {"input": "in.usd", "output": "out.usdc"}

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.config import load_shot
-from pipeline.demo import build_demo_character
-from pipeline.run import run_shot
-from pipeline.demo_shot import demo_asset
+from pipeline.config.shot import load_shot
+from pipeline.demo.character import build_demo_character
+from pipeline.shot.run import run_shot
+from pipeline.demo.shot import demo_asset
 from pipeline.usd import JointAnimation, rendered_points, write_skel_asset
 from tests.conftest import write_shot
 

@@ -8,10 +8,10 @@ import re
 import numpy as np
 
 from pipeline.cli import main
-from pipeline.demo import build_demo_character
-from pipeline.report import report_path
-from pipeline.stiffness import stiffness_warning
-from pipeline.demo_shot import demo_asset
+from pipeline.demo.character import build_demo_character
+from pipeline.output.report import report_path
+from pipeline.physics.stiffness import stiffness_warning
+from pipeline.demo.shot import demo_asset
 from pipeline.usd.author import JointAnimation, write_skel_asset
 from tests.conftest import write_shot
 

@@ -12,7 +12,7 @@ import numpy as np
 from secondary import materials as mat
 from secondary.newton import NewtonSettings, _hopeless, newton
 from secondary.solver import Solver, SolverSettings
-from tests.stability.scenes import Bar, affine
+from pipeline.demo.bars import Bar, affine
 
 NH = mat.StableNeoHookean.from_lame(*mat.lame(2e4, 0.45))
 

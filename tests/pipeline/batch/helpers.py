@@ -7,13 +7,13 @@ from pathlib import Path
 
 import yaml
 
-#: the demo's mesh prim (pipeline.demo_shot.build_demo_cache)
+#: the demo's mesh prim (pipeline.demo.shot.build_demo_cache)
 PRIM = "/Demo/blob"
 
 
 def demo_cache(folder: Path) -> Path:
     """The demo's animated UsdSkel cache (48 frames) in ``folder``."""
-    from pipeline.demo_shot import build_demo_cache
+    from pipeline.demo.shot import build_demo_cache
 
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "anim.usdc"

@@ -29,7 +29,7 @@ def test_merge_common_is_deep_and_lists_are_replaced():
 def test_a_shots_dial_replaces_what_common_says_the_other_way():
     """A shot's jiggle over common's youngs_modulus (and damping_ratio over damping, and
     back) is a choice, as over defaults, not a conflict; the shot validates."""
-    from pipeline.config import shot_from_dict
+    from pipeline.config.shot import shot_from_dict
 
     common = {"defaults": {"material": {"model": "arap", "youngs_modulus": 2e4,
                                         "density": 900}, "damping": {"mass": 1.0}}}

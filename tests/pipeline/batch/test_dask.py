@@ -13,9 +13,9 @@ pytest.importorskip("distributed")
 
 from pipeline.batch import load_batch, run_batch  # noqa: E402
 from pipeline.batch.config import load_batch_shot  # noqa: E402
-from pipeline.checkpoint import checkpoint_path  # noqa: E402
-from pipeline.report import report_path  # noqa: E402
-from pipeline.run import run_shot  # noqa: E402
+from pipeline.output.checkpoint import checkpoint_path  # noqa: E402
+from pipeline.output.report import report_path  # noqa: E402
+from pipeline.shot.run import run_shot  # noqa: E402
 
 from .helpers import demo_cache, sha, shot_data, temporaries, write_yaml  # noqa: E402
 from .test_local import _kill_when_checkpointed  # noqa: E402

@@ -19,10 +19,10 @@ from pipeline.batch import load_batch, run_batch
 from pipeline.batch.backend import blas_environment, default_workers
 from pipeline.batch.config import load_batch_shot
 from pipeline.batch.local import LocalBackend
-from pipeline.checkpoint import checkpoint_path
+from pipeline.output.checkpoint import checkpoint_path
 from pipeline.cli import main
-from pipeline.report import report_path
-from pipeline.run import run_shot
+from pipeline.output.report import report_path
+from pipeline.shot.run import run_shot
 
 from .helpers import demo_cache, sha, shot_data, temporaries, worker_pid, write_yaml
 

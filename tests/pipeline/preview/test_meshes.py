@@ -10,7 +10,7 @@ from tests.pipeline.preview.conftest import require_preview_extra
 require_preview_extra()
 
 from pipeline import usd  # noqa: E402
-from pipeline.demo_shot import build_demo_cache  # noqa: E402
+from pipeline.demo.shot import build_demo_cache  # noqa: E402
 from pipeline.errors import InputError  # noqa: E402
 from pipeline.usd.meshes import open_mesh_cache, read_mesh_points  # noqa: E402
 from tests.pipeline.preview.helpers import sphere, write_cache  # noqa: E402

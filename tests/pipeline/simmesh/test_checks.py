@@ -46,7 +46,7 @@ def _decisions(vol):
 
 @pytest.mark.parametrize("name", ["sphere", "elephant", "fish"])
 def test_degenerate_tolerance_leaves_the_reference_scenes_alone(name):
-    from pipeline.refscene import read_reference_scene
+    from pipeline.reference.scene import read_reference_scene
     from tests.conftest import require_asset
 
     scene = read_reference_scene(require_asset("complementary-dynamics-cpp", name, f"{name}.json"))
@@ -58,7 +58,7 @@ def test_degenerate_tolerance_leaves_the_reference_scenes_alone(name):
 
 
 def test_degenerate_tolerance_leaves_voxel_lattices_alone():
-    from pipeline.demo import build_demo_character
+    from pipeline.demo.character import build_demo_character
 
     demo = build_demo_character()  # the bundled demo shot's surface at its resolution
     faces = demo.face_vertex_indices.reshape(-1, 3)

@@ -157,7 +157,7 @@ def test_voxel_speed():
 
 
 def test_spot_every_vertex_embedded():
-    from pipeline.refscene import read_obj
+    from pipeline.reference.scene import read_obj
 
     # the project's own OBJ reader: trimesh would load spot's texture (and need Pillow)
     V, F = read_obj(require_asset("meshes", "spot", "spot_triangulated.obj"))

@@ -4,7 +4,7 @@ falls as modes are added, and the whole constrained space gives the full solve b
 import numpy as np
 import pytest
 
-from pipeline.refscene import read_reference_scene
+from pipeline.reference.scene import read_reference_scene
 from secondary import ARAP, NewtonSettings, Solver, SolverSettings, TetMesh, lame
 from secondary.subspace import (ReducedSettings, ReducedSolver, SubspaceSpec, build_subspace,
                                 constraint_matrix)

@@ -1,0 +1,3 @@
+"""``secondary compare``: two caches as they render (``caches.py``), its ``--plot``
+(``plot.py``), and two reports (``reports.py``, ``--report``).
+"""

@@ -1,0 +1,160 @@
+"""The shot report: ``<output>.report.json`` beside every output (every key and unit: docs/report.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..files.atomic import write_json_atomic
+from .versions import versions
+
+__all__ = ["report_path", "CharacterReport", "assemble_report", "write_report",
+           "finish_report"]
+
+
+def report_path(output) -> Path:
+    """``out/sh020.usdc`` -> ``out/sh020.usdc.report.json``."""
+    output = Path(output)
+    return output.with_name(output.name + ".report.json")
+
+
+class CharacterReport:
+    """Collects one character's per-frame numbers (the report's public keys and more)."""
+
+    def __init__(self, prim: str, **info):
+        self.prim = prim
+        self.info = info
+        self.ms_per_frame, self.newton_iterations = [], []
+        self.constraint_residual, self.secondary_displacement = [], []
+        self.substeps, self.converged, self.inverted_elements = [], [], []
+        self.factorizations = []
+        self.flattened = []
+        self.interventions = []   # per frame: what the solver did to get it through
+        self.reduced_change = []  # per frame, in a subspace: the last iteration's change
+        self.frame_numbers = []   # the time code of each frame (for the warnings)
+        self.warnings = []        # about the setup, said before the frames' warnings
+        self.frame_warnings = []  # "frame 12: ..."
+
+    def add(self, frame, result, secondary_displacement: float) -> None:
+        """Record a frame's :class:`secondary.StepResult`."""
+        self.ms_per_frame.append(round(1000.0 * result.seconds, 3))
+        self.newton_iterations.append(int(result.iterations))
+        self.constraint_residual.append(float(result.constraint_residual))
+        self.secondary_displacement.append(float(secondary_displacement))
+        self.substeps.append(int(result.substeps))
+        self.converged.append(bool(result.converged))
+        self.inverted_elements.append(int(result.inverted))
+        self.factorizations.append(int(result.factorizations))
+        self.flattened.append(int(result.flattened))
+        self.interventions.append([str(k) for k in getattr(result, "interventions", ())])
+        change = getattr(result, "change", None)
+        self.reduced_change.append(None if change is None else float(change))
+        self.frame_numbers.append(float(frame))
+        self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
+
+    def add_idle(self, frame) -> None:
+        """Record a frame of a character whose secondary motion is switched off."""
+        self.ms_per_frame.append(0.0)
+        self.newton_iterations.append(0)
+        self.constraint_residual.append(0.0)
+        self.secondary_displacement.append(0.0)
+        self.substeps.append(0)
+        self.converged.append(True)
+        self.inverted_elements.append(0)
+        self.factorizations.append(0)
+        self.flattened.append(0)
+        self.interventions.append([])
+        self.reduced_change.append(None)
+        self.frame_numbers.append(float(frame))
+
+    def frame_records(self) -> dict:
+        """The per-frame lists so far (plain data, for a checkpoint): every list
+        attribute but the setup ``warnings``."""
+        return {k: list(v) for k, v in vars(self).items()
+                if isinstance(v, list) and k != "warnings"}
+
+    def restore_frames(self, records: dict) -> None:
+        """Continue after the frames of :meth:`frame_records` (from a checkpoint)."""
+        for k, v in records.items():
+            if k != "warnings" and isinstance(getattr(self, k, None), list):
+                setattr(self, k, list(v))
+
+    def summary_warnings(self) -> list:
+        """Per-frame conditions that are not failures, said once for the shot."""
+        out = []
+        for name, counts, what in (
+                ("inverted_elements", self.inverted_elements,
+                 "end with inverted elements (det F <= 0 from the shape strain is measured "
+                 "from: the rest shape, or the rig's with rest_shape rig)"),
+                ("flattened_elements", self.flattened,
+                 "have elements that the rig flattens, which carry no elastic energy")):
+            frames = [c for c in counts if c]
+            if frames:
+                which = _frame_list([t for t, c in zip(self.frame_numbers, counts) if c])
+                out.append(f"{len(frames)} of {len(counts)} frames {what} (up to "
+                           f"{max(frames)} a frame; {which}; per frame: '{name}')")
+        return out
+
+    def as_dict(self) -> dict:
+        d = {"prim": self.prim,
+             "ms_per_frame": self.ms_per_frame,
+             "newton_iterations": self.newton_iterations,
+             "constraint_residual": self.constraint_residual,
+             "secondary_displacement": self.secondary_displacement,
+             "warnings": self.warnings + self.frame_warnings + self.summary_warnings(),
+             "substeps": self.substeps,
+             "converged": self.converged,
+             "inverted_elements": self.inverted_elements,
+             "factorizations": self.factorizations,
+             "flattened_elements": self.flattened,
+             "interventions": self.interventions}
+        if any(c is not None for c in self.reduced_change):  # the character ran in a subspace
+            d["reduced_change"] = self.reduced_change
+        d.update(self.info)
+        return d
+
+
+def _frame_list(frames, most: int = 8) -> str:
+    """``[1, 2, 3, 7, 9, 10]`` -> ``"frames 1-3, 7, 9-10"`` (runs of consecutive frame
+    numbers; after ``most`` runs, "and N more")."""
+    runs = []
+    for t in frames:
+        if runs and abs(t - runs[-1][1] - 1.0) < 1e-6:
+            runs[-1][1] = t
+        else:
+            runs.append([t, t])
+    text = [f"{a:g}" if a == b else f"{a:g}-{b:g}" for a, b in runs[:most]]
+    more = f" and {len(runs) - most} more" if len(runs) > most else ""
+    return ("frame " if len(frames) == 1 else "frames ") + ", ".join(text) + more
+
+
+def assemble_report(shot, frames, reports, solver_info: dict, extra=None) -> dict:
+    """The report of a shot as data (nothing written): ``output`` is null when the shot
+    has none (the in-process API)."""
+    data = {"shot": shot.name, "input": str(shot.input),
+            "output": None if shot.output is None else str(shot.output),
+            "frames": [float(frames[0]), float(frames[-1])],
+            "characters": [r.as_dict() for r in reports],
+            "solver": solver_info, "versions": versions()}
+    if extra:
+        data.update(extra)
+    return data
+
+
+def write_report(shot, data: dict, pair=None) -> dict:
+    """Write an assembled report beside the shot's output.
+
+    With ``pair`` (a :class:`pipeline.output.pair.OutputPair` holding the staged cache) the
+    report gets the cache's digest and is staged beside it, to be published with it by
+    ``pair.commit()``; without, it is written at once.
+    """
+    if pair is not None:
+        return pair.stage_report(data)
+    write_json_atomic(report_path(shot.output), data)
+    return data
+
+
+def finish_report(shot, frames, reports, solver_info: dict, extra=None, pair=None) -> dict:
+    """Assemble the report and write it beside the output (`assemble_report`, then
+    `write_report`)."""
+    return write_report(shot, assemble_report(shot, frames, reports, solver_info, extra),
+                        pair)

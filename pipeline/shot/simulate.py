@@ -1,0 +1,267 @@
+"""The simulation step every shot shares: a character ready to simulate, and its solve.
+
+Both kinds of input go through the same path: each character becomes a
+:class:`SimCharacter` (a tet mesh in metres, a rig Jacobian, per-frame rig
+displacements of the sim vertices, the embedding of the render vertices), then
+:func:`simulate` steps a :class:`secondary.Solver` over the frames. The shot runners
+(:mod:`pipeline.shot.usd_shot`, :mod:`pipeline.shot.reference_shot`) build the characters and write the
+render points ``primary + embedding @ u_c``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from secondary.newton import NewtonSettings
+from secondary.interventions import rig_cut_note
+from secondary.solver import SimulationError, Solver, SolverSettings
+from secondary.stepping import FrameSolver
+from secondary.tetmesh import TetMesh
+
+from ..config.shot import CharacterConfig, MaterialConfig, ShotConfig
+from ..errors import InputError, NumericalError
+from ..output.report import CharacterReport
+from ..output.signals import Terminated
+from . import initial_state as startup
+from .initial_state import ShotSolverSettings
+from ..physics.constraint_rows import dropped_rows_warning
+from ..physics.stiffness import stiffness_warning
+
+__all__ = ["SimCharacter", "solver_settings", "make_solver", "setup_warnings",
+           "simulate", "STANDARD_GRAVITY"]
+
+log = logging.getLogger(__name__)
+
+#: standard gravity, m/s^2, for ``gravity: true`` (along -up)
+STANDARD_GRAVITY = 9.80665
+
+
+@dataclass
+class SimCharacter:
+    """One character, ready to simulate.
+
+    Attributes
+    ----------
+    prim : str
+        Its name in the report (the mesh prim path).
+    mesh : TetMesh
+        Sim mesh at rest, metres.
+    material : Material
+    J : (3n, p) sparse
+        Rig Jacobian on the sim vertices.
+    rig_displacement : callable
+        ``rig_displacement(i) -> (3n,)`` for frame index ``i`` of ``frames``.
+    frames : (F,) float
+        Time codes simulated.
+    embedding : (r, n) sparse
+        Render vertices from sim vertices.
+    render_size : float
+        Bounding-box diagonal of the render surface at rest (metres).
+    settings : SolverSettings
+    info : dict
+        Extra facts for the report (sim mesh size, material).
+    warnings : list of str
+        Said in the report before the frames' warnings (defaults that were changed).
+    subspace : SubspaceConfig or None
+        The modal reduction asked for (None: the full space).
+    subspace_cache : Path or None
+        The folder of the subspace's precompute cache (:func:`pipeline.physics.subspace.cache_dir`);
+        None keeps it in memory.
+    handle_names : tuple of str
+        The rig's handles or joints in J's column order (named in warnings).
+    finer_mesh : str or None
+        What to change on the sim mesh when it is too coarse for the rig (said in the
+        dropped-rows warning); None: nothing to say.
+    """
+
+    prim: str
+    mesh: TetMesh
+    material: object
+    J: object
+    rig_displacement: Callable[[int], np.ndarray]
+    frames: np.ndarray
+    embedding: sp.csr_matrix
+    render_size: float
+    settings: SolverSettings
+    info: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    subspace: object = None
+    subspace_cache: object = None
+    handle_names: tuple = ()
+    finer_mesh: str | None = None
+
+
+def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
+                    material: MaterialConfig, leaking: bool, rest_shape: str,
+                    up=(0.0, 1.0, 0.0)) -> SolverSettings:
+    """SolverSettings from a character's config and its resolved material."""
+    gravity = char.gravity
+    if gravity == "down":
+        gravity = tuple(-STANDARD_GRAVITY * np.asarray(up, dtype=float))
+    model = material.model
+    density = material.density
+    newton = {} if shot.solver.max_iterations is None else {
+        "max_iterations": shot.solver.max_iterations}  # unset: Newton's own, larger cap
+    return ShotSolverSettings(
+        time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
+        newton=NewtonSettings(tolerance=shot.solver.tolerance,
+                              reuse_factorization=shot.solver.reuse_factorization,
+                              inversion_aware=model == "neohookean", **newton),
+        linear_solver=shot.solver.linear_solver, density=density,
+        momentum_leaking=leaking, rest_shape=rest_shape, gravity=gravity,
+        mass_damping=char.damping[0], stiffness_damping=char.damping[1],
+        integrator=char.integrator, max_time_step=char.max_time_step, rig_cut=char.rig_cut,
+        preroll=char.preroll, initial_velocity=char.initial_velocity)
+
+
+def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
+    """The character's solver and what the report says of its subspace (None in the
+    full space): a :class:`secondary.Solver` (everything before the first frame: mass,
+    constraint, linear solver), or with ``ch.subspace`` a
+    :class:`secondary.subspace.ReducedSolver` (its precompute loaded from the cache or
+    built); :class:`InputError` naming the prim if the solver refuses its settings."""
+    if ch.subspace is not None:
+        from ..physics.subspace import make_reduced_solver
+
+        key = f"{ch.prim}: subspace"
+        if ch.mesh.element_kind != "tet":
+            raise InputError("a subspace needs a tet sim mesh (mass_spring surfaces run in "
+                             "the full space): remove 'subspace'", key=key)
+        if getattr(ch.settings, "initial_velocity", "rest") == "rig":
+            raise InputError("the reduced solve starts at rest: use 'preroll' instead of "
+                             "initial_velocity 'rig' with a subspace", key=key)
+        cfg, chosen, setup = ch.subspace, None, None
+        if cfg.error is not None:
+            from ..physics.subspace import choose_by_error
+
+            cfg, chosen, setup = choose_by_error(
+                ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
+                len(ch.frames), ch.embedding, ch.subspace_cache)
+        if setup is None:  # not built by the calibration (a reused choice, or no budget)
+            setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
+                                        cfg, ch.subspace_cache)
+        info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
+        return setup.solver, info
+    try:
+        return Solver(ch.mesh, ch.material, ch.J, ch.settings), None
+    except ValueError as err:
+        raise InputError(str(err), key=ch.prim) from None
+
+
+def setup_warnings(ch: SimCharacter, solver: FrameSolver) -> list:
+    """What the report says about the setup before any frame (``secondary check`` says
+    it too)."""
+    out = []
+    c = solver.constraint
+    if c.dropped:
+        out.append(dropped_rows_warning(ch.J, solver.leaking, int(c.dropped), int(c.n_rows),
+                                        ch.handle_names, ch.finer_mesh))
+    return out
+
+
+def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None):
+    """Step a solver over every frame of ``ch``.
+
+    With a :class:`pipeline.output.checkpoint.ShotCheckpoint`, the frames it saved for this
+    character are restored instead of simulated, and the run saves every
+    ``checkpoint.every`` frames and after its last frame (dropping the solver's reused
+    factorisation at each save, as a resumed run does: the same bits either way).
+
+    Returns
+    -------
+    u_c : (F, n, 3) float
+        Secondary displacement of the sim vertices per frame (metres).
+    report : CharacterReport
+    solver : Solver
+
+    Raises
+    ------
+    NumericalError
+        When a frame cannot be simulated even with the most substeps.
+    """
+    solver, subspace_info = make_solver(ch)
+    extra = {} if subspace_info is None else {"subspace": subspace_info}
+    rep = CharacterReport(ch.prim, linear_solver=solver.backend,
+                          constraint_rows=int(solver.constraint.Q.shape[1]),
+                          constraint_rows_dropped=int(solver.constraint.dropped),
+                          **ch.info, **extra)
+    rep.warnings.extend(ch.warnings)
+    rep.warnings.extend(setup_warnings(ch, solver))
+    n = ch.mesh.n_vertices
+    F = len(ch.frames)
+    out = np.empty((F, n, 3))
+    start = 0
+    restored = checkpoint.restore(ch.prim, ch.frames) if checkpoint is not None else None
+    if restored is not None:
+        start = restored.done
+        out[:start] = restored.u_c
+        rep.restore_frames(restored.report)
+        if start < F:
+            solver.set_state(restored.state)
+            log.info("%s: resumed from the checkpoint after frame %g", ch.prim,
+                     ch.frames[start - 1])
+        if progress is not None:
+            progress(start, F)
+    t = ch.frames[start] if start < F else None
+    try:
+        for i in range(start, F):
+            t = ch.frames[i]
+            try:
+                u_r = _start_or_restart(solver, ch, i, first=i == 0)
+                res = solver.step(u_r)
+            except SimulationError as err:
+                raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
+            u = res.u_c.reshape(n, 3)
+            render_u = ch.embedding @ u
+            disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
+                if len(render_u) else 0.0
+            rep.add(t, res, disp)
+            out[i] = u
+            done = i + 1
+            if checkpoint is not None and (checkpoint.due(done) or done == F):
+                checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
+                                solver.get_state())
+                if done < F:
+                    solver.drop_factorization()
+            if progress is not None:
+                progress(done, F)
+    except Terminated:
+        _log_terminated(ch, t, checkpoint)
+        raise
+    note = stiffness_warning(rep.secondary_displacement, ch.info.get("material", {}),
+                             ch.render_size, ch.settings.time_step)
+    if note:
+        rep.warnings.append(note)
+    return out, rep, solver
+
+
+def _start_or_restart(solver: FrameSolver, ch: SimCharacter, i: int, first: bool) -> np.ndarray:
+    """Frame ``i``'s rig displacement, after starting the solver there (the first frame)
+    or restarting it (a rig cut: see :mod:`pipeline.shot.initial_state`)."""
+    u_r = ch.rig_displacement(i)
+    cut = ch.settings.rig_cut
+    F = len(ch.frames)
+    if first:
+        startup.start(solver, ch.settings, ch.rig_displacement, i, F)
+    elif cut is not None and (jump := solver.rig_jump(u_r)) > cut:
+        note = rig_cut_note(jump, cut, startup.describe(ch.settings))
+        startup.start(solver, ch.settings, ch.rig_displacement, i, F, intervention="rig_cut",
+                      note=note)
+    return u_r
+
+
+def _log_terminated(ch: SimCharacter, frame, checkpoint) -> None:
+    """The log line of a run that SIGTERM stops."""
+    if checkpoint is None:
+        log.warning("%s: SIGTERM at frame %g: stopping; no checkpoint (rerun with "
+                    "--checkpoint-every to resume long shots)", ch.prim, frame)
+        return
+    span = checkpoint.span()
+    saved = f"frame {span[1]:g}" if span else "no frame yet"
+    log.warning("%s: SIGTERM at frame %g: stopping; the checkpoint %s is kept (%s saved): "
+                "rerun the same command to resume", ch.prim, frame, checkpoint.path, saved)

@@ -1,0 +1,89 @@
+"""``secondary bench`` options for how a subspace is solved: ``--constraint``, ``--method``
+and ``--iterations`` (the sweep's names, the settings each configuration is solved with,
+and a small run on the sphere)."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import pytest
+
+from pipeline.bench.run import BenchSettings
+from pipeline.bench.subspace import Configuration, configurations, reduced_settings
+from pipeline.cli import main
+from pipeline.errors import InputError
+from secondary.materials import ARAP, StableNeoHookean
+from tests.conftest import require_asset
+
+
+def test_the_sweep_crosses_the_options_and_names_what_differs():
+    configs = configurations(("skinning_eigenmodes", "linear_modes"), (4,), (10, 500), 100,
+                             constraints=("basis", "weights"), methods=(None, "newton"),
+                             iterations=(None, 3))
+    names = [c.name for c in configs]
+    assert len(names) == len(set(names)) == 2 * 2 * 2 * 2 + 2
+    assert names[0] == "eig 4x10" and "eig 4x100 weights newton 3it" in names  # K capped
+    assert [n for n in names if n.startswith("lin")] == ["lin 4", "lin 4 3it"]
+    assert Configuration("skinning_eigenmodes", 4, 10, "weights").spec().constraint == "weights"
+
+
+def _case(material, own=None):
+    return SimpleNamespace(shot_subspace=own, character=SimpleNamespace(material=material))
+
+
+def test_the_configuration_decides_the_solve_before_the_shot():
+    arap, neo = ARAP(k=1e5), StableNeoHookean(mu=1e5, lam=1e6)
+    eig = Configuration("skinning_eigenmodes", 4, 10)
+    assert reduced_settings(_case(arap), eig).method == "local_global"
+    assert reduced_settings(_case(neo), eig).method == "newton"
+    own = SimpleNamespace(method="newton", iterations=7, tolerance=1e-5, max_iterations=50)
+    rs = reduced_settings(_case(arap, own), eig)
+    assert (rs.method, rs.iterations, rs.tolerance) == ("newton", 7, 1e-5)
+    rs = reduced_settings(_case(arap, own),
+                          Configuration("skinning_eigenmodes", 4, 10, method="local_global",
+                                        iterations=3))
+    assert (rs.method, rs.iterations, rs.max_iterations) == ("local_global", 3, 50)
+    lin = Configuration("linear_modes", 4, method="local_global", iterations=2)
+    rs = reduced_settings(_case(arap), lin)
+    assert (rs.method, rs.cubature, rs.iterations) == ("newton", "all_tets", 2)
+
+
+@pytest.mark.parametrize("args", [["--iterations", "0"], ["--iterations", "x"],
+                                  ["--method", "lg"], ["--constraint", "rig"]])
+def test_bad_option_values_are_usage_errors(args, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["bench", *args])
+    assert e.value.code == 2
+    assert args[1] in capsys.readouterr().err
+
+
+def test_bad_settings_name_the_option():
+    for kwargs, key in (({"constraints": ("rig",)}, "--constraint"),
+                        ({"methods": ("lg",)}, "--method"),
+                        ({"iterations": (0,)}, "--iterations")):
+        with pytest.raises(InputError) as e:
+            BenchSettings(**kwargs)
+        assert key in str(e.value) or getattr(e.value, "key", None) == key
+
+
+def test_a_sphere_run_with_both_constraints_and_fixed_iterations(tmp_path):
+    require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")
+    out = tmp_path / "bench"
+    assert main(["bench", "--scene", "sphere", "--frames", "4", "--modes", "4", "--clusters",
+                 "10", "--subspace-type", "skinning_eigenmodes", "--constraint",
+                 "basis,weights", "--method", "newton", "--iterations", "tolerance,2",
+                 "--tolerances", "none", "--repeats", "1", "--out", str(out)]) == 0
+    (case,) = json.loads((out / "bench_sphere.json").read_text())["cases"]
+    rows = {r["config"]: r for r in case["rows"] if r["type"] != "full"}
+    assert set(rows) == {"eig 4x10 newton", "eig 4x10 newton 2it", "eig 4x10 weights newton",
+                         "eig 4x10 weights newton 2it"}
+    for name, r in rows.items():
+        assert r["solve"]["method"] == "newton"
+        assert r["constraint"] == ("weights" if "weights" in name else "basis")
+        assert (r["solve"]["iterations"] == 2) == name.endswith("2it")
+        if name.endswith("2it"):
+            assert r["iterations_max"] <= 2
+        assert r["max_constraint_residual"] < 1e-8
+    # the two constraints are two different subspaces
+    assert rows["eig 4x10 newton"]["err"] != rows["eig 4x10 weights newton"]["err"]
