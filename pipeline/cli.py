@@ -276,14 +276,8 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="secondary",
-        description="Physics-based secondary motion (Complementary Dynamics) for rig "
-                    "animation caches.")
-    p.add_argument("-v", "--verbose", action="store_true", help="log solver details")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _add_run(sub) -> None:
+    """The ``run`` command's arguments."""
     r = sub.add_parser("run", help="simulate one shot and write its augmented cache and report")
     r.add_argument("shot", help="shot config (YAML)")
     r.add_argument("--frames", type=_frames, help="frame range FIRST:LAST (default: the config's)")
@@ -299,11 +293,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
+
+def _add_check(sub) -> None:
+    """The ``check`` command's arguments."""
     c = sub.add_parser("check", help="validate a shot config (or every shot of a batch "
                                      "file) and its inputs without simulating")
     c.add_argument("shot", help="shot config or batch file (YAML)")
     c.set_defaults(func=cmd_check)
 
+
+def _add_batch(sub) -> None:
+    """The ``batch`` command's arguments."""
     from .batch.backend import BACKENDS, DEFAULT_RETRIES
 
     bt = sub.add_parser("batch", help="run many shots as independent jobs, on local worker "
@@ -330,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="no progress: only retries, failures and the summary")
     bt.set_defaults(func=cmd_batch)
 
+
+def _add_demo(sub) -> None:
+    """The ``demo`` command's arguments."""
     d = sub.add_parser("demo", help="build the bundled demo shot and run it")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -338,6 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "motion; needs the preview extra)")
     d.set_defaults(func=cmd_demo)
 
+
+def _add_compare(sub) -> None:
+    """The ``compare`` command's arguments."""
     m = sub.add_parser("compare", help="per-frame deviation between two caches, or two "
                                        "reports of a shot (--report)")
     m.add_argument("a", help="the first cache (or report, with --report)")
@@ -356,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                   ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)
 
+
+def _add_preview(sub) -> None:
+    """The ``preview`` command's arguments."""
     v = sub.add_parser("preview", help="headless render of a cache: PNG frames, MP4 or GIF",
                        description="Render a cache's meshes (UsdSkel skinned, augmented "
                                    "layers composed) lit, from a camera framed on the whole "
@@ -387,6 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_preview)
 
+
+def _add_bench(sub) -> None:
+    """The ``bench`` command's arguments."""
     from secondary.subspace import SUBSPACE_TYPES
 
     b = sub.add_parser("bench", help="speed against error, in the full space and in reduced "
@@ -432,6 +444,22 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench/results",
                    help="folder for the JSON, the plot and the reference cache")
     b.set_defaults(func=cmd_bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="secondary",
+        description="Physics-based secondary motion (Complementary Dynamics) for rig "
+                    "animation caches.")
+    p.add_argument("-v", "--verbose", action="store_true", help="log solver details")
+    sub = p.add_subparsers(dest="command", required=True)
+    _add_run(sub)
+    _add_check(sub)
+    _add_batch(sub)
+    _add_demo(sub)
+    _add_compare(sub)
+    _add_preview(sub)
+    _add_bench(sub)
     return p
 
 
