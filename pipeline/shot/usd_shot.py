@@ -188,22 +188,13 @@ def _check_surface(shot: ShotConfig, ch, rig: str) -> None:
 
 def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
                    stage) -> SimCharacter:
-    """The :class:`SimCharacter` of one enabled character of a USD shot."""
+    """The :class:`SimCharacter` of one enabled character of a USD shot: its checks, its
+    sim mesh and embedding, its rig, its solver settings and its material, in turn."""
     rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
-    if ch.skinning_off and not cfg.handles:
-        raise InputError("its skinning is switched off (an empty skel:skeleton over its "
-                         "weights): the stage already shows secondary's result for it; "
-                         "simulate the stage without that layer (take an applied augment "
-                         "layer off, or run on the input instead of the output)",
-                         shot.input, ch.prim)
-    _check_surface(shot, ch, rig)
+    _check_character(cfg, shot, ch, rig)
     to_m = info.meters_per_unit
-    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
     material_cfg = cfg.material.over(DEFAULT_MATERIAL)
-    steps = np.diff(ch.frames[sel])
-    if len(steps) and not np.allclose(steps, steps[0]):
-        raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
-    dt = (steps[0] if len(steps) else 1.0) / info.time_codes_per_second
+    dt = _frame_time_step(shot, ch, sel, info)
     size = ch.extent_diagonal * to_m
     bad = material_range_error(vars(material_cfg), size, dt)
     if bad is not None:
@@ -213,56 +204,27 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     surface = mesh.element_kind != "tet"
     emb = None if surface else embed(mesh.X, mesh.T, rest_m)
     E = sp.identity(len(rest_m), format="csr") if surface else emb.matrix
-    # one transfer for the skinning weights and every paint map (None: the surface itself)
-    transfer = None if surface else WeightTransfer(rest_m, mesh.X, T=mesh.T, embedding=emb)
+    # one transfer of values from the render points onto the sim vertices, for the
+    # skinning weights and every paint map (None: the surface is the sim mesh itself)
+    weight_transfer = None if surface else WeightTransfer(rest_m, mesh.X, T=mesh.T,
+                                                          embedding=emb)
     if rig == "skel":
-        if ch.kind != "skel":
-            raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
-                             shot.path, f"{ch.prim}: rig")
-        W = ch.weights if surface else transfer.carry(ch.weights)
-        S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
-        S[..., 3, :3] *= to_m
-        # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
-        A = np.transpose(S[..., :, :3], (0, 1, 3, 2))  # (F, m, 3, 4)
-        J = lbs_jacobian(mesh.X, W)
-        X0 = mesh.X.ravel()
-        A = A[sel]
-        rig_u = (lambda J, A, X0: (lambda i: J @ A[i].reshape(-1) - X0))(J, A, X0)
+        W, J, rig_u = _skel_rig(ch, mesh, weight_transfer, to_m, sel)
     else:
-        W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
-        J = lbs_jacobian(mesh.X, W)
-        U = ch.primary_points[sel] * to_m - rest_m[None]
-        if surface:
-            rig_u = (lambda U: (lambda i: U[i].ravel()))(U)
-        else:
-            transfer = DisplacementTransfer(mesh.X, mesh.T, E, rest_m)
-            rig_u = (lambda f, U: (lambda i: f(U[i]).ravel()))(transfer, U)
-    # a tet-mesh character: strain from the rig's shape (the physics never undoes the
-    # rig's deformation; a stiff material follows the rig exactly) and momentum
-    # leaking (which, with it, is where a linear rig's inertia shows); a surface:
-    # strain from rest, and no interior to leak from
-    default_leak, default_rest = (False, "rest") if surface else (True, "rig")
-    leaking = default_leak if cfg.momentum_leaking is None else cfg.momentum_leaking
-    warnings = []
-    if leaking and cfg.momentum_leaking is None and \
-            len(mesh.surface_vertices) == mesh.n_vertices:
-        leaking = False
-        warnings.append(f"momentum leaking is off: the sim mesh ({mesh.n_vertices} "
-                        "vertices) has no interior vertex; a finer sim_mesh resolution "
-                        "turns it on")
-    rest_shape = cfg.rest_shape or default_rest
+        W, J, rig_u = _handle_rig(cfg, shot, ch, mesh, E, rest_m, to_m, sel)
+    leaking, rest_shape, warnings = _leaking_and_rest_shape(cfg, mesh)
+    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
     settings = solver_settings(cfg, shot, dt, material_cfg, leaking, rest_shape, up=up)
     paint = read_paint_maps(
         cfg, lambda names, ids: usd.read_point_primvars(stage, ch.prim, names,
                                                         float(ch.frames[0]), ids=ids),
-        prim=ch.prim, transfer=transfer, mesh=mesh,
+        prim=ch.prim, transfer=weight_transfer, mesh=mesh,
         sim_weights=W if rig == "skel" else None,
         joint_names=tuple(ch.joint_names) if rig == "skel" else (), config_path=shot.path,
         stage_path=shot.input)
     resolved = character_material(material_cfg, cfg.regions, paint, mesh=mesh, J=J,
                                   settings=settings, time_step=dt, prim=ch.prim,
                                   config_path=shot.path)
-    material = resolved.material
     if resolved.stiffness_damping is not None:
         settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
                            mass_damping=resolved.mass_damping)
@@ -273,7 +235,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     if resolved.effective:
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
-        prim=ch.prim, mesh=mesh, material=material, J=J, rig_displacement=rig_u,
+        prim=ch.prim, mesh=mesh, material=resolved.material, J=J, rig_displacement=rig_u,
         frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
         warnings=warnings, subspace=cfg.subspace,
         subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),
@@ -285,6 +247,78 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
         finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+
+
+def _check_character(cfg: CharacterConfig, shot: ShotConfig, ch, rig: str) -> None:
+    """Refuse a character the shot cannot simulate, naming why."""
+    if ch.skinning_off and not cfg.handles:
+        raise InputError("its skinning is switched off (an empty skel:skeleton over its "
+                         "weights): the stage already shows secondary's result for it; "
+                         "simulate the stage without that layer (take an applied augment "
+                         "layer off, or run on the input instead of the output)",
+                         shot.input, ch.prim)
+    _check_surface(shot, ch, rig)
+    if rig == "skel" and ch.kind != "skel":
+        raise InputError("rig 'skel' needs a mesh bound to a UsdSkel skeleton",
+                         shot.path, f"{ch.prim}: rig")
+
+
+def _frame_time_step(shot: ShotConfig, ch, sel, info) -> float:
+    """Seconds between the character's frames (evenly spaced time codes)."""
+    steps = np.diff(ch.frames[sel])
+    if len(steps) and not np.allclose(steps, steps[0]):
+        raise InputError("frames must be evenly spaced time codes", shot.input, ch.prim)
+    return (steps[0] if len(steps) else 1.0) / info.time_codes_per_second
+
+
+def _skel_rig(ch, mesh, weight_transfer, to_m: float, sel):
+    """A UsdSkel character's rig on the sim mesh: the joint weights carried onto it
+    (``W``, (n, m)), the LBS Jacobian ``J`` and ``u_r(i) = J p_i - X`` with ``p_i`` the
+    frame's skinning transforms (metres)."""
+    W = ch.weights if weight_transfer is None else weight_transfer.carry(ch.weights)
+    S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
+    S[..., 3, :3] *= to_m
+    # row-vector [x, 1] @ S  ==  column-vector A @ [x; 1] with A = S[:, :3].T
+    A = np.transpose(S[..., :, :3], (0, 1, 3, 2))[sel]  # (F, m, 3, 4)
+    J = lbs_jacobian(mesh.X, W)
+    X0 = mesh.X.ravel()
+    return W, J, (lambda i: J @ A[i].reshape(-1) - X0)
+
+
+def _handle_rig(cfg: CharacterConfig, shot: ShotConfig, ch, mesh, E, rest_m, to_m: float,
+                sel):
+    """A point cache's rig on the sim mesh: the config's handles' weights ``W``, their
+    LBS Jacobian ``J``, and ``u_r(i)`` the cache's own displacement carried onto the sim
+    vertices (the surface's own on a surface sim mesh)."""
+    surface = mesh.element_kind != "tet"
+    W = _handle_weights(cfg, shot, mesh.X, mesh.laplacian if surface else mesh.T, to_m)
+    J = lbs_jacobian(mesh.X, W)
+    U = ch.primary_points[sel] * to_m - rest_m[None]
+    if surface:
+        return W, J, (lambda i: U[i].ravel())
+    displacement_transfer = DisplacementTransfer(mesh.X, mesh.T, E, rest_m)
+    return W, J, (lambda i: displacement_transfer(U[i]).ravel())
+
+
+def _leaking_and_rest_shape(cfg: CharacterConfig, mesh):
+    """Momentum leaking, the rest shape strain is measured from, and the warning when
+    leaking had to be switched off.
+
+    A tet-mesh character: strain from the rig's shape (the physics never undoes the rig's
+    deformation; a stiff material follows the rig exactly) and momentum leaking (which,
+    with it, is where a linear rig's inertia shows); a surface: strain from rest, and no
+    interior to leak from."""
+    surface = mesh.element_kind != "tet"
+    default_leak, default_rest = (False, "rest") if surface else (True, "rig")
+    leaking = default_leak if cfg.momentum_leaking is None else cfg.momentum_leaking
+    warnings = []
+    if leaking and cfg.momentum_leaking is None and \
+            len(mesh.surface_vertices) == mesh.n_vertices:
+        leaking = False
+        warnings.append(f"momentum leaking is off: the sim mesh ({mesh.n_vertices} "
+                        "vertices) has no interior vertex; a finer sim_mesh resolution "
+                        "turns it on")
+    return leaking, cfg.rest_shape or default_rest, warnings
 
 
 def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:
