@@ -330,6 +330,9 @@ class ShotConfig:
     solver: SolverConfig = SolverConfig()
     flatten: bool = False
     name: str = ""
+    #: what the layer holds outside ``frames`` (USD shots): "shot" (nothing: its samples
+    #: are the simulated frames) or "rig" (every other frame of the stage, rig-only)
+    outside_range: str = "shot"
     raw: dict = field(default_factory=dict, compare=False, repr=False)
     #: frames between checkpoints (a run setting: ``secondary run --checkpoint-every``,
     #: a batch's ``checkpoint_every``); None: no checkpoints
@@ -337,7 +340,8 @@ class ShotConfig:
     #: what the command line changed: {"frames": [a, b], "output": str, "checkpoint_every": n}
     overrides: dict = field(default_factory=dict, compare=False, repr=False)
 
-    KEYS = ("name", "input", "output", "frames", "characters", "defaults", "solver", "flatten")
+    KEYS = ("name", "input", "output", "frames", "characters", "defaults", "solver", "flatten",
+            "outside_range")
 
     @property
     def is_reference_scene(self) -> bool:
@@ -377,6 +381,9 @@ class ShotConfig:
             else self.checkpoint_every,
             overrides=self.overrides | {k: v for k, v in given.items() if v is not None})
 
+
+#: what a USD shot's layer holds outside its ``frames`` (docs/config.md)
+OUTSIDE_RANGE_CHOICES = ("shot", "rig")
 
 #: keys the in-process API refuses (``shot_from_dict(in_memory=True)``), and why
 IN_MEMORY_REFUSED = {
@@ -438,6 +445,8 @@ def shot_from_dict(data, path=None, *, in_memory: bool = False) -> ShotConfig:
     return ShotConfig(path=Path(path) if path else None, input=inp, output=out,
                       frames=frames, characters=tuple(chars), defaults=defaults,
                       solver=solver, flatten=r.boolean("flatten", False), name=name,
+                      outside_range=r.string("outside_range", "shot",
+                                             choices=OUTSIDE_RANGE_CHOICES),
                       raw=data)
 
 

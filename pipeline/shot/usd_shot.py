@@ -376,15 +376,30 @@ def simulate_usd_stage(shot: ShotConfig, stage, progress_factory=None,
         reports.append(rep)
     frames = chars[0][1].frames
     report_frames = frames[chars[0][3]]
+    written = _written_frames(shot, frames, chars[0][3])
     run.set_last_frame(shot, frames[-1])
     layer = usd.augmented_layer(
-        stage, overrides, frames, time_codes_per_second=info.time_codes_per_second,
-        custom_data=run.layer_data(shot),
-        where=shot.output, tag=".usda" if shot.output is None else shot.output.suffix.lower())
+        stage, {p: pts[written] for p, pts in overrides.items()}, frames[written],
+        time_codes_per_second=info.time_codes_per_second, custom_data=run.layer_data(shot),
+        where=shot.output, tag=".usda" if shot.output is None else shot.output.suffix.lower(),
+        time_range=(frames[written][0], frames[written][-1])
+        if len(written) < len(frames) else None)
+    layer_info = {"outside_range": shot.outside_range,
+                  "layer_frames": [float(frames[written][0]), float(frames[written][-1])],
+                  "layer_samples": int(len(written))}
     report = assemble_report(shot, report_frames, reports, solver_info=solver_info,
                              extra={"notes": notes, "meters_per_unit": to_m,
-                                    "up_axis": info.up_axis} | run.report_data())
+                                    "up_axis": info.up_axis} | layer_info | run.report_data())
     return layer, report
+
+
+def _written_frames(shot: ShotConfig, frames, simulated) -> np.ndarray:
+    """Indices of the stage's frames the layer holds: the simulated ones
+    (``outside_range: shot``), or every frame of the stage (``rig``: the frames outside
+    the shot keep the rig's motion, so the composed stage still moves there)."""
+    if shot.outside_range == "rig":
+        return np.arange(len(frames))
+    return np.asarray(simulated)
 
 
 def run_usd_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | None = None) -> dict:

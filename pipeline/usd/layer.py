@@ -21,6 +21,7 @@ the empty relationship.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 import os
 from pathlib import Path
 from typing import Mapping
@@ -155,6 +156,7 @@ def augmented_layer(
     block_stale: bool = True,
     where=None,
     tag: str = ".usda",
+    time_range=None,
 ) -> Sdf.Layer:
     """The augmented points of some meshes as an anonymous layer of ``over`` specs.
 
@@ -176,6 +178,9 @@ def augmented_layer(
         name: the output file when there is one; default the stage.
     tag : str
         The anonymous layer's extension (``.usda``, ``.usdc``): its file format.
+    time_range : (first, last), optional
+        The layer's ``startTimeCode`` and ``endTimeCode``; default the stage's authored
+        range, else the frames'.
 
     Returns
     -------
@@ -190,6 +195,35 @@ def augmented_layer(
     """
     inp = stage_name(stage)
     out = inp if where is None else where
+    fr, in_tcps = _checked_request(stage, overrides, frames, time_codes_per_second, inp, out)
+    # everything is validated before anything is written
+    plan = [_mesh_override(stage, str(p), pts, fr, inp, out, block_stale)
+            for p, pts in overrides.items()]
+    # UsdSkel would bound a SkelRoot by its joints alone once skinning is off
+    root_extents = skel_root_extents(stage, {m.path: m.points for m in plan if m.skinned}, fr)
+    layer = _new_layer(stage, fr, in_tcps, custom_data, tag, time_range)
+    with Sdf.ChangeBlock():
+        for m in plan:
+            _author_mesh(layer, m, fr)
+        for path, ext in root_extents.items():
+            _author_extents(layer, path, ext, fr)
+    return layer
+
+
+@dataclass
+class _MeshOverride:
+    """One mesh's validated override: its points per frame and how to author them."""
+
+    path: str
+    points: np.ndarray      # (F, n, 3) float32 or float64
+    type_name: object       # the points attribute's Sdf value type
+    double: bool            # authored as double precision
+    skinned: bool           # under a SkelRoot: its skinning is switched off
+    stale: list             # (name, type) of authored attributes the points make stale
+
+
+def _checked_request(stage, overrides, frames, time_codes_per_second, inp, out):
+    """The frames (validated, distinct) and the input's time codes per second."""
     fr = check_frames(frames, inp)
     if np.unique(fr).size != fr.size:
         raise InputError("frames must be distinct time codes", path=out)
@@ -204,66 +238,72 @@ def augmented_layer(
         )
     if not overrides:
         raise InputError("nothing to write: no overrides given", path=out)
+    return fr, in_tcps
 
-    # Validate everything before writing anything.
-    plan = []
-    for prim_path, pts in overrides.items():
-        sp = str(prim_path)
-        prim = stage.GetPrimAtPath(sp) if Sdf.Path.IsValidPathString(sp) else None
-        if not prim or not prim.IsValid():
-            raise InputError("no such prim in the input stage", path=inp, key=sp)
-        if not prim.IsA(UsdGeom.Mesh):
-            raise InputError(
-                f"is a {prim.GetTypeName() or 'untyped prim'}, not a Mesh", path=inp, key=sp
-            )
-        points_attr = UsdGeom.Mesh(prim).GetPointsAttr()
-        type_name = points_attr.GetTypeName()
-        double = type_name == Sdf.ValueTypeNames.Point3dArray
-        if type_name not in (
-            Sdf.ValueTypeNames.Point3fArray,
-            Sdf.ValueTypeNames.Point3dArray,
-            Sdf.ValueTypeNames.Float3Array,
-            Sdf.ValueTypeNames.Vector3fArray,
-        ):
-            type_name = Sdf.ValueTypeNames.Point3fArray
-        rest = points_attr.Get(float(fr[0]))
-        n = 0 if rest is None else len(rest)
-        arr = np.asarray(pts)
-        if arr.shape != (fr.size, n, 3):
-            raise InputError(
-                f"override points have shape {arr.shape}, expected (frames, points, 3) = "
-                f"({fr.size}, {n}, 3)",
-                path=out,
-                key=sp,
-            )
-        if arr.dtype not in (np.float32, np.float64):
-            arr = arr.astype(np.float64)
-        arr = np.ascontiguousarray(arr)  # no copy for C-ordered float input
-        # NaN and inf propagate through min / max: one fast pass over the flat array.
-        flat = arr.reshape(fr.size, -1)
-        lo, hi = (flat.min(axis=1), flat.max(axis=1)) if flat.shape[1] else (0.0, 0.0)
-        limit = np.finfo(np.float64 if double else np.float32).max
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            check_finite(arr, fr, "override points", out, sp)  # raises, naming the frame
-        if np.any(np.abs(lo) > limit) or np.any(np.abs(hi) > limit):
-            raise InputError(
-                "override points are too large for the points' precision", path=out, key=sp
-            )
-        stale = []
-        if block_stale:
-            for name in STALE_ATTRIBUTES:
-                a = prim.GetAttribute(name)
-                if a and a.HasAuthoredValue():
-                    stale.append((name, a.GetTypeName()))
-        plan.append((sp, arr, type_name, double, under_skel_root(prim), stale))
 
-    # UsdSkel would bound a SkelRoot by its joints alone once skinning is off
-    root_extents = skel_root_extents(stage, {p[0]: p[1] for p in plan if p[4]}, fr)
+def _mesh_override(stage, sp: str, pts, fr, inp, out, block_stale: bool) -> _MeshOverride:
+    """Check one mesh's override points against its prim (a Mesh with that many points,
+    finite values within the points' precision)."""
+    prim = stage.GetPrimAtPath(sp) if Sdf.Path.IsValidPathString(sp) else None
+    if not prim or not prim.IsValid():
+        raise InputError("no such prim in the input stage", path=inp, key=sp)
+    if not prim.IsA(UsdGeom.Mesh):
+        raise InputError(
+            f"is a {prim.GetTypeName() or 'untyped prim'}, not a Mesh", path=inp, key=sp
+        )
+    points_attr = UsdGeom.Mesh(prim).GetPointsAttr()
+    type_name = points_attr.GetTypeName()
+    double = type_name == Sdf.ValueTypeNames.Point3dArray
+    if type_name not in (
+        Sdf.ValueTypeNames.Point3fArray,
+        Sdf.ValueTypeNames.Point3dArray,
+        Sdf.ValueTypeNames.Float3Array,
+        Sdf.ValueTypeNames.Vector3fArray,
+    ):
+        type_name = Sdf.ValueTypeNames.Point3fArray
+    rest = points_attr.Get(float(fr[0]))
+    n = 0 if rest is None else len(rest)
+    arr = np.asarray(pts)
+    if arr.shape != (fr.size, n, 3):
+        raise InputError(
+            f"override points have shape {arr.shape}, expected (frames, points, 3) = "
+            f"({fr.size}, {n}, 3)",
+            path=out,
+            key=sp,
+        )
+    if arr.dtype not in (np.float32, np.float64):
+        arr = arr.astype(np.float64)
+    arr = np.ascontiguousarray(arr)  # no copy for C-ordered float input
+    # NaN and inf propagate through min / max: one fast pass over the flat array.
+    flat = arr.reshape(fr.size, -1)
+    lo, hi = (flat.min(axis=1), flat.max(axis=1)) if flat.shape[1] else (0.0, 0.0)
+    limit = np.finfo(np.float64 if double else np.float32).max
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        check_finite(arr, fr, "override points", out, sp)  # raises, naming the frame
+    if np.any(np.abs(lo) > limit) or np.any(np.abs(hi) > limit):
+        raise InputError(
+            "override points are too large for the points' precision", path=out, key=sp
+        )
+    stale = []
+    if block_stale:
+        for name in STALE_ATTRIBUTES:
+            a = prim.GetAttribute(name)
+            if a and a.HasAuthoredValue():
+                stale.append((name, a.GetTypeName()))
+    return _MeshOverride(sp, arr, type_name, double, under_skel_root(prim), stale)
+
+
+def _new_layer(stage, fr, in_tcps: float, custom_data, tag: str, time_range) -> Sdf.Layer:
+    """An empty anonymous layer with the stage's metadata: time codes per second and
+    frames per second, units, up axis, default prim; its time range ``time_range``, else
+    the stage's authored one, else the frames'."""
     layer = Sdf.Layer.CreateAnonymous("secondary" + tag)
     root = stage.GetRootLayer()
     layer.timeCodesPerSecond = in_tcps
     layer.framesPerSecond = float(stage.GetFramesPerSecond())
-    if stage.HasAuthoredTimeCodeRange():
+    if time_range is not None:
+        layer.startTimeCode, layer.endTimeCode = (float(t) for t in time_range)
+    elif stage.HasAuthoredTimeCodeRange():
         layer.startTimeCode = float(stage.GetStartTimeCode())
         layer.endTimeCode = float(stage.GetEndTimeCode())
     else:
@@ -276,37 +316,37 @@ def augmented_layer(
         layer.defaultPrim = root.defaultPrim
     if custom_data:
         layer.customLayerData = {str(k): layer_data_value(v) for k, v in custom_data.items()}
-
-    vec = Vt.Vec3fArray.FromNumpy
-    vecd = Vt.Vec3dArray.FromNumpy
-    with Sdf.ChangeBlock():
-        for sp, arr, type_name, double, skinned, stale in plan:
-            spec = Sdf.CreatePrimInLayer(layer, sp)  # 'over' specs down to the mesh
-            pts_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.points, type_name)
-            ext_spec = Sdf.AttributeSpec(
-                spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array
-            )
-            if skinned:
-                rel = Sdf.RelationshipSpec(spec, "skel:skeleton", custom=False)
-                rel.targetPathList.ClearEditsAndMakeExplicit()
-            for name, tn in stale:
-                a = Sdf.AttributeSpec(spec, name, tn)
-                a.default = Sdf.ValueBlock()
-            pp, ep = pts_spec.path, ext_spec.path
-            make = vecd if double else vec  # FromNumpy converts float64 to float32 itself
-            extent = UsdGeom.PointBased.ComputeExtent
-            for i, t in enumerate(fr):
-                v = make(arr[i])
-                layer.SetTimeSample(pp, float(t), v)
-                layer.SetTimeSample(ep, float(t), extent(v))
-        for sp, ext in root_extents.items():
-            spec = Sdf.CreatePrimInLayer(layer, sp)
-            ep = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent,
-                                   Sdf.ValueTypeNames.Float3Array).path
-            for i, t in enumerate(fr):
-                layer.SetTimeSample(ep, float(t), vec(ext[i].astype(np.float32)))
-
     return layer
+
+
+def _author_mesh(layer: Sdf.Layer, m: _MeshOverride, fr) -> None:
+    """``over`` specs down to the mesh: its points and extent per frame, its skinning
+    switched off (under a SkelRoot) and its stale attributes blocked."""
+    spec = Sdf.CreatePrimInLayer(layer, m.path)
+    pts_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.points, m.type_name)
+    ext_spec = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array)
+    if m.skinned:
+        rel = Sdf.RelationshipSpec(spec, "skel:skeleton", custom=False)
+        rel.targetPathList.ClearEditsAndMakeExplicit()
+    for name, tn in m.stale:
+        a = Sdf.AttributeSpec(spec, name, tn)
+        a.default = Sdf.ValueBlock()
+    pp, ep = pts_spec.path, ext_spec.path
+    # FromNumpy converts float64 to float32 itself
+    make = Vt.Vec3dArray.FromNumpy if m.double else Vt.Vec3fArray.FromNumpy
+    extent = UsdGeom.PointBased.ComputeExtent
+    for i, t in enumerate(fr):
+        v = make(m.points[i])
+        layer.SetTimeSample(pp, float(t), v)
+        layer.SetTimeSample(ep, float(t), extent(v))
+
+
+def _author_extents(layer: Sdf.Layer, path: str, ext: np.ndarray, fr) -> None:
+    """A SkelRoot's extent per frame (``ext`` (F, 2, 3))."""
+    spec = Sdf.CreatePrimInLayer(layer, path)
+    ep = Sdf.AttributeSpec(spec, UsdGeom.Tokens.extent, Sdf.ValueTypeNames.Float3Array).path
+    for i, t in enumerate(fr):
+        layer.SetTimeSample(ep, float(t), Vt.Vec3fArray.FromNumpy(ext[i].astype(np.float32)))
 
 
 def write_over_input(layer: Sdf.Layer, out_path, input_path, flatten: bool = False,
