@@ -222,3 +222,22 @@ def test_benchmarks_never_import_tests():
             if any(n.split(".")[0] == "tests" for n in names):
                 offenders.append(str(path.relative_to(REPO)))
     assert offenders == []
+
+
+#: clocks that time code; speed belongs in bench/, never in a test's assertion
+TIMING_CLOCKS = ("perf_counter", "process_time", "thread_time")
+
+
+def test_tests_time_nothing():
+    """Speed is measured by bench/ (a loaded machine fails timed assertions): no test
+    reads a timing clock. Waiting for a process with a timeout (time.monotonic) is no
+    measurement and stays allowed."""
+    offenders = []
+    for name, path in sorted(TESTS.items()):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr in TIMING_CLOCKS:
+                offenders.append(f"{path.relative_to(REPO)}:{node.lineno}")
+            elif isinstance(node, ast.ImportFrom) and node.module == "time" and any(
+                    a.name in TIMING_CLOCKS for a in node.names):
+                offenders.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert offenders == []

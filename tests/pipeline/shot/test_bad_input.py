@@ -89,15 +89,20 @@ def test_an_output_under_a_file_is_refused(tmp_path, capsys, demo, command, no_s
 
 def test_a_huge_voxel_resolution_is_refused_at_once_with_its_estimate(tmp_path, capsys, demo,
                                                                       no_simulation):
-    import time
+    import tracemalloc
 
     shot = _shot(tmp_path, demo, defaults={"sim_mesh": {"resolution": 10000}})
-    start = time.perf_counter()
-    err = assert_refused(capsys, ["run", shot, "-q"],
-                         names=["shot.yaml", DEMO_PRIM, "sim_mesh.resolution", "tets", "GiB",
-                                "resolution of at most"],
-                         inputs=[demo], absent=[tmp_path / "out"])
-    assert time.perf_counter() - start < 5.0, "the estimate took too long"
+    tracemalloc.start()
+    try:
+        err = assert_refused(capsys, ["run", shot, "-q"],
+                             names=["shot.yaml", DEMO_PRIM, "sim_mesh.resolution", "tets",
+                                    "GiB", "resolution of at most"],
+                             inputs=[demo], absent=[tmp_path / "out"])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # refused from the estimate: nothing of the size of a 10000^3 lattice was allocated
+    assert peak < 200 * 2**20, f"{peak / 2**20:.0f} MiB allocated before the refusal"
     assert "10000 x" in err
     # a resolution whose lattice is voxelised but whose mesh is too large: counted exactly
     shot = _shot(tmp_path, demo, defaults={"sim_mesh": {"resolution": 110}})
