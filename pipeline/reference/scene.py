@@ -42,12 +42,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from pipeline.errors import InputError
+from pipeline.reference.animation import bone_transforms, point_handle_transforms
 from pipeline.reference.files import read_dmat, read_obj, read_tgf
 from pipeline.simmesh.medit import read_medit
-from pipeline.files.textparse import read_text, to_float
-from rigs.handles import euler_about_frame, euler_to_matrix
+from pipeline.files.textparse import read_text
 from rigs.lbs import LBSRig, lbs_jacobian
-from rigs.skeleton import bone_forward_kinematics, directed_edge_parents
+from rigs.skeleton import directed_edge_parents
 from secondary.mesh import DEGENERATE_RTOL, degenerate_threshold, orient_to_majority, signed_volumes
 
 __all__ = [
@@ -206,118 +206,6 @@ class ReferenceScene:
 # --------------------------------------------------------------------------- animation
 
 
-def _anim_tokens(path: Path, count_label: str):
-    tokens = read_text(path).split()
-    if len(tokens) < 2 or not (tokens[0].isdigit() and tokens[1].isdigit()):
-        raise InputError(f"header must be two non-negative integers '{count_label} num_frames'", path=path)
-    m, frames = int(tokens[0]), int(tokens[1])
-    if frames < 1:
-        raise InputError("header says 0 frames", path=path)
-    return m, frames, tokens[2:]
-
-
-def _check_count(values, expected: int, path: Path, detail: str) -> None:
-    if len(values) != expected:
-        word = "too few" if len(values) < expected else "too many"
-        raise InputError(
-            f"{word} numbers: {detail} needs {expected} numbers after the header, the file has "
-            f"{len(values)}",
-            path=path,
-        )
-
-
-def point_handle_transforms(path, C, center, scale) -> np.ndarray:
-    """Per-frame affine matrices of point handles (the reference's ``read_pnt_anim``).
-
-    Parameters
-    ----------
-    path : Path
-        The ``*_anim.txt``: ``m frames``, per handle rest translation and Euler angles
-        (degrees), then per frame and handle translation and Euler angles.
-    C : (m, 3) float
-        Normalised handle positions.
-    center : (3,) float
-    scale : float
-
-    Returns
-    -------
-    A : (frames, m, 3, 4) float
-    """
-    path = Path(path)
-    m, frames, values = _anim_tokens(path, "num_handles")
-    if m != len(C):
-        raise InputError(
-            f"header says {m} handles but the handle file has {len(C)} point handles", path=path
-        )
-    _check_count(values, 6 * m + 6 * m * frames, path, f"{m} handles x {frames} frames")
-    a = to_float(values, path, "animation")
-    rest = a[: 6 * m].reshape(m, 6)
-    anim = a[6 * m:].reshape(frames, m, 6)
-    deg = math.pi / 180.0
-    rest_tran = (rest[:, :3] - center) / scale
-    R_rest = euler_to_matrix(rest[:, 3:] * deg)  # (m, 3, 3)
-    q = euler_about_frame(anim[..., 3:] * deg, R_rest[None])  # (frames, m, 3, 3)
-    q = np.swapaxes(R_rest, -1, -2)[None] @ q
-    tran = (anim[..., :3] - center) / scale
-    t = tran - rest_tran[None] + C[None] - np.einsum("fmij,mj->fmi", q, C)
-    A = np.empty((frames, m, 3, 4))
-    A[..., :3] = q
-    A[..., 3] = t
-    return A
-
-
-def bone_transforms(path, C, BE, P, center, scale) -> np.ndarray:
-    """Per-frame affine matrices of bones (the reference's ``read_bone_anim``).
-
-    Parameters
-    ----------
-    path : Path
-        The ``*_anim.txt``: ``b frames``; root rest translation (3) and Euler angles (3);
-        each bone's rest Euler angles (3 each); then per frame the root rotation (3), the
-        root translation (3) and each bone's Euler angles (3 each). Angles in degrees.
-    C : (nj, 3) float
-        Normalised joint positions.
-    BE : (b, 2) int
-        Bone edges.
-    P : (b,) int
-        Parent bones (``directed_edge_parents(BE)``).
-    center : (3,) float
-    scale : float
-
-    Returns
-    -------
-    A : (frames, b, 3, 4) float
-    """
-    path = Path(path)
-    b, frames, values = _anim_tokens(path, "num_bones")
-    if b != len(BE):
-        raise InputError(f"header says {b} bones but the handle file has {len(BE)} bone edges", path=path)
-    _check_count(values, 6 + 3 * b + frames * (6 + 3 * b), path, f"{b} bones x {frames} frames")
-    a = to_float(values, path, "animation")
-    deg = math.pi / 180.0
-    root_rest_tran = (a[0:3] - center) / scale
-    R_root = euler_to_matrix(a[3:6] * deg)
-    R_rest = euler_to_matrix(a[6:6 + 3 * b].reshape(b, 3) * deg)  # (b, 3, 3)
-    anim = a[6 + 3 * b:].reshape(frames, 6 + 3 * b)
-    root_q = euler_about_frame(anim[:, 0:3] * deg, R_root[None])  # (frames, 3, 3)
-    root_tran = (anim[:, 3:6] - center) / scale
-    q = euler_about_frame(anim[:, 6:].reshape(frames, b, 3) * deg, R_rest[None])  # (frames, b, 3, 3)
-    roots = P == -1
-    if roots.sum() > 1:  # the reference applies the root rotation only then
-        q[:, roots] = q[:, roots] @ root_q[:, None]
-    dT = np.zeros((frames, b, 3))
-    dT[:, roots] = (root_tran - root_rest_tran)[:, None]
-    A = np.empty((frames, b, 3, 4))
-    for k in range(frames):
-        R, t = bone_forward_kinematics(C, BE, P, q[k], dT[k])
-        A[k, :, :, :3] = R
-        A[k, :, :, 3] = t
-    return A
-
-
-# --------------------------------------------------------------------------- the reader
-
-
 def _json_number(cfg: dict, key: str, path: Path, lo=None, hi=None) -> float:
     if key not in cfg:
         raise InputError("missing key", path=path, key=key)
@@ -369,28 +257,7 @@ def read_reference_scene(json_path) -> ReferenceScene:
         file (and the JSON key for a missing file).
     """
     json_path = Path(json_path)
-    if not json_path.is_file():
-        raise InputError("scene file does not exist", path=json_path)
-    try:
-        cfg = json.loads(read_text(json_path))
-    except json.JSONDecodeError as e:
-        raise InputError(f"invalid JSON: {e}", path=json_path) from None
-    if not isinstance(cfg, dict):
-        raise InputError("must be a JSON object", path=json_path)
-    unknown = sorted(set(cfg) - set(_JSON_KEYS))
-    if unknown:
-        log.warning("%s: ignoring unknown keys %s", json_path, unknown)
-    root = json_path.parent
-    files = {}
-    for key in _JSON_FILE_KEYS:
-        if key not in cfg:
-            raise InputError("missing key", path=json_path, key=key)
-        if not isinstance(cfg[key], str) or not cfg[key]:
-            raise InputError(f"must be a file name, got {cfg[key]!r}", path=json_path, key=key)
-        p = root / cfg[key]
-        if not p.is_file():
-            raise InputError(f"file {p} does not exist", path=json_path, key=key)
-        files[key] = p
+    cfg, files = _scene_json(json_path)
     dt = _json_number(cfg, "dt", json_path, lo=0.0)
     ym = _json_number(cfg, "YM", json_path, lo=0.0)
     pr = _json_number(cfg, "pr", json_path, lo=-1.0, hi=0.5)
@@ -399,73 +266,22 @@ def read_reference_scene(json_path) -> ReferenceScene:
     model = cfg["model"]
     if not isinstance(model, str) or not model:
         raise InputError(f"must be a model name, got {model!r}", path=json_path, key="model")
-
-    # tet mesh and normalisation
-    mesh_path = files["mesh_file"]
-    mesh = read_medit(mesh_path)
-    V, T = mesh["V"], mesh["T"]
-    if len(V) < 4 or len(T) < 1:
-        raise InputError(f"needs at least 4 vertices and 1 tet, has {len(V)} and {len(T)}", path=mesh_path)
-    unused = np.setdiff1d(np.arange(len(V)), T.ravel())
-    if unused.size:
-        raise InputError(
-            f"{unused.size} vertices are in no tet (they would have no mass); first "
-            f"(1-based): {(unused[:5] + 1).tolist()}",
-            path=mesh_path,
-        )
-    center = (V.max(axis=0) + V.min(axis=0)) / 2.0
-    X = V - center
-    scale = float(X.max())
-    if not scale > 0:
-        raise InputError("the mesh has zero extent", path=mesh_path)
-    X = X / scale
-    T, reoriented = _orient_tets(X, T, mesh_path)
-
-    # handles
-    tgf_path = files["handle_file"]
-    C, _, BE = read_tgf(tgf_path)
-    if len(C) == 0:
-        raise InputError("no handles", path=tgf_path)
-    C = (C - center) / scale
-    P = directed_edge_parents(BE) if len(BE) else np.zeros(0, dtype=np.int64)
-    m = len(BE) if len(BE) else len(C)
-
-    # weights
-    dmat_path = files["weight_file"]
-    W = read_dmat(dmat_path)
-    if W.shape[0] != len(X):
-        raise InputError(
-            f"weights have {W.shape[0]} rows but the tet mesh {mesh_path.name} has {len(X)} vertices",
-            path=dmat_path,
-        )
-    if W.shape[1] != m:
-        what = f"{m} bones" if len(BE) else f"{m} point handles"
-        raise InputError(
-            f"weights have {W.shape[1]} columns but the handle file {tgf_path.name} has {what}",
-            path=dmat_path,
-        )
-    dev = float(np.max(np.abs(W.sum(axis=1) - 1.0)))
-    if dev > 1e-3 or W.min() < -1e-3 or W.max() > 1 + 1e-3:
-        log.warning(
-            "%s: weights are not a bounded partition of unity (row sums off by %.2e, range "
-            "[%.3g, %.3g])", dmat_path, dev, W.min(), W.max(),
-        )
-
-    # animation
+    X, T, center, scale, reoriented = _normalised_tets(files["mesh_file"])
+    C, BE, P = _handles(files["handle_file"], center, scale)
+    W = _weights(files["weight_file"], len(X), files["mesh_file"], files["handle_file"],
+                 len(BE) if len(BE) else len(C), bones=bool(len(BE)))
     anim_path = files["anim_file"]
     if len(BE):
         A = bone_transforms(anim_path, C, BE, P, center, scale)
     else:
         A = point_handle_transforms(anim_path, C, center, scale)
-
-    # render surface (optional)
-    obj_path = root / f"{json_path.stem}.obj"
+    # the render surface (optional): <name>.obj beside the JSON
+    obj_path = json_path.parent / f"{json_path.stem}.obj"
     if obj_path.is_file():
         RV, RF = read_obj(obj_path)
         RV = (RV - center) / scale
     else:
         RV, RF = np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-
     return ReferenceScene(
         name=json_path.stem,
         json_path=json_path,
@@ -486,3 +302,89 @@ def read_reference_scene(json_path) -> ReferenceScene:
         scale=scale,
         reoriented=reoriented,
     )
+
+
+def _scene_json(json_path: Path):
+    """The scene's JSON object and the files it names (each must exist)."""
+    if not json_path.is_file():
+        raise InputError("scene file does not exist", path=json_path)
+    try:
+        cfg = json.loads(read_text(json_path))
+    except json.JSONDecodeError as e:
+        raise InputError(f"invalid JSON: {e}", path=json_path) from None
+    if not isinstance(cfg, dict):
+        raise InputError("must be a JSON object", path=json_path)
+    unknown = sorted(set(cfg) - set(_JSON_KEYS))
+    if unknown:
+        log.warning("%s: ignoring unknown keys %s", json_path, unknown)
+    files = {}
+    for key in _JSON_FILE_KEYS:
+        if key not in cfg:
+            raise InputError("missing key", path=json_path, key=key)
+        if not isinstance(cfg[key], str) or not cfg[key]:
+            raise InputError(f"must be a file name, got {cfg[key]!r}", path=json_path, key=key)
+        p = json_path.parent / cfg[key]
+        if not p.is_file():
+            raise InputError(f"file {p} does not exist", path=json_path, key=key)
+        files[key] = p
+    return cfg, files
+
+
+def _normalised_tets(mesh_path: Path):
+    """The tet mesh centred on its bounding box and divided by its largest coordinate, as
+    the reference implementation does: (X, T positively oriented, center, scale,
+    how many tets were reoriented)."""
+    mesh = read_medit(mesh_path)
+    V, T = mesh["V"], mesh["T"]
+    if len(V) < 4 or len(T) < 1:
+        raise InputError(f"needs at least 4 vertices and 1 tet, has {len(V)} and {len(T)}", path=mesh_path)
+    unused = np.setdiff1d(np.arange(len(V)), T.ravel())
+    if unused.size:
+        raise InputError(
+            f"{unused.size} vertices are in no tet (they would have no mass); first "
+            f"(1-based): {(unused[:5] + 1).tolist()}",
+            path=mesh_path,
+        )
+    center = (V.max(axis=0) + V.min(axis=0)) / 2.0
+    X = V - center
+    scale = float(X.max())
+    if not scale > 0:
+        raise InputError("the mesh has zero extent", path=mesh_path)
+    X = X / scale
+    T, reoriented = _orient_tets(X, T, mesh_path)
+    return X, T, center, scale, reoriented
+
+
+def _handles(tgf_path: Path, center, scale):
+    """The handles (normalised like the mesh), bone edges and bone parents."""
+    C, _, BE = read_tgf(tgf_path)
+    if len(C) == 0:
+        raise InputError("no handles", path=tgf_path)
+    C = (C - center) / scale
+    P = directed_edge_parents(BE) if len(BE) else np.zeros(0, dtype=np.int64)
+    return C, BE, P
+
+
+def _weights(dmat_path: Path, n: int, mesh_path: Path, tgf_path: Path, m: int,
+             bones: bool) -> np.ndarray:
+    """The (n, m) skinning weights, checked against the mesh and the handles (a warning
+    where they are not a bounded partition of unity)."""
+    W = read_dmat(dmat_path)
+    if W.shape[0] != n:
+        raise InputError(
+            f"weights have {W.shape[0]} rows but the tet mesh {mesh_path.name} has {n} vertices",
+            path=dmat_path,
+        )
+    if W.shape[1] != m:
+        what = f"{m} bones" if bones else f"{m} point handles"
+        raise InputError(
+            f"weights have {W.shape[1]} columns but the handle file {tgf_path.name} has {what}",
+            path=dmat_path,
+        )
+    dev = float(np.max(np.abs(W.sum(axis=1) - 1.0)))
+    if dev > 1e-3 or W.min() < -1e-3 or W.max() > 1 + 1e-3:
+        log.warning(
+            "%s: weights are not a bounded partition of unity (row sums off by %.2e, range "
+            "[%.3g, %.3g])", dmat_path, dev, W.min(), W.max(),
+        )
+    return W

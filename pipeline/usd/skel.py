@@ -181,115 +181,32 @@ def read_skel_mesh(stage, b: SkelBinding, frames, path, xf_cache, notes) -> Char
         raise InputError("mesh has no points", path=path, key=sp)
     n = len(rest_local)
     joints = tuple(str(j) for j in sq.GetJointOrder())
-    m = len(joints)
     lbs = bool(q.HasJointInfluences())
-    if lbs and m and not sq.HasBindPose():
+    if lbs and joints and not sq.HasBindPose():
         raise InputError(
             f"skeleton {skel_prim.GetPath()} has no bindTransforms", path=path, key=sp
         )
-    W = dense_weights(b, n, t0, path)
-    if lbs:
-        sums = W.sum(axis=1)
-        bad = np.abs(sums - 1.0) > WEIGHT_SUM_TOL
-        if bad.any():
-            notes.append(
-                f"{sp}: joint weights of {int(bad.sum())} of {n} points do not sum to 1 "
-                f"(range {sums.min():.4g} to {sums.max():.4g}); kept as authored, as UsdSkel does"
-            )
-    method = str(q.GetSkinningMethod()) or "classicLinear"
-    if method not in SKINNING_METHODS:
-        raise InputError(
-            f"unknown primvars:skel:skinningMethod {method!r} (expected one of "
-            f"{SKINNING_METHODS})",
-            path=path,
-            key=sp,
-        )
-
-    # Blend shapes (applied in the mesh's local space, before skinning).
-    anim = sq.GetAnimQuery()
-    blend = None
-    if q.HasBlendShapes() and anim:
-        bsq = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(prim))
-        offsets = bsq.ComputeSubShapePointOffsets()
-        if any(len(o) and np.any(np.asarray(o)) for o in offsets):
-            blend = (bsq, bsq.ComputeBlendShapePointIndices(), offsets, q.GetBlendShapeMapper())
-        else:
-            notes.append(f"{sp}: its blend shapes move no points (no nonzero point offsets)")
-    if not lbs:
-        notes.append(
-            f"{sp}: blend shapes only (no joint influences); points stay in the mesh's space"
-        )
-
-    G = matrix(q.GetGeomBindTransform(t0))
-    if lbs:
-        topo = sq.GetTopology()
-        parents = np.asarray(topo.GetParentIndices(), dtype=np.int64)
-    else:
-        parents = np.full(m, -1, dtype=np.int64)
-
+    W = _checked_weights(b, n, t0, lbs, path, sp, notes)
+    method = _skinning_method(q, path, sp)
+    blend = _blend_shapes(prim, q, sq, lbs, sp, notes)
+    skin = _FrameSkinning(prim, q, sq, points_q, blend, lbs, n, len(joints), t0, path, sp)
     F = frames.size
     primary = np.empty((F, n, 3), dtype=np.float64)
-    S = np.zeros((F, m, 4, 4), dtype=np.float64)
+    S = np.zeros((F, len(joints), 4, 4), dtype=np.float64)
     mesh_M = np.empty((F, 4, 4), dtype=np.float64)
     skel_L = np.empty((F, 4, 4), dtype=np.float64)
     for i, t in enumerate(frames):
-        t = float(t)
-        xf_cache.SetTime(Usd.TimeCode(t))
-        mesh_M[i] = matrix(xf_cache.GetLocalToWorldTransform(prim))
-        skel_L[i] = matrix(xf_cache.GetLocalToWorldTransform(skel_prim))
-        pts = points_q.Get(t)
-        if pts is None or len(pts) != n:
-            got = 0 if pts is None else len(pts)
-            raise InputError(
-                f"point count changes over time: {n} points at frame {t0:g} but {got} at "
-                f"frame {t:g}",
-                path=path,
-                key=sp,
-            )
-        if blend is not None:
-            bsq, point_indices, offsets, mapper = blend
-            weights = anim.ComputeBlendShapeWeights(t)
-            if weights is not None and len(weights):
-                if mapper is not None and not mapper.IsNull():
-                    weights = mapper.Remap(weights)
-                sub_w, bs_idx, sub_idx = bsq.ComputeSubShapeWeights(weights)
-                ok = bsq.ComputeDeformedPoints(sub_w, bs_idx, sub_idx, point_indices, offsets, pts)
-                if not ok:
-                    raise InputError(
-                        f"UsdSkel could not apply the blend shapes at frame {t:g}",
-                        path=path,
-                        key=sp,
-                    )
-        if lbs:
-            xforms = sq.ComputeSkinningTransforms(t)
-            if xforms is None or len(xforms) != m:
-                raise InputError(
-                    f"UsdSkel could not compute the joint transforms of "
-                    f"{skel_prim.GetPath()} at frame {t:g}",
-                    path=path,
-                    key=sp,
-                )
-            if not q.ComputeSkinnedPoints(xforms, pts, t):
-                raise InputError(
-                    f"UsdSkel could not skin the mesh at frame {t:g}", path=path, key=sp
-                )
-            skinned = np.asarray(pts, dtype=np.float64).reshape(n, 3)
-            primary[i] = apply_transform(skinned, skel_L[i])
-            K = np.asarray(xforms, dtype=np.float64).reshape(m, 4, 4)
-            S[i] = K @ skel_L[i]
-        else:
-            deformed = np.asarray(pts, dtype=np.float64).reshape(n, 3)
-            primary[i] = apply_transform(deformed, mesh_M[i])
-
+        primary[i], S[i], mesh_M[i], skel_L[i] = skin.at(float(t), xf_cache)
     rest_local = np.asarray(rest_local, dtype=np.float64).reshape(n, 3)
     if lbs:
-        to_world0 = G @ skel_L[0]
-        rest = apply_transform(rest_local, to_world0)
+        to_world0 = matrix(q.GetGeomBindTransform(t0)) @ skel_L[0]
         # S maps bind-pose skeleton space to posed world; make it act on rest (world) points.
         S = np.linalg.inv(skel_L[0])[None, None] @ S
+        parents = np.asarray(sq.GetTopology().GetParentIndices(), dtype=np.int64)
     else:
         to_world0 = mesh_M[0]
-        rest = apply_transform(rest_local, to_world0)
+        parents = np.full(len(joints), -1, dtype=np.int64)
+    rest = apply_transform(rest_local, to_world0)
     check_finite(rest, frames, "rest points", path, sp)
     check_finite(primary, frames, "skinned points", path, sp)
     counts, idx = mesh_topology(mesh, n, path, t0)
@@ -313,3 +230,103 @@ def read_skel_mesh(stage, b: SkelBinding, frames, path, xf_cache, notes) -> Char
         skeleton=str(skel_prim.GetPath()),
         has_blend_shapes=bool(q.HasBlendShapes()),
     )
+
+
+def _checked_weights(b: SkelBinding, n: int, t0: float, lbs: bool, path, sp: str,
+                     notes) -> np.ndarray:
+    """The dense joint weights (n, m), with a note where they do not sum to 1."""
+    W = dense_weights(b, n, t0, path)
+    if lbs:
+        sums = W.sum(axis=1)
+        bad = np.abs(sums - 1.0) > WEIGHT_SUM_TOL
+        if bad.any():
+            notes.append(
+                f"{sp}: joint weights of {int(bad.sum())} of {n} points do not sum to 1 "
+                f"(range {sums.min():.4g} to {sums.max():.4g}); kept as authored, as UsdSkel does"
+            )
+    return W
+
+
+def _skinning_method(q, path, sp: str) -> str:
+    method = str(q.GetSkinningMethod()) or "classicLinear"
+    if method not in SKINNING_METHODS:
+        raise InputError(
+            f"unknown primvars:skel:skinningMethod {method!r} (expected one of "
+            f"{SKINNING_METHODS})",
+            path=path,
+            key=sp,
+        )
+    return method
+
+
+def _blend_shapes(prim, q, sq, lbs: bool, sp: str, notes):
+    """What applying the mesh's blend shapes needs (in its local space, before
+    skinning), or None; notes for blend shapes that move nothing and meshes that have
+    only blend shapes."""
+    anim = sq.GetAnimQuery()
+    blend = None
+    if q.HasBlendShapes() and anim:
+        bsq = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(prim))
+        offsets = bsq.ComputeSubShapePointOffsets()
+        if any(len(o) and np.any(np.asarray(o)) for o in offsets):
+            blend = (bsq, bsq.ComputeBlendShapePointIndices(), offsets, q.GetBlendShapeMapper())
+        else:
+            notes.append(f"{sp}: its blend shapes move no points (no nonzero point offsets)")
+    if not lbs:
+        notes.append(
+            f"{sp}: blend shapes only (no joint influences); points stay in the mesh's space"
+        )
+    return blend
+
+
+class _FrameSkinning:
+    """One frame of a skinned mesh as UsdSkel poses it: blend shapes, then linear blend
+    skinning, in world space; and the transforms that go with it."""
+
+    def __init__(self, prim, q, sq, points_q, blend, lbs, n, m, t0, path, sp):
+        self.prim, self.q, self.sq, self.points_q = prim, q, sq, points_q
+        self.skel_prim = sq.GetPrim()
+        self.anim = sq.GetAnimQuery()
+        self.blend, self.lbs, self.n, self.m = blend, lbs, n, m
+        self.t0, self.path, self.sp = t0, path, sp
+
+    def _error(self, message):
+        return InputError(message, path=self.path, key=self.sp)
+
+    def at(self, t: float, xf_cache):
+        """(points (n, 3) world, skinning transforms (m, 4, 4) world, mesh to world,
+        skeleton to world) at time code ``t``."""
+        xf_cache.SetTime(Usd.TimeCode(t))
+        mesh_M = matrix(xf_cache.GetLocalToWorldTransform(self.prim))
+        skel_L = matrix(xf_cache.GetLocalToWorldTransform(self.skel_prim))
+        pts = self.points_q.Get(t)
+        if pts is None or len(pts) != self.n:
+            got = 0 if pts is None else len(pts)
+            raise self._error(f"point count changes over time: {self.n} points at frame "
+                              f"{self.t0:g} but {got} at frame {t:g}")
+        if self.blend is not None:
+            self._apply_blend_shapes(pts, t)
+        S = np.zeros((self.m, 4, 4))
+        if not self.lbs:
+            deformed = np.asarray(pts, dtype=np.float64).reshape(self.n, 3)
+            return apply_transform(deformed, mesh_M), S, mesh_M, skel_L
+        xforms = self.sq.ComputeSkinningTransforms(t)
+        if xforms is None or len(xforms) != self.m:
+            raise self._error(f"UsdSkel could not compute the joint transforms of "
+                              f"{self.skel_prim.GetPath()} at frame {t:g}")
+        if not self.q.ComputeSkinnedPoints(xforms, pts, t):
+            raise self._error(f"UsdSkel could not skin the mesh at frame {t:g}")
+        skinned = np.asarray(pts, dtype=np.float64).reshape(self.n, 3)
+        K = np.asarray(xforms, dtype=np.float64).reshape(self.m, 4, 4)
+        return apply_transform(skinned, skel_L), K @ skel_L, mesh_M, skel_L
+
+    def _apply_blend_shapes(self, pts, t: float) -> None:
+        bsq, point_indices, offsets, mapper = self.blend
+        weights = self.anim.ComputeBlendShapeWeights(t)
+        if weights is None or not len(weights):
+            return
+        if mapper is not None and not mapper.IsNull():
+            weights = mapper.Remap(weights)
+        sub_w, bs_idx, sub_idx = bsq.ComputeSubShapeWeights(weights)
+        if not bsq.ComputeDeformedPoints(sub_w, bs_idx, sub_idx, point_indices, offsets, pts):
+            raise self._error(f"UsdSkel could not apply the blend shapes at frame {t:g}")
