@@ -171,7 +171,7 @@ def cmd_compare(args) -> int:
         return 0
     from .compare.caches import compare_caches
 
-    result = compare_caches(args.a, args.b, prims=args.prim)
+    result = compare_caches(args.a, args.b, prims=args.prim, common_frames=args.common_frames)
     for line in result.lines():
         print(line)
     if args.json:
@@ -182,9 +182,8 @@ def cmd_compare(args) -> int:
 
         mpu = usd.stage_info(args.a).meters_per_unit
         print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
-    if args.tol is not None and result.max_deviation > args.tol:
-        raise CheckFailed(f"largest deviation {result.max_deviation:.6g} is above the "
-                          f"tolerance {args.tol:g}")
+    if result.failures(args.tol):
+        raise CheckFailed("; ".join(result.failures(args.tol)))
     return 0
 
 
@@ -352,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--tol", type=float, help="exit 1 if the largest deviation is above this "
                                              "(stage units)")
     m.add_argument("--prim", action="append", help="compare only this mesh prim (repeatable)")
+    m.add_argument("--common-frames", action="store_true", help="caches that cover different frames: compare the frames both cover and pass (default: exit 1)")
     m.add_argument("--plot", metavar="FILE", help="write a per-frame deviation plot (.png, "
                                                   ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)

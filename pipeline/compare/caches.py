@@ -2,7 +2,9 @@
 
 Points are compared in world space after UsdSkel skinning where a mesh is still bound,
 so an augmented layer can be compared with its input (the deviation is then the
-secondary motion) or with another run of the same shot.
+secondary motion) or with another run of the same shot. The caches are compared over
+the frames both cover (`pipeline.compare.coverage`); frames only one covers are named,
+and fail the comparison unless it was asked to compare the common frames.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 
 from .. import usd
 from ..errors import InputError
+from .coverage import Coverage, frame_coverage, frame_runs
 
 __all__ = ["CacheComparison", "compare_caches"]
 
@@ -27,6 +30,8 @@ class CacheComparison:
     deviation: dict = field(default_factory=dict)   # prim -> (F,) float
     size: dict = field(default_factory=dict)        # prim -> bounding-box diagonal
     points: dict = field(default_factory=dict)      # prim -> number of points
+    coverage: Coverage | None = None                # None: frames given by the caller
+    common_frames: bool = False                     # frames only one covers do not fail
 
     @property
     def max_deviation(self) -> float:
@@ -48,6 +53,8 @@ class CacheComparison:
         """The table ``secondary compare`` prints: one row per mesh."""
         out = [f"comparing {self.a} with {self.b}: {len(self.frames)} frames "
                f"[{self.frames[0]:g}, {self.frames[-1]:g}]"]
+        if self.coverage is not None:
+            out += self.coverage.lines(self.a, self.b)
         rows = self.prim_rows()
         width = max([len("prim")] + [len(r["prim"]) for r in rows])
         out.append(f"  {'prim':<{width}}  {'points':>7}  {'max':>11}  {'frame':>7}  "
@@ -59,20 +66,67 @@ class CacheComparison:
         out.append(f"largest deviation {self.max_deviation:.6g}")
         return out
 
+    def failures(self, tolerance: float | None = None) -> list[str]:
+        """Why the comparison fails: a deviation above `tolerance` (stage units), or
+        frames only one cache covers (unless `common_frames`)."""
+        out = []
+        cov = self.coverage
+        if cov is not None and cov.differs and not self.common_frames:
+            only = [f"{name} alone covers frames {frame_runs(f)}"
+                    for name, f in ((self.a, cov.only_a), (self.b, cov.only_b)) if f.size]
+            out.append("the caches cover different frames: " + "; ".join(only)
+                       + f" (compared the {len(self.frames)} frames both cover; "
+                       "--common-frames accepts that)")
+        if tolerance is not None and not self.max_deviation <= tolerance:
+            out.append(f"largest deviation {self.max_deviation:.6g} is above the "
+                       f"tolerance {tolerance:g}")
+        return out
+
     def as_dict(self, tolerance: float | None = None) -> dict:
         """Plain data for ``--json``: the per-mesh rows and each mesh's deviation per
-        frame (stage units)."""
+        frame (stage units), and the frames only one cache covers."""
+        cov = self.coverage
+        only = ((), ()) if cov is None else (cov.only_a, cov.only_b)
         return {"a": self.a, "b": self.b, "frames": [float(f) for f in self.frames],
+                "only_in_a": [float(f) for f in only[0]],
+                "only_in_b": [float(f) for f in only[1]],
+                "common_frames": self.common_frames,
                 "tolerance": tolerance, "max_deviation": self.max_deviation,
-                "passed": tolerance is None or self.max_deviation <= tolerance,
+                "passed": not self.failures(tolerance),
                 "prims": [r | {"deviation": [float(x) for x in self.deviation[r["prim"]]]}
                           for r in self.prim_rows()]}
 
 
-def compare_caches(a, b, prims=None, frames=None) -> CacheComparison:
-    """Compare the meshes two caches have in common (or ``prims``) over common frames."""
+def compare_caches(a, b, prims=None, frames=None,
+                   common_frames: bool = False) -> CacheComparison:
+    """Compare the meshes two caches have in common (or ``prims``).
+
+    Parameters
+    ----------
+    a, b : str or os.PathLike
+    prims : list of str, optional
+    frames : sequence of float, optional
+        Compare at these frames; default: the frames both cover (`frame_coverage`),
+        the frames only one covers named in the result.
+    common_frames : bool
+        Frames only one cache covers do not fail the comparison (`failures`).
+
+    Raises
+    ------
+    InputError
+        No frame both cover, no mesh in common, a missing prim or point counts that
+        differ.
+    """
+    coverage = None
+    if frames is None:
+        coverage = frame_coverage(a, b)
+        if coverage.frames.size == 0:
+            raise InputError(f"the caches cover no frame in common ({a} covers "
+                             f"{frame_runs(usd.covered_frames(a))}, {b} covers "
+                             f"{frame_runs(usd.covered_frames(b))})", b)
+        frames = coverage.frames
     fa, pa = usd.rendered_points(a, frames)
-    fb, pb = usd.rendered_points(b, frames if frames is not None else fa)
+    _, pb = usd.rendered_points(b, fa)
     common = [p for p in pa if p in pb] if prims is None else list(prims)
     for p in common:
         for name, pts in ((a, pa), (b, pb)):
@@ -81,7 +135,8 @@ def compare_caches(a, b, prims=None, frames=None) -> CacheComparison:
     if not common:
         raise InputError(f"the caches have no mesh in common (first has {sorted(pa)[:5]}, "
                          f"second {sorted(pb)[:5]})", b)
-    res = CacheComparison(str(a), str(b), np.asarray(fa))
+    res = CacheComparison(str(a), str(b), np.asarray(fa), coverage=coverage,
+                          common_frames=bool(common_frames))
     for p in common:
         A, B = pa[p], pb[p]
         if A.shape != B.shape:

@@ -14,6 +14,7 @@ module                    what it does
 ``skel``                  UsdSkel: which meshes a skeleton deforms, weights, skinning
 ``characters``            `read_characters`: choosing meshes and frames, point caches
 ``rendered``              `rendered_points`: what every mesh renders, per frame
+``coverage``              `covered_frames`: the frames a cache covers; its sublayers
 ``tetprim``               `read_tet_mesh_prim`: a UsdGeom.TetMesh's vertices and tets
 ``output``                output paths, customLayerData, atomic export
 ``dependencies``          `stage_files`: every file opening a stage reads
@@ -45,6 +46,7 @@ from .output import check_output_path, reload_layer
 from .points import read_points
 from .primvars import read_point_primvars
 from .rendered import rendered_points
+from .coverage import covered_frames, sublayer_files
 from .skel import WEIGHT_SUM_TOL
 from .stage import StageInfo, is_stage, open_stage, stage_info, stage_name, world_to_local
 from .tetprim import read_tet_mesh_prim
@@ -60,6 +62,7 @@ __all__ = [
     "apply_to_edit_target",
     "augmented_layer",
     "check_output_path",
+    "covered_frames",
     "is_stage",
     "open_stage",
     "read_characters",
@@ -73,6 +76,7 @@ __all__ = [
     "stage_over",
     "stage_files",
     "stage_info",
+    "sublayer_files",
     "valid_prim_name",
     "world_to_local",
     "write_augmented_layer",

@@ -134,3 +134,77 @@ def test_bad_report_comparisons_exit_2(tmp_path, capsys, case):
         argv += ["--ratio", "0.5"]
         names = ["--ratio"]
     assert_refused(capsys, argv, names=names, inputs=[a])
+
+
+# -- frames both cover (issue 16, defect 5) ------------------------------------------------
+
+SQUARE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _sliding_cache(path, frames, offset=0.0):
+    """A one-square mesh cache that slides 0.1 units a frame along x at ``frames``."""
+    frames = np.asarray(frames, dtype=float)
+    pts = SQUARE[None] + (0.1 * frames + offset)[:, None, None] * np.array([1.0, 0.0, 0.0])
+    return usd.write_mesh_cache(path, "/sq/mesh", pts, np.array([[0, 1, 2, 3]]), frames)
+
+
+def test_a_shorter_cache_is_compared_over_the_frames_both_cover(tmp_path, capsys):
+    a = _sliding_cache(tmp_path / "a.usda", np.arange(1, 11))
+    b = _sliding_cache(tmp_path / "b.usda", np.arange(1, 6))
+    js = tmp_path / "cmp.json"
+    # B's held frame 5 is not compared with A's frames 6 to 10: the coverage differs
+    assert main(["compare", str(a), str(b), "--json", str(js)]) == 1
+    captured = capsys.readouterr()
+    assert "6-10" in captured.out and "6-10" in captured.err and "Traceback" not in captured.err
+    data = json.loads(js.read_text())
+    assert data["frames"] == [1.0, 2.0, 3.0, 4.0, 5.0] and data["passed"] is False
+    assert data["only_in_a"] == [6.0, 7.0, 8.0, 9.0, 10.0] and data["only_in_b"] == []
+    assert data["max_deviation"] < 1e-6      # the frames both cover agree
+    # asked to compare the common frames: they agree, exit 0 (within a tolerance too)
+    assert main(["compare", str(a), str(b), "--common-frames", "--tol", "1e-6",
+                 "--json", str(js)]) == 0
+    assert "6-10" in capsys.readouterr().out
+    assert json.loads(js.read_text())["passed"] is True
+    # the other way round names the same frames
+    assert main(["compare", str(b), str(a)]) == 1
+    assert "6-10" in capsys.readouterr().err
+
+
+def test_samples_that_stop_before_the_range_ends_cover_only_their_frames(tmp_path, capsys):
+    from pxr import Sdf
+
+    a = _sliding_cache(tmp_path / "a.usda", np.arange(1, 11))
+    b = _sliding_cache(tmp_path / "b.usda", np.arange(1, 8))
+    layer = Sdf.Layer.FindOrOpen(str(b))
+    layer.endTimeCode = 10.0          # the range claims frames the samples never reach
+    layer.Save()
+    assert list(usd.covered_frames(b)) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    assert main(["compare", str(a), str(b)]) == 1
+    assert "8-10" in capsys.readouterr().err
+
+
+def test_caches_without_a_common_frame_are_refused(tmp_path, capsys):
+    a = _sliding_cache(tmp_path / "a.usda", np.arange(1, 6))
+    b = _sliding_cache(tmp_path / "b.usda", np.arange(20, 26))
+    assert_refused(capsys, ["compare", a, b], names=["no frame in common", "1-5", "20-25"],
+                   inputs=[a, b])
+
+
+def test_an_output_is_compared_with_its_input_over_the_outputs_frames(tmp_path, capsys):
+    from pxr import Sdf
+
+    src = _sliding_cache(tmp_path / "anim.usda", np.arange(1, 21))
+    frames = np.arange(5.0, 11.0)
+    world = SQUARE[None] + (0.1 * frames)[:, None, None] * np.array([1.0, 0.0, 0.0])
+    world[:, :, 1] += 0.01            # the "secondary motion": 0.01 up on frames 5 to 10
+    out = usd.write_augmented_layer(tmp_path / "out.usda", src, {"/sq/mesh": world}, frames)
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    layer.startTimeCode, layer.endTimeCode = 5.0, 10.0   # a layer of the shot's frames
+    layer.Save()
+    js = tmp_path / "cmp.json"
+    for pair in ((src, out), (out, src)):
+        assert main(["compare", *map(str, pair), "--json", str(js)]) == 0
+        assert "input" in capsys.readouterr().out
+        data = json.loads(js.read_text())
+        assert data["frames"] == list(frames) and data["only_in_a"] == data["only_in_b"] == []
+        assert data["max_deviation"] == pytest.approx(0.01, rel=1e-4)
