@@ -1,7 +1,13 @@
 """``secondary compare --report A.json B.json``: two runs of a shot compared by their
 reports, for regression tests of the tool itself (a new version, BLAS or machine).
 
-Per character (matched by prim) the comparison checks what a regression looks like:
+First it checks that the two reports are of the same shot and config: the same shot
+name, the same effective config (``provenance.config_sha256``), the same frame range and
+the same characters. Reports that differ there are of different shots (or of one shot
+run two ways, a full solve against a subspace one): their numbers say nothing about a
+regression, so they are not compared, and the comparison fails saying so.
+
+Then, per character (matched by prim), it checks what a regression looks like:
 
 - **frames**: the same frame range and the same number of simulated frames;
 - **convergence**: B has no more unconverged frames than A;
@@ -71,6 +77,7 @@ class ReportComparison:
     ratio: float
     rows: list = field(default_factory=list)      # dicts: prim, metric, a, b, ok
     failures: list = field(default_factory=list)  # strings
+    same_shot: bool = True                        # same shot and config: numbers compared
 
     @property
     def passed(self) -> bool:
@@ -86,18 +93,34 @@ class ReportComparison:
         out = [f"comparing report {self.a} with {self.b} (ratio {self.ratio:g})"]
         wp = max([len("prim")] + [len(r["prim"]) for r in self.rows])
         wm = max([len("metric")] + [len(r["metric"]) for r in self.rows])
-        out.append(f"  {'prim':<{wp}}  {'metric':<{wm}}  {'A':>12}  {'B':>12}  ok")
-        for r in self.rows:
-            fa, fb = (f"{v:.4g}" if isinstance(v, float) else str(v) for v in (r["a"], r["b"]))
-            out.append(f"  {r['prim']:<{wp}}  {r['metric']:<{wm}}  {fa:>12}  {fb:>12}  "
+        cells = [tuple(f"{v:.4g}" if isinstance(v, float) else
+                       _short(str(v)) if r["metric"] == "config_sha256" else str(v)
+                       for v in (r["a"], r["b"])) for r in self.rows]
+        wv = max([12] + [len(c) for pair in cells for c in pair])
+        out.append(f"  {'prim':<{wp}}  {'metric':<{wm}}  {'A':>{wv}}  {'B':>{wv}}  ok")
+        for r, (fa, fb) in zip(self.rows, cells):
+            out.append(f"  {r['prim']:<{wp}}  {r['metric']:<{wm}}  {fa:>{wv}}  {fb:>{wv}}  "
                        f"{'yes' if r['ok'] else 'NO'}")
         out += [f"FAILED {f}" for f in self.failures]
+        if not self.same_shot:
+            out.append("the reports are not of the same shot and config: their numbers are "
+                       "not compared")
         out.append("reports agree" if self.passed else f"{len(self.failures)} difference(s)")
         return out
 
     def as_dict(self) -> dict:
         return {"a": self.a, "b": self.b, "ratio": self.ratio, "passed": self.passed,
-                "rows": self.rows, "failures": self.failures}
+                "same_shot": self.same_shot, "rows": self.rows, "failures": self.failures}
+
+
+def _short(text: str, width: int = 12) -> str:
+    """A digest as the printed table and messages show it: its first `width` characters."""
+    return text if len(text) <= width else text[:width]
+
+
+def _config_digest(report: dict):
+    prov = report.get("provenance")
+    return prov.get("config_sha256") if isinstance(prov, dict) else None
 
 
 def compare_reports(a, b, ratio: float = DEFAULT_RATIO) -> ReportComparison:
@@ -112,14 +135,23 @@ def compare_reports(a, b, ratio: float = DEFAULT_RATIO) -> ReportComparison:
         raise InputError(f"the ratio must be at least 1, got {ratio:g}", key="--ratio")
     A, B = _read(a), _read(b)
     res = ReportComparison(str(a), str(b), float(ratio))
+    # the same shot and config first: numbers of two different shots mean nothing
+    na, nb = A.get("shot"), B.get("shot")
+    res._row("shot", "name", str(na), str(nb), na == nb, f"{na!r} against {nb!r}")
+    ca, cb = _config_digest(A), _config_digest(B)
+    res._row("shot", "config_sha256", str(ca), str(cb), ca == cb,
+             f"the effective configs differ ({_short(str(ca))} against {_short(str(cb))})")
     fa, fb = A.get("frames"), B.get("frames")
     res._row("shot", "frames", str(fa), str(fb), fa == fb, f"ranges differ: {fa} and {fb}")
     chars_a = {c["prim"]: c for c in A["characters"]}
     chars_b = {c["prim"]: c for c in B["characters"]}
-    for prim in chars_a.keys() - chars_b.keys():
+    for prim in sorted(chars_a.keys() - chars_b.keys()):
         res._row(prim, "present", "yes", "no", False, "missing from B")
-    for prim in chars_b.keys() - chars_a.keys():
+    for prim in sorted(chars_b.keys() - chars_a.keys()):
         res._row(prim, "present", "no", "yes", False, "not in A")
+    if res.failures:
+        res.same_shot = False
+        return res
     for prim in [p for p in chars_a if p in chars_b]:
         ca, cb = chars_a[prim], chars_b[prim]
         get = {k: (_numbers(ca, k, a, prim), _numbers(cb, k, b, prim))

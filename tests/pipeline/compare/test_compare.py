@@ -208,3 +208,32 @@ def test_an_output_is_compared_with_its_input_over_the_outputs_frames(tmp_path, 
         data = json.loads(js.read_text())
         assert data["frames"] == list(frames) and data["only_in_a"] == data["only_in_b"] == []
         assert data["max_deviation"] == pytest.approx(0.01, rel=1e-4)
+
+
+# -- reports of one shot and config (issue 16, defect 12) ----------------------------------
+
+@pytest.mark.parametrize("change,named", [
+    (lambda r: r.update(shot="other"), "name"),
+    (lambda r: r["provenance"].update(config_sha256="b" * 64), "config_sha256"),
+    (lambda r: r.pop("provenance"), "config_sha256"),
+    (lambda r: r.update(frames=[1.0, 2.0]), "frames"),
+])
+def test_reports_of_different_shots_or_configs_are_not_compared(tmp_path, capsys, change,
+                                                                 named):
+    ref = _report() | {"provenance": {"config_sha256": "a" * 64}}
+    a = _write(tmp_path / "a.json", ref)
+    assert main(["compare", "--report", str(a), str(a)]) == 0      # the same shot: agree
+    assert "reports agree" in capsys.readouterr().out
+    other = json.loads(json.dumps(ref))
+    change(other)                  # the same numbers, but of another shot or config
+    b = _write(tmp_path / "b.json", other)
+    js = tmp_path / "r.json"
+    assert main(["compare", "--report", str(a), str(b), "--json", str(js)]) == 1
+    captured = capsys.readouterr()
+    assert "reports agree" not in captured.out
+    assert "not of the same shot and config" in captured.out
+    assert named in captured.err and "Traceback" not in captured.err
+    result = json.loads(js.read_text())
+    assert result["passed"] is False and result["same_shot"] is False
+    # numbers of different shots are not compared
+    assert not any(r["metric"] in ("mean ms/frame", "max residual") for r in result["rows"])
