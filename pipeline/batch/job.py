@@ -23,9 +23,9 @@ from pipeline.output.provenance import up_to_date
 from pipeline.output.report import report_path
 from pipeline.output.signals import Terminated
 
-from .plan import entry, shot_from_job
+from .plan import entry, ms_per_frame, shot_from_job
 
-__all__ = ["run_shot_job", "run_preview_job", "shot_log", "LOG_FORMAT"]
+__all__ = ["run_shot_job", "run_preview_job", "shot_log", "append_log_line", "LOG_FORMAT"]
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +60,16 @@ def shot_log(path):
         handler.close()
 
 
+def append_log_line(path, level: int, message: str, name: str = __name__) -> None:
+    """Append one line to a shot's log, formatted as `shot_log` formats its lines (for
+    the batch's own notes about a shot, written outside the shot's run)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = logging.LogRecord(name, level, __file__, 0, message, None, None)
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(logging.Formatter(LOG_FORMAT).format(record) + "\n")
+
+
 class _JobProgress:
     """``progress_factory`` for :func:`run_shot`: events (rate-limited) and log lines
     every 10%."""
@@ -84,14 +94,6 @@ class _JobProgress:
                            "done": int(done), "total": int(total)})
 
         return progress
-
-
-def _ms_per_frame(report: dict):
-    chars = report.get("characters", [])
-    n = max((len(c.get("ms_per_frame", [])) for c in chars), default=0)
-    if not n:
-        return None
-    return round(sum(sum(c.get("ms_per_frame", [])) for c in chars) / n, 3)
 
 
 def _ok_message(report: dict) -> str:
@@ -147,7 +149,7 @@ def run_shot_job(job: dict, emit: Callable | None = None, attempt: int = 1) -> d
         wall = round(time.perf_counter() - t0, 3)
         log.info("%s: ok in %.1fs: wrote %s", job["label"], wall, report["output"])
     return entry(job["shot"], "ok", report["output"], report["frames"], _ok_message(report),
-                 wall_s=wall, ms_per_frame=_ms_per_frame(report), log=job["log"],
+                 wall_s=wall, ms_per_frame=ms_per_frame(report), log=job["log"],
                  attempts=attempt)
 
 

@@ -28,7 +28,7 @@ from pipeline.output.report import report_path
 from .config import BatchConfig, shot_data
 
 __all__ = ["plan_batch", "shot_from_job", "estimate_cost", "contact_sheet_path", "log_path",
-           "entry"]
+           "entry", "ENTRY_DEFAULTS", "ms_per_frame"]
 
 log = logging.getLogger(__name__)
 
@@ -59,12 +59,27 @@ def shot_from_job(job: dict) -> ShotConfig:
     return shot.with_overrides(checkpoint_every=job.get("checkpoint_every"))
 
 
+#: the keys of every summary entry, in order, with their values where a shot did not say
+ENTRY_DEFAULTS = {"wall_s": 0.0, "message": "", "ms_per_frame": None, "log": None,
+                  "attempts": 0, "startup_s": None}
+
+
 def entry(label_path, status: str, output=None, frames=None, message: str = "",
           **extra) -> dict:
-    """A summary entry (the public keys first)."""
-    return {"shot": str(label_path), "status": status,
-            "output": None if output is None else str(output),
-            "frames": frames, "wall_s": extra.pop("wall_s", 0.0), "message": message} | extra
+    """A summary entry: every row has the same keys (`ENTRY_DEFAULTS`), whatever its
+    status; ``extra`` sets the others (``wall_s``, ``log``, ``attempts``, ...)."""
+    head = {"shot": str(label_path), "status": status,
+            "output": None if output is None else str(output), "frames": frames}
+    return head | ENTRY_DEFAULTS | {"message": message} | extra
+
+
+def ms_per_frame(report: dict):
+    """Mean solve time per frame over a report's characters (ms), or None."""
+    chars = [c for c in report.get("characters", []) if isinstance(c, dict)]
+    n = max((len(c.get("ms_per_frame", [])) for c in chars), default=0)
+    if not n:
+        return None
+    return round(sum(sum(c.get("ms_per_frame", [])) for c in chars) / n, 3)
 
 
 def _previous_report(output) -> dict | None:
@@ -160,7 +175,8 @@ def plan_batch(batch: BatchConfig, force: bool, log_dir: Path):
             if current:
                 prev = _previous_report(out) or {}
                 decided[str(path)] = entry(path, "skipped", out, prev.get("frames"),
-                                           "up to date (--force reruns it)", log=str(logf))
+                                           "up to date (--force reruns it)", log=str(logf),
+                                           ms_per_frame=ms_per_frame(prev))
                 if batch.preview and not _preview_current(out):
                     jobs.append(_preview_job(i, label, out, logf))
                 continue

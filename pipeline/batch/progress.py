@@ -23,11 +23,14 @@ class BatchProgress:
     Parameters
     ----------
     n_shots : int
-        Shots the batch runs (the overall bar's total).
+        Shots of the batch (the overall bar's total), those it runs and those decided
+        before running (skipped, or failed at planning).
     stream : file, optional
         Where progress goes (default stderr).
     quiet : bool
         Only retries and failures.
+    done : int
+        Shots already done when it starts (decided before running).
 
     Attributes
     ----------
@@ -35,12 +38,12 @@ class BatchProgress:
         ``{("shot" | "preview", job id): result}`` as jobs finish.
     """
 
-    def __init__(self, n_shots: int, stream=None, quiet: bool = False):
+    def __init__(self, n_shots: int, stream=None, quiet: bool = False, done: int = 0):
         self.stream = stream or sys.stderr
         self.quiet = quiet
         self.tty = is_terminal(self.stream) and not quiet
         self.n_shots = n_shots
-        self.done = 0
+        self.done = int(done)
         self.results: dict = {}
         self._bars: dict = {}
         self._lines: dict = {}
@@ -49,8 +52,9 @@ class BatchProgress:
         if self.tty:
             from tqdm import tqdm
 
-            self._overall = tqdm(total=n_shots, desc="shots", unit="shot", file=self.stream,
-                                 position=0, leave=True, dynamic_ncols=True)
+            self._overall = tqdm(total=n_shots, initial=self.done, desc="shots", unit="shot",
+                                 file=self.stream, position=0, leave=True,
+                                 dynamic_ncols=True)
 
     def _say(self, text: str) -> None:
         if self.tty:

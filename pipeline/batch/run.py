@@ -21,7 +21,8 @@ from pipeline.errors import InputError
 
 from .backend import BACKENDS, DEFAULT_RETRIES, default_workers
 from .config import BatchConfig, load_batch, load_batch_shot
-from .plan import entry, plan_batch
+from .job import append_log_line
+from .plan import contact_sheet_path, entry, plan_batch
 from .progress import BatchProgress
 from .summary import counts, summary_path, summary_table, write_summary
 
@@ -83,10 +84,40 @@ def _merge(batch: BatchConfig, decided: dict, jobs: list, results: dict,
         preview = results.get(("preview", i))
         if preview is not None:
             e.update(preview)
-        elif (i in previews or by_path.get(key, {}).get("preview")) and batch.preview:
-            e.setdefault("preview", None)
+        elif batch.preview:   # every row has the preview's keys, saying why there is none
+            e.update(_no_preview(e, planned=i in previews or bool(by_path.get(key, {})
+                                                                  .get("preview"))))
         out.append(e)
     return out
+
+
+def _no_preview(e: dict, planned: bool) -> dict:
+    """The preview keys of a row whose contact sheet was not made in this batch."""
+    if planned:       # its preview job never ran or never reported
+        return {"preview": None, "preview_status": "skipped",
+                "preview_message": "the preview did not run (the batch was stopped, or the "
+                                   "shot did not finish)"}
+    if e["status"] == "skipped" and e.get("output"):
+        return {"preview": str(contact_sheet_path(e["output"])), "preview_status": "skipped",
+                "preview_message": "the contact sheet is up to date"}
+    return {"preview": None, "preview_status": "skipped",
+            "preview_message": "the shot did not run"}
+
+
+def _log_outcomes(entries: list, ran: set) -> None:
+    """One line in the log of every shot that did not run in this batch (it failed
+    before running, was skipped, or the batch stopped first), so that every row's
+    ``log`` exists and says what became of the shot this time."""
+    for e in entries:
+        if e["shot"] in ran or not e.get("log"):
+            continue
+        try:
+            append_log_line(e["log"], logging.ERROR if e["status"] == "failed"
+                            else logging.INFO, f"{e['shot']}: {e['status']} in this batch "
+                            f"(it did not run): {e.get('message') or '(no message)'}",
+                            name=__name__)
+        except OSError as err:  # the summary still says it all
+            log.warning("cannot write the log %s: %s", e["log"], err.strerror or err)
 
 
 def make_backend(name: str, workers: int | None = None, scheduler: str | None = None,
@@ -134,7 +165,8 @@ def run_batch(path, backend: str = "local", scheduler: str | None = None,
     n_run = sum(1 for j in jobs if j["kind"] == "shot")
     runner = make_backend(backend, workers=workers, scheduler=scheduler, retries=retries,
                           n_jobs=max(n_run, 1))
-    events = BatchProgress(n_run, stream=stream, quiet=quiet)
+    # every shot of the batch counts: those decided before running are done already
+    events = BatchProgress(len(batch.shots), stream=stream, quiet=quiet, done=len(decided))
     interrupted = False
     try:
         if jobs:
@@ -144,6 +176,8 @@ def run_batch(path, backend: str = "local", scheduler: str | None = None,
     finally:
         events.close()
     entries = _merge(batch, decided, jobs, events.results, interrupted)
+    _log_outcomes(entries, ran={str(batch.shots[k[1]]) for k in events.results
+                                if k[0] == "shot"})
     data = {"batch": str(batch.path), "backend": runner.name, "workers": runner.workers,
             "scheduler": scheduler, "started": started,
             "wall_s": round(time.perf_counter() - t0, 3), "counts": counts(entries),

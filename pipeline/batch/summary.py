@@ -50,9 +50,27 @@ def _short(text: str, width: int) -> str:
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
+def _failures(entries: list, labels: dict) -> list[str]:
+    """Each failed shot (or preview) with its whole message and its log."""
+    out = []
+    for e in entries:
+        label = labels.get(e["shot"], e["shot"])
+        why = []
+        if e["status"] == "failed":
+            why.append(("failed", e.get("message") or "(no message)"))
+        if e.get("preview_status") == "failed":
+            why.append(("preview failed", e.get("preview_message") or "(no message)"))
+        for what, msg in why:
+            out.append(f"{what} {label}: {msg}")
+            if e.get("log"):
+                out.append(f"  log: {e['log']}")
+    return out
+
+
 def summary_table(entries: list, labels: dict | None = None, message_width: int = 70) -> str:
     """The summary as a fixed-width table (shot, status, frames, wall time, ms per frame,
-    output, message), with a count line under it."""
+    output, message, cut to `message_width`), a count line under it, then every failure
+    with its whole message and its log."""
     labels = labels or {}
     rows = [("shot", "status", "frames", "wall s", "ms/frame", "output", "message")]
     for e in entries:
@@ -70,4 +88,4 @@ def summary_table(entries: list, labels: dict | None = None, message_width: int 
     c = counts(entries)
     lines.append(f"{len(entries)} shot(s): {c['ok']} ok, {c['failed']} failed, "
                  f"{c['skipped']} skipped")
-    return "\n".join(lines)
+    return "\n".join(lines + _failures(entries, labels))

@@ -173,3 +173,35 @@ def test_sigterm_stops_a_farm_task_cleanly_and_it_resumes(tmp_path, cache):
     assert main(args + ["-q"]) == 0
     assert json.loads(report_path(out).read_text())["checkpoint"]["resumed_at"] >= 9
     assert sha(out) == want and not checkpoint_path(out).exists()
+
+
+def test_every_row_has_a_log_the_same_keys_and_its_whole_message(tmp_path, cache):
+    """Issue 16, defect 15: a shot that fails before running gets a log that exists, the
+    table's message column is cut but every failure is printed whole, the progress counts
+    every shot of the batch, and skipped rows have the keys the others have."""
+    import io
+
+    write_yaml(tmp_path / "sh1.yaml", shot_data(cache, "out/sh1.usdc", frames=(1, 3)))
+    write_yaml(tmp_path / "sh2.yaml", shot_data(cache, "out/sh2.usdc") | {"framez": [1, 2]})
+    missing = shot_data(cache, "out/sh3.usdc")
+    missing["characters"][0]["prim"] = "/Demo/a_prim_with_a_long_name_that_is_not_there"
+    write_yaml(tmp_path / "sh3.yaml", missing)
+    batch = write_yaml(tmp_path / "night.yaml", {"shots": ["sh*.yaml"]})
+
+    for run in ("first", "again"):
+        stream = io.StringIO()
+        outcome = run_batch(batch, workers=2, stream=stream)
+        rows = outcome.summary["shots"]
+        assert [e["status"] for e in rows] == (["ok", "failed", "failed"] if run == "first"
+                                                else ["skipped", "failed", "failed"])
+        assert len({tuple(e) for e in rows}) == 1, [sorted(e) for e in rows]  # same keys
+        for e in rows:
+            assert Path(e["log"]).is_file(), e
+            if e["status"] == "failed":
+                assert e["message"] in Path(e["log"]).read_text()
+                assert e["message"] in outcome.table        # whole, not only cut in the table
+                assert len(e["message"]) > 40
+        done = [line for line in stream.getvalue().splitlines() if "shots done" in line]
+        assert done and done[-1].endswith("(3/3 shots done)"), stream.getvalue()
+    skipped = rows[0]
+    assert skipped["ms_per_frame"] is not None and skipped["attempts"] == 0

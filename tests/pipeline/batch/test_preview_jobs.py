@@ -31,10 +31,15 @@ def test_a_contact_sheet_after_each_shot(tmp_path, backend):
     w, h = Image.open(sheet).size
     assert h == 384 and w == 3 * 384 + 2 * 4          # first, middle, last
     assert bad["status"] == "failed" and not bad.get("preview")
+    assert bad["preview_status"] == "skipped" and "did not run" in bad["preview_message"]
 
     again = run_batch(batch, backend=backend, quiet=True)
-    assert again.summary["shots"][0]["status"] == "skipped"
-    assert "preview_status" not in again.summary["shots"][0]   # its sheet is current
+    skipped = again.summary["shots"][0]
+    assert skipped["status"] == "skipped"
+    # its sheet is current: not made again, and the row says so with the keys of the others
+    assert skipped["preview_status"] == "skipped" and skipped["preview"] == str(sheet)
+    assert "up to date" in skipped["preview_message"]
+    assert set(skipped) == set(a) == set(again.summary["shots"][1])
     sheet.unlink()
     third = run_batch(batch, backend=backend, quiet=True)
     assert third.summary["shots"][0]["preview_status"] == "ok" and sheet.is_file()
