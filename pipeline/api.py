@@ -24,6 +24,9 @@ Python and USD versions, installing into a DCC, and recipes for Houdini and Maya
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import threading
 from collections.abc import Mapping
 from typing import Callable, NamedTuple
 
@@ -100,7 +103,9 @@ def augment_with_report(stage, config: Mapping, *,
                         progress: Progress | None = None) -> Augmented:
     """:func:`augment`, with the run's report (``docs/report.md``: per character and
     frame the solve time, Newton iterations, residuals, secondary displacement,
-    warnings) as data. Arguments and exceptions as for :func:`augment`."""
+    warnings) as data, and under ``log_warnings`` every warning the run logged (which
+    otherwise only Python logging sees: a subspace cache that could not be written, a
+    tet-mesh file's unused vertices). Arguments and exceptions as for :func:`augment`."""
     if not usd.is_stage(stage):
         raise TypeError(f"augment() takes an open Usd.Stage, got {type(stage).__name__} "
                         "(open a file with pxr.Usd.Stage.Open(path), or run "
@@ -109,8 +114,59 @@ def augment_with_report(stage, config: Mapping, *,
         raise TypeError(f"augment() takes the shot config as a mapping of shot keys, got "
                         f"{type(config).__name__}")
     shot = shot_from_dict(_plain(config), in_memory=True)
-    layer, report = simulate_usd_stage(shot, stage, _progress_factory(progress), ShotRun())
-    return Augmented(layer, report)
+    with _kept_warnings() as kept:
+        layer, report = simulate_usd_stage(shot, stage, _progress_factory(progress),
+                                           ShotRun())
+    return Augmented(layer, report | {"log_warnings": kept})
+
+
+#: the loggers whose warnings the API's report keeps
+WARNING_LOGGERS = ("pipeline", "secondary", "rigs")
+
+
+def _has_handlers(logger: logging.Logger) -> bool:
+    while logger is not None:
+        if logger.handlers:
+            return True
+        logger = logger.parent if logger.propagate else None
+    return False
+
+
+class _KeepWarnings(logging.Handler):
+    """Keeps the WARNING-and-up records of one thread as ``"LEVEL logger: message"``.
+
+    Python logging sends a record no handler takes to its last-resort handler (stderr);
+    being a handler, this one would stop that, so for the loggers that had none it passes
+    the records on to it, and logging shows what it showed without it."""
+
+    def __init__(self, out: list, bare: set):
+        super().__init__(logging.WARNING)
+        self.out, self.bare, self.thread = out, bare, threading.get_ident()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.thread == self.thread:
+            self.out.append(f"{record.levelname} {record.name}: {record.getMessage()}")
+        last = logging.lastResort
+        if record.name.split(".")[0] in self.bare and last is not None \
+                and record.levelno >= last.level:
+            last.handle(record)
+
+
+@contextlib.contextmanager
+def _kept_warnings():
+    """The warnings the run logs (this thread's), kept for its report while they still go
+    to Python logging as before: the handler is added beside the caller's, and the
+    loggers' levels are not touched."""
+    kept: list = []
+    loggers = [logging.getLogger(n) for n in WARNING_LOGGERS]
+    handler = _KeepWarnings(kept, {lg.name for lg in loggers if not _has_handlers(lg)})
+    for lg in loggers:
+        lg.addHandler(handler)
+    try:
+        yield kept
+    finally:
+        for lg in loggers:
+            lg.removeHandler(handler)
 
 
 def _plain(value):

@@ -323,3 +323,38 @@ def test_the_command_line_without_pxr_says_what_to_install(demo, tmp_path):
     assert "Traceback" not in res.stderr
     assert "install secondary[usd]" in res.stderr and "DCC" in res.stderr
     assert not (tmp_path / "out.usdc").exists() and not report_path(tmp_path / "out.usdc").exists()
+
+
+def test_logged_warnings_are_returned_in_the_report(demo, tmp_path, monkeypatch, caplog):
+    """Issue 16, defect 19: what the run only logged comes back in the report (this
+    thread's), and still goes to Python logging as it did."""
+    import logging
+    import threading
+
+    stage, prim, _, _ = demo
+    monkeypatch.chdir(tmp_path)
+    blocked = tmp_path / "a_file"          # the cache folder cannot be made: a warning
+    blocked.write_text("")
+    monkeypatch.setenv("SECONDARY_CACHE", str(blocked))
+    cfg = _config(prim, subspace={"type": "skinning_eigenmodes", "modes": 4, "clusters": 10})
+
+    def progress(label, done, total):
+        if done == 1:                      # one warning from this thread, one from another
+            logging.getLogger("pipeline.test").warning("from the caller's thread")
+            t = threading.Thread(target=logging.getLogger("pipeline.test").warning,
+                                 args=("from another thread",))
+            t.start()
+            t.join()
+
+    layer, report = augment_with_report(stage, cfg, progress=progress)
+    kept = report["log_warnings"]
+    assert any("could not write the subspace cache" in w and str(blocked) in w for w in kept)
+    assert "WARNING pipeline.test: from the caller's thread" in kept
+    assert not any("another thread" in w for w in kept)
+    # logging gets them as before, and no handler is left behind
+    assert any("could not write the subspace cache" in r.getMessage() for r in caplog.records)
+    assert logging.getLogger("pipeline").handlers == []
+
+
+def test_a_clean_run_logs_no_warnings(augmented):
+    assert augmented[1]["log_warnings"] == []
