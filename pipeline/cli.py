@@ -207,7 +207,7 @@ def cmd_preview(args) -> int:
     options = PreviewOptions(
         size=args.size, camera=camera, heat=args.heat, text=not args.no_text,
         frames=args.frames, shading="flat" if args.flat else "smooth",
-        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation))
+        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation), exaggerate=args.exaggerate)
     try:
         res = render_preview(cache, out, against=args.against, options=options,
                              progress=None if args.quiet else Progress("preview"))
@@ -380,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-text", action="store_true",
                    help="no text, colour bar or divider: the bare render")
     v.add_argument("--flat", action="store_true", help="flat shading (default smooth)")
+    v.add_argument("--exaggerate", type=float, default=1.0, metavar="K", help="draw the cache as its input (or --against) plus K times its secondary motion, the frame saying 'secondary xK'; the cache is not changed (default 1)")
     v.add_argument("--azimuth", type=float, default=35.0,
                    help="camera degrees round the up axis from the front (default 35)")
     v.add_argument("--elevation", type=float, default=14.0,

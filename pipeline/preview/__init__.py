@@ -9,9 +9,11 @@ module          what it does
 ``camera``      framing on the whole animation, follow, turntable; up axis
 ``ground``      the ground plane under the shot: grid spacing, each frame's shadow
 ``heat``        the heat map: distances to the input, the scale, the colours
+``exaggerate``  the secondary motion drawn scaled by a stated factor
 ``raster``      the numba z-buffer rasteriser: flat / smooth shading, lights, ground
 ``shade``       the rasteriser's lights and shading kernel
-``overlay``     text (shot, file, prim, frame, grid size), colour bar, divider
+``overlay``     text (shot, file, prim, frame, grid size) fitted to its panel, colour bar,
+                divider
 ``encode``      PNG frames / MP4 (H.264) / GIF writers, chosen by the file name
 ``demo``        `preview_demo`: the demo shot beside its rig-only motion
 ``deps``        the optional ``preview`` extra and the message when it is missing

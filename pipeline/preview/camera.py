@@ -263,24 +263,35 @@ def turntable_cameras(bounds: Bounds, up_axis: str, width: int, height: int,
 
 def shot_cameras(bounds: Bounds, up_axis: str, mode: str, width: int, height: int,
                  view: ViewSpec = ViewSpec(), reserve: int = 0,
-                 n_frames: int | None = None) -> list:
+                 n_frames: int | None = None, rows: tuple = (0, 0)) -> list:
     """One camera per frame of `bounds` for an image `width` x `height` pixels.
 
     mode : one of `MODES`. reserve : pixels on the right kept clear (at most half the
-    width is given up): the points are framed in a narrower image, with the same
-    vertical field of view, and the lens shifted so that the optical axis meets the
-    image at that narrower image's centre. n_frames : turntable frames per turn."""
+    width is given up). rows : (top, bottom) pixels kept clear above and below (for
+    text; at most half the height is given up). The points are framed in the smaller
+    image that is left, with the same vertical field of view, and the lens shifted so
+    that the optical axis meets the image at that smaller image's centre.
+    n_frames : turntable frames per turn."""
     fw = max(width - reserve, width // 2)
+    top, bottom = (max(0, int(r)) for r in rows)
+    if top + bottom > height // 2:
+        k = (height // 2) / (top + bottom)
+        top, bottom = int(top * k), int(bottom * k)
+    fh = height - top - bottom
+    # framing a region fh tall in an image `height` tall with the same field of view:
+    # the points fill `fill` of fh, the region's aspect is fw / fh
+    fit_view = replace(view, fill=view.fill * fh / height)
+    fit_w = fw * height / fh
     F = bounds.frame_lo.shape[0]
     if mode == "fixed":
-        cams = [fixed_camera(bounds, up_axis, fw, height, view)] * F
+        cams = [fixed_camera(bounds, up_axis, fit_w, height, fit_view)] * F
     elif mode == "follow":
-        cams = follow_cameras(bounds, up_axis, fw, height, view)
+        cams = follow_cameras(bounds, up_axis, fit_w, height, fit_view)
     elif mode == "turntable":
-        cams = turntable_cameras(bounds, up_axis, fw, height, view, n_frames=n_frames)
+        cams = turntable_cameras(bounds, up_axis, fit_w, height, fit_view, n_frames=n_frames)
     else:
         raise ValueError(f"camera must be one of {MODES}, got {mode!r}")
-    if fw != width:
-        f = fw / width
-        cams = [replace(c, shift=(0.5 * f - 0.5, 0.0)) for c in cams]
+    if fw != width or fh != height:
+        shift = (0.5 * fw / width - 0.5, 0.5 - (top + 0.5 * fh) / height)
+        cams = [replace(c, shift=shift) for c in cams]
     return cams

@@ -26,7 +26,13 @@ from .heat import HEAT_SRGB
 
 
 __all__ = ["format_length", "shot_name", "prim_text", "panel_text", "PanelText",
-           "TextOverlay", "FrameText", "heat_bar", "composite"]
+           "TextOverlay", "FrameText", "heat_bar", "composite", "fit_text", "Box"]
+
+#: a text box drawn on a frame: (x0, y0, x1, y1) pixels, x1 and y1 exclusive
+Box = tuple
+#: lines a prim path may wrap onto before its middle is left out
+PATH_LINES = 2
+ELLIPSIS = "..."
 
 
 def format_length(value: float, meters_per_unit: float) -> str:
@@ -67,11 +73,66 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+def _stroke(font) -> int:
+    return max(1, int(round(font.size / 9))) if hasattr(font, "size") else 1
+
+
+def _patch_width(text: str, font) -> int:
+    """Width in pixels of `_text_patch` of one line."""
+    stroke = _stroke(font)
+    return font.getbbox(text, stroke_width=stroke)[2] + 2 * stroke + 2
+
+
+def _elide(text: str, n: int, where: str) -> str:
+    """`text` with all but `n` of its characters left out: at its start, middle or end."""
+    if where == "start":
+        return ELLIPSIS + text[len(text) - n:]
+    if where == "end":
+        return text[:n] + ELLIPSIS
+    head = (n + 1) // 2
+    return text[:head] + ELLIPSIS + text[len(text) - (n - head):]
+
+
+def _cut(text: str, font, width: int, where: str) -> str:
+    """`text` cut to `width` pixels, an ellipsis where characters were left out."""
+    if _patch_width(text, font) <= width:
+        return text
+    lo, hi = 0, len(text)
+    while lo < hi:  # the most characters that fit with the ellipsis
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if _patch_width(_elide(text, mid, where), font) <= width \
+            else (lo, mid - 1)
+    return _elide(text, lo, where)
+
+
+def fit_text(text: str, font, width: int, path: bool = False) -> list:
+    """`text` as lines that each fit `width` pixels in `font`.
+
+    A prim path (``path``) wraps before a ``/`` onto at most `PATH_LINES` lines, the last
+    losing its middle part if it must (the root and the leaf are what tell prims apart:
+    ``/assets/characters/hero_fox_v012`` then ``...geo/render/body_hi``); other text loses
+    its middle (``hero_fox_v0...secondary.usdc``)."""
+    if _patch_width(text, font) <= width:
+        return [text]
+    if not path:
+        return [_cut(text, font, width, "middle")]
+    lines, cur = [], ""
+    for piece in ("/" + p for p in text.split("/") if p):
+        if cur and _patch_width(cur + piece, font) > width:
+            lines.append(cur)
+            cur = ""
+        cur += piece
+    lines.append(cur)
+    if len(lines) > PATH_LINES:
+        lines = lines[:PATH_LINES - 1] + ["".join(lines[PATH_LINES - 1:])]
+    return [_cut(line, font, width, "start") for line in lines]
+
+
 def _text_patch(lines, font, fill=(255, 255, 255), spacing: float = 1.25):
     """An RGBA uint8 patch with `lines` of text, outlined; (h, w, 4)."""
     if isinstance(lines, str):
         lines = [lines]
-    stroke = max(1, int(round(font.size / 9))) if hasattr(font, "size") else 1
+    stroke = _stroke(font)
     boxes = [font.getbbox(s, stroke_width=stroke) for s in lines]
     step = int(math.ceil((getattr(font, "size", 11)) * spacing))
     w = max(b[2] for b in boxes) + 2 * stroke + 2
@@ -106,29 +167,33 @@ class PanelText:
     Attributes
     ----------
     title : str
-        First line, top left (the shot).
+        First line, top left (what the panel shows: the shot, or the input).
     lines : tuple of str
-        Further lines under it (the file, the prim).
+        Further lines under it (the file).
     corner : str
         Bottom right (e.g. the grid's spacing).
+    paths : tuple of str
+        Prim paths, under `lines`: wrapped at ``/`` to the panel's width.
     """
 
     title: str
     lines: tuple = ()
     corner: str = ""
+    paths: tuple = ()
 
 
-def panel_text(shot: str, cache, corner: str = "", input_path=None) -> PanelText:
-    """The text of the panel that draws `cache` (a `MeshCache`): the shot, the file's
-    name (marked as the input when it is the file `input_path`) and its prims."""
-    name = Path(cache.path).name
-    if input_path and Path(input_path).resolve() == Path(cache.path).resolve():
-        name += "  (its input)"
-    return PanelText(shot, (name, prim_text(cache.prims)), corner)
+def panel_text(title: str, cache, corner: str = "") -> PanelText:
+    """The text of the panel that draws `cache` (a `MeshCache`): `title`, the file's name
+    and its prims (one prim as a path, several as `prim_text`)."""
+    prims, name = list(cache.prims), Path(cache.path).name
+    if len(prims) == 1:
+        return PanelText(title, (name,), corner, paths=(prims[0],))
+    return PanelText(title, (name, prim_text(prims)), corner)
 
 
 class TextOverlay:
-    """Draws a panel's text and its frame number onto frames of one size.
+    """Draws a panel's text and its frame number onto frames of one size; every line is
+    fitted to the panel's width (`fit_text`), so no text leaves its panel.
 
     Parameters
     ----------
@@ -143,28 +208,55 @@ class TextOverlay:
         self.margin = max(4, self.size // 2)
         self._font = _font(self.size)
         self._small = _font(max(9, int(round(self.size * 0.85))))
-        top = [text.title, *text.lines]
+        room = self.width - 2 * self.margin
+        top = [line for t in (text.title, *text.lines) if t
+               for line in fit_text(t, self._font, room)]
+        top += [line for p in text.paths for line in fit_text(p, self._font, room, path=True)]
+        self.text, self.lines = text, top      # what was asked, and the lines drawn
         self._top = _text_patch(top, self._font) if text.title else None
-        self._corner = _text_patch(text.corner, self._small) if text.corner else None
+        corner = fit_text(text.corner, self._small, room // 2)[0] if text.corner else ""
+        self._corner = _text_patch(corner, self._small) if corner else None
 
     def label_patch(self, frame_label: str) -> np.ndarray | None:
         """The RGBA patch (h, w, 4) of a frame label; None for no label."""
-        return _text_patch(frame_label, self._font) if frame_label else None
+        if not frame_label:
+            return None
+        room = self.width - 2 * self.margin
+        if self._corner is not None:
+            room -= self._corner.shape[1] + self.margin
+        return _text_patch(fit_text(frame_label, self._font, max(room, 1))[0], self._font)
+
+    def boxes(self, label: np.ndarray | None = None) -> list:
+        """The `Box` of each patch drawn, in the panel's pixels: the top text, the corner
+        and the frame label (`label_patch`), those present."""
+        m, out = self.margin, []
+        if self._top is not None:
+            out.append((m, m, m + self._top.shape[1], m + self._top.shape[0]))
+        if self._corner is not None:
+            h, w = self._corner.shape[:2]
+            out.append((self.width - w - m, self.height - h - m, self.width - m,
+                        self.height - m))
+        if label is not None:
+            h, w = label.shape[:2]
+            out.append((m, self.height - h - m, m + w, self.height - m))
+        return out
+
+    def reserve(self, label: np.ndarray | None = None) -> tuple:
+        """(top, bottom): the rows the text takes at the top and at the bottom of the
+        panel, margins included (the picture is framed between them)."""
+        top = 2 * self.margin + self._top.shape[0] if self._top is not None else 0
+        h = max([p.shape[0] for p in (self._corner, label) if p is not None], default=0)
+        return top, 2 * self.margin + h if h else 0
 
     def apply(self, rgb: np.ndarray, frame_label, x0: int = 0) -> None:
         """Draw onto the panel of rgb (H, W, 3) uint8 that starts at column x0, in place.
 
         frame_label: the label's text, or its `label_patch` (drawn once for panels of
         the same size), or None."""
-        m = self.margin
-        if self._top is not None:
-            composite(rgb, self._top, x0 + m, m)
-        if self._corner is not None:
-            h, w = self._corner.shape[:2]
-            composite(rgb, self._corner, x0 + self.width - w - m, self.height - h - m)
         p = self.label_patch(frame_label) if isinstance(frame_label, str) else frame_label
-        if p is not None:
-            composite(rgb, p, x0 + m, self.height - p.shape[0] - m)
+        patches = [q for q in (self._top, self._corner, p) if q is not None]
+        for q, (bx, by, _, _) in zip(patches, self.boxes(p)):
+            composite(rgb, q, x0 + bx, by)
 
 
 class FrameText:
@@ -191,6 +283,9 @@ class FrameText:
         self.last_frame = last_frame
         self.bar = bar
 
+    def _label(self, frame: float) -> np.ndarray | None:
+        return self.panels[0].label_patch(f"frame {frame:g} / {self.last_frame:g}")
+
     @property
     def reserve(self) -> int:
         """Columns at the right of the image that the colour bar keeps clear (0 without)."""
@@ -198,11 +293,32 @@ class FrameText:
             return 0
         return self.bar.shape[1] + 2 * max(4, int(round(self.height / 64)))
 
+    @property
+    def reserve_rows(self) -> tuple:
+        """(top, bottom): rows of every panel that its text takes (`TextOverlay.reserve`
+        with the longest frame label), kept clear of the picture."""
+        label = self._label(self.last_frame)
+        rows = [ov.reserve(label) for ov in self.panels]
+        return max(r[0] for r in rows), max(r[1] for r in rows)
+
+    def boxes(self, frame: float) -> list:
+        """``(panel index, Box)`` of everything drawn on the frame, in the image's pixels:
+        each panel's text boxes, and the colour bar (in the last panel)."""
+        pw, label = self.panel_width, self._label(frame)
+        out = [(j, (x0 + j * pw, y0, x1 + j * pw, y1))
+               for j, ov in enumerate(self.panels) for x0, y0, x1, y1 in ov.boxes(label)]
+        if self.bar is not None:
+            m, (h, w) = self.panels[-1].margin, self.bar.shape[:2]
+            W = pw * len(self.panels)
+            y = (self.height - h) // 2
+            out.append((len(self.panels) - 1, (W - w - m, y, W - m, y + h)))
+        return out
+
     def apply(self, rgb: np.ndarray, frame: float) -> None:
         """Draw onto rgb (H, W, 3) uint8, the panels side by side, in place."""
         H, W = rgb.shape[:2]
         pw = self.panel_width
-        label = self.panels[0].label_patch(f"frame {frame:g} / {self.last_frame:g}")
+        label = self._label(frame)
         for j, ov in enumerate(self.panels):
             ov.apply(rgb, label, x0=j * pw)
         if self.bar is not None:

@@ -18,6 +18,12 @@ How a shot is drawn
 * Heat: per point, the distance between the cache and its input (an augmented layer's
   customLayerData ``secondary:input``, or ``against``), coloured from 0 to a round
   number above the largest distance of the shot, the same scale on every frame.
+* Exaggeration (`pipeline.preview.exaggerate`): the cache drawn as its primary (the same
+  input, or ``against``) plus ``exaggerate`` times its secondary motion, the frame's
+  title saying ``secondary x5``; framed on what is drawn, the heat map on the real motion.
+* Text: each panel headed with what it shows (the shot; the input, or the other cache's
+  own name, on the left), every line fitted to its panel, and the picture framed between
+  the text at the top and at the bottom.
 * Long shots are read a chunk of frames at a time (`pipeline.preview.chunks`), twice:
   once for the framing and the heat scale, once to draw; a shot that fits in one chunk is
   read once.
@@ -31,6 +37,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
@@ -91,6 +98,9 @@ class PreviewOptions:
         else every core). One (the default) leaves the other cores to the MP4 encoder,
         which runs in its own process, and to the farm machine's other jobs: measured on
         2 cores, one render thread was faster with encoding than two.
+    exaggerate : float
+        Draw the cache as its primary plus this many times its secondary motion (the
+        primary: ``against`` when given, else the layer's input); 1: as it is.
     """
 
     size: tuple | None = None
@@ -105,6 +115,7 @@ class PreviewOptions:
     fps: float | None = None
     orbit_frames: int | None = None
     threads: int | None = 1
+    exaggerate: float = 1.0
 
     def __post_init__(self):
         if self.camera not in MODES:
@@ -158,8 +169,8 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
     options : PreviewOptions
     info : dict, optional
         Filled before the first frame with ``frames``, ``size`` (width, height), ``fps``,
-        ``heat_max`` (stage units, or None), ``cameras`` (one `Camera` per frame) and
-        ``panel_width``.
+        ``heat_max`` (stage units, or None), ``cameras`` (one `Camera` per frame),
+        ``panel_width`` and ``text`` (the `FrameText` drawn, or None: its ``boxes``).
 
     Yields
     ------
@@ -175,9 +186,12 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
     check_preview_dependencies(formats=())
     from pipeline.usd.meshes import open_mesh_cache
 
+    from .exaggerate import check_factor, exaggerated, factor_text
     from .heat import heat_pairs, nice_ceiling, point_distances
-    from .overlay import FrameText, format_length, heat_bar, panel_text, shot_name
+    from .overlay import FrameText, format_length, heat_bar, panel_text
     from .raster import Look, Rasteriser
+
+    factor = check_factor(options.exaggerate)
 
     main_c = open_mesh_cache(cache)
     frames = select_frames(main_c.frames, options.frames, cache)
@@ -192,15 +206,17 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
                              f"but {cache} has {main_c.up_axis} and "
                              f"{main_c.meters_per_unit:g}: side by side they share one camera "
                              "and one scale", path=against)
+    # the primary: what the heat map measures from and the exaggeration scales from
     heat_src = None
-    if options.heat:
+    if options.heat or factor != 1.0:
         if other is not None:
             heat_src = other
         elif main_c.input_path is not None:
             heat_src = Source.of(open_mesh_cache(main_c.input_path, frames))
         else:
+            what = "the heat map" if options.heat else "--exaggerate"
             raise InputError("is not an augmented layer (no customLayerData "
-                             "'secondary:input'): give --against INPUT.usd for the heat map",
+                             f"'secondary:input'): give --against INPUT.usd for {what}",
                              path=cache)
     pairs = heat_pairs(main, heat_src) if heat_src is not None else None
 
@@ -218,35 +234,52 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
     bounds = Bounds()
     heat_max = 0.0
     for _, (P, Q, S) in reader:
-        bounds.add(P if Q is None else np.concatenate([P, Q], axis=1))
         if pairs is not None:
-            heat_max = max(heat_max, float(point_distances(P, Q if S is None else S,
-                                                           pairs).max()))
+            B = Q if S is None else S
+            if options.heat:
+                heat_max = max(heat_max, float(point_distances(P, B, pairs).max()))
+            P = exaggerated(P, B, pairs, factor)
+        bounds.add(P if Q is None else np.concatenate([P, Q], axis=1))
     up_axis, mpu = main_c.up_axis, main_c.meters_per_unit
     ground = ShotGround.of(bounds, up_axis, mpu)
-    vmax = nice_ceiling(heat_max) if pairs is not None else None
+    vmax = nice_ceiling(heat_max) if options.heat else None
     text = None
     if options.text:
-        shot = shot_name(cache)
         corner = f"grid {format_length(ground.cell, mpu)}" if options.ground else ""
-        texts = [panel_text(shot, src.cache, corner,
-                            main_c.input_path if src is other else None) for src in panels]
-        bar = heat_bar(H, vmax, mpu) if vmax is not None else None
+        titles = _titles(cache, against, main_c.input_path, factor_text(factor))
+        texts = [panel_text(t, src.cache, corner) for t, src in zip(titles, panels)]
+        # exaggerated, the picture moves more than the colours measure: say which is real
+        bar = heat_bar(H, vmax, mpu, "secondary" if factor == 1.0 else "real secondary") \
+            if vmax is not None else None
         text = FrameText(pw, H, texts, frames[-1], bar)
-    # the picture framed left of the colour bar
+    # the picture framed left of the colour bar and between the text rows
     cams = shot_cameras(bounds, up_axis, options.camera, pw, H, options.view,
                         reserve=0 if text is None else text.reserve,
-                        n_frames=options.orbit_frames)
+                        n_frames=options.orbit_frames,
+                        rows=(0, 0) if text is None else text.reserve_rows)
     fps = options.fps or main_c.frames_per_second or 24.0
     if info is not None:
         info.update(frames=frames, size=(W, H), fps=fps, heat_max=vmax, cameras=cams,
-                    panel_width=pw)
+                    panel_width=pw, text=text)
 
     raster = Rasteriser(pw, H, Look(shading=options.shading, supersample=options.supersample))
     yield from _draw(_Plan(reader=reader, main=main, other=other, pairs=pairs, vmax=vmax,
                            cameras=cams, raster=raster,
                            ground=ground if options.ground else None, text=text,
-                           threads=options.threads))
+                           threads=options.threads, factor=factor))
+
+
+def _titles(cache, against, input_path, factor_note: str) -> list:
+    """Each panel's heading, left to right: the other cache's (``input`` when it is the
+    cache's input, else its own shot name), then the cache's shot, with the
+    exaggeration's note."""
+    from .overlay import shot_name
+
+    main = shot_name(cache) + (f"  {factor_note}" if factor_note else "")
+    if against is None:
+        return [main]
+    same = input_path is not None and Path(input_path).resolve() == Path(against).resolve()
+    return ["input (no secondary motion)" if same else shot_name(against), main]
 
 
 @dataclass(frozen=True)
@@ -272,6 +305,8 @@ class _Plan:
     text : FrameText or None
     threads : int or None
         numba threads to render with (`PreviewOptions.threads`).
+    factor : float
+        The exaggeration of the secondary motion (`PreviewOptions.exaggerate`).
     """
 
     reader: ChunkReader
@@ -284,12 +319,14 @@ class _Plan:
     ground: ShotGround | None
     text: FrameText | None
     threads: int | None
+    factor: float = 1.0
 
 
 def _draw(p: _Plan) -> Iterator:
     """The frames of `preview_frames`, once everything is set up."""
     import numba
 
+    from .exaggerate import exaggerated
     from .heat import heat_colours, point_distances
 
     panels = [s for s in (p.other, p.main) if s is not None]
@@ -298,7 +335,10 @@ def _draw(p: _Plan) -> Iterator:
     for fr, (P, Q, S) in p.reader:
         heat = None
         if p.pairs is not None:
-            heat = point_distances(P, Q if S is None else S, p.pairs)
+            B = Q if S is None else S
+            if p.vmax is not None:
+                heat = point_distances(P, B, p.pairs)   # the real motion
+            P = exaggerated(P, B, p.pairs, p.factor)
         for k in range(fr.size):
             img = np.empty((H, pw * len(panels), 3), dtype=np.uint8)
             cam = p.cameras[i]

@@ -94,3 +94,52 @@ def test_compare_plot(tmp_path, capsys):
     # above the tolerance: the plot is still written, the exit code says it failed
     assert main(["compare", str(layer), str(base), "--plot", str(png), "--tol", "0.01"]) == 1
     assert main(["compare", str(layer), str(base), "--plot", str(tmp_path / "x.jpg")]) == 2
+
+
+@pytest.mark.parametrize("prim", ["/Test/Mesh",
+                                  "/assets/characters/hero_fox_v012/geo/render/body_hi_skinGeoShape"])
+@pytest.mark.parametrize("peak_at", [2, 14, 23])
+def test_compare_plot_labels_stay_clear_of_the_legend_and_inside_the_axes(tmp_path, prim,
+                                                                          peak_at):
+    """Issue 16, defect 18: the peak's label is inside the axes and never under the
+    legend, wherever the peak is and however long the prim path."""
+    pytest.importorskip("matplotlib")
+    from pipeline.compare.caches import CacheComparison
+    from pipeline.compare.plot import deviation_figure
+
+    frames = np.arange(1.0, 25.0)
+    d = np.abs(np.sin(frames / 4.0)) * 0.01
+    d[peak_at - 1] = 0.02
+    res = CacheComparison("a.usdc", "b.usdc", frames, {prim: d}, {prim: 1.0}, {prim: 10})
+    for tol in (None, 0.015):
+        fig = deviation_figure(res, 1.0, tol)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        axes_box = ax.get_window_extent(renderer)
+        legend_box = fig.legend_box.get_window_extent(renderer)
+        fig_box = fig.bbox
+        (label,) = fig.peak_labels
+        box = label.get_window_extent(renderer)
+        assert axes_box.x0 <= box.x0 and box.x1 <= axes_box.x1, (box, axes_box)
+        assert axes_box.y0 <= box.y0 and box.y1 <= axes_box.y1, (box, axes_box)
+        assert not box.overlaps(legend_box)
+        assert not legend_box.overlaps(axes_box)     # the legend covers no data
+        assert fig_box.x0 <= legend_box.x0 and legend_box.x1 <= fig_box.x1
+        assert legend_box.y0 >= fig_box.y0
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_preview_exaggerate_on_the_command_line(tmp_path, capsys):
+    from tests.conftest import assert_refused, sha256
+
+    base, layer = _caches(tmp_path)
+    before = sha256(layer)
+    out = tmp_path / "x5.png"
+    assert main(["preview", str(layer), "--against", str(base), "--exaggerate", "5",
+                 "--frames", "2:2", "--out", str(out), "-q"]) == 0
+    assert out.is_file() and sha256(layer) == before
+    assert_refused(capsys, ["preview", layer, "--exaggerate", "0", "--out", tmp_path / "y.png"],
+                   names=["--exaggerate"], absent=[tmp_path / "y.png"], inputs=[layer])

@@ -190,3 +190,148 @@ def test_side_by_side_needs_one_scale(tmp_path):
     b = write_cache(tmp_path / "cm.usdc", X * 100, F, meters_per_unit=0.01)
     with pytest.raises(InputError, match="cm.usdc: has upAxis Y and metersPerUnit 0.01"):
         _frames(a, b)
+
+
+# -- text inside its panel, the character inside its frame (issue 16, defect 18) -----------
+
+LONG_PRIM = "/assets/characters/hero_fox_v012/geo/render/body_hi_skinGeoShape"
+
+
+def _tall(tmp_path):
+    """A 1.9 m capsule and head under a long prim path, swaying 2 cm at the top, as a
+    cache (the rig's motion) and an augmented layer over it (the result)."""
+    import trimesh
+
+    body = trimesh.creation.capsule(height=1.2, radius=0.25, count=[12, 12])
+    head = trimesh.creation.icosphere(subdivisions=2, radius=0.18)
+    head.apply_translation([0, 0, 1.0])
+    m = trimesh.util.concatenate([body, head])
+    V = np.asarray(m.vertices)[:, [0, 2, 1]]
+    V[:, 1] -= V[:, 1].min()
+    F = np.asarray(m.faces)[:, [0, 2, 1]]
+    frames = np.arange(1.0, 9.0)
+    P = np.repeat(V[None], frames.size, axis=0)
+    P[:, :, 0] += 0.05 * frames[:, None]
+    sway = 0.02 * np.sin(frames / 2.0)[:, None] * (V[:, 1] / V[:, 1].max())[None] ** 2
+    Q = P.copy()
+    Q[:, :, 0] += sway
+    rig = write_cache(tmp_path / "rig.usdc", P, F, frames, prim=LONG_PRIM)
+    sim = write_layer(tmp_path / "sim.usdc", rig, LONG_PRIM, Q, frames)
+    return rig, sim, P, Q
+
+
+def _inside(box, outer) -> bool:
+    return outer[0] <= box[0] and outer[1] <= box[1] and box[2] <= outer[2] and box[3] <= outer[3]
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _check_layout(info, drawn, frames):
+    """Every text box inside its panel; every panel's character inside it and clear of
+    every text box (drawn: per panel, the (F, n, 3) points it draws)."""
+    pw, (W, H) = info["panel_width"], info["size"]
+    text = info["text"]
+    for k, frame in enumerate(frames):
+        boxes = text.boxes(frame)
+        for j, box in boxes:
+            assert _inside(box, (j * pw, 0, (j + 1) * pw, H)), (j, box)
+        cam = info["cameras"][k]
+        for j, pts in enumerate(drawn):
+            uv = cam.project(pts[k], pw, H)[:, :2]
+            char = (uv[:, 0].min() + j * pw, uv[:, 1].min(), uv[:, 0].max() + j * pw,
+                    uv[:, 1].max())
+            assert _inside(char, (j * pw, 0, (j + 1) * pw, H)), (j, char)
+            for jj, box in boxes:
+                if jj == j:
+                    assert not _overlap(char, box), (frame, j, char, box)
+
+
+def test_side_by_side_text_stays_in_its_panel_and_off_the_character(tmp_path):
+    rig, sim, P, Q = _tall(tmp_path)
+    frames, imgs, info = _frames(sim, rig, size=(640, 320), heat=True)
+    _check_layout(info, [P, Q], frames)
+    # each panel is headed with what it shows: the input on the left, the shot on the right
+    titles = [ov_text.title for ov_text in _panel_texts(info)]
+    assert titles[0].startswith("input") and titles[1] == "sim"
+    # the whole prim path is there, wrapped at a "/"
+    lines = _panel_texts(info)[0]
+    assert "".join(lines.paths) == LONG_PRIM
+
+
+def _panel_texts(info):
+    return [ov.text for ov in info["text"].panels]
+
+
+def test_a_contact_sheet_shows_the_whole_prim_and_the_whole_character(tmp_path):
+    from PIL import Image
+
+    from pipeline.batch.contact import PANEL, contact_sheet
+
+    rig, sim, P, Q = _tall(tmp_path)
+    frames, _, info = _frames(sim, size=PANEL)       # what contact_sheet draws per panel
+    _check_layout(info, [Q], frames)
+    out = contact_sheet(sim, tmp_path / "sheet.png")
+    assert Image.open(out).size == (3 * PANEL[0] + 2 * 4, PANEL[1])
+
+
+@pytest.mark.parametrize("width", [160, 256, 384])
+def test_long_prim_paths_wrap_and_keep_their_leaf(width):
+    from pipeline.preview.overlay import PanelText, TextOverlay
+
+    ov = TextOverlay(width, width, PanelText("a_shot_name_that_is_long_too_for_a_panel",
+                                             ("hero_fox_v012_sh020_secondary_final.usdc",),
+                                             "grid 10 cm", paths=(LONG_PRIM,)))
+    for box in ov.boxes(ov.label_patch("frame 1001 / 1096")):
+        assert _inside(box, (0, 0, width, width)), box
+    lines = ov.lines
+    assert lines[-1].endswith("body_hi_skinGeoShape") and lines[-2].startswith("/assets")
+
+
+# -- the secondary motion exaggerated (issue 16, "Previews: small motion made visible") ----
+
+def test_exaggerated_draws_the_primary_plus_k_times_the_secondary(tmp_path):
+    from pipeline.preview.heat import heat_pairs
+    from pipeline.preview.chunks import Source
+    from pipeline.usd.meshes import open_mesh_cache
+    from tests.conftest import sha256
+
+    rig, sim, P, Q = _tall(tmp_path)
+    digests = sha256(rig), sha256(sim)
+    # the same picture as a cache whose secondary motion is five times larger
+    big = write_layer(tmp_path / "big.usdc", rig, LONG_PRIM, P + 5.0 * (Q - P),
+                      np.arange(1.0, 9.0))
+    kw = dict(size=(256, 256), text=False, ground=False)
+    _, five, info5 = _frames(sim, rig, exaggerate=5, **kw)
+    _, real, _ = _frames(big, rig, **kw)
+    assert np.abs(five.astype(int) - real.astype(int)).max(axis=3).astype(bool).mean() < 1e-3
+    # through the layer's input as well, and the heat map measures the real motion
+    _, _, heat1 = _frames(sim, heat=True, size=(128, 128))
+    _, _, heat5 = _frames(sim, heat=True, exaggerate=5, size=(128, 128))
+    assert heat5["heat_max"] == heat1["heat_max"] == pytest.approx(0.02)
+    # the frame says so; the caches are never written
+    _, _, info = _frames(sim, rig, exaggerate=5, size=(512, 256))
+    assert _panel_texts(info)[1].title == "sim  secondary x5"
+    assert "x5" not in _panel_texts(info)[0].title
+    assert (sha256(rig), sha256(sim)) == digests
+    main_src = Source.of(open_mesh_cache(sim))
+    pairs = heat_pairs(main_src, Source.of(open_mesh_cache(rig)))
+    from pipeline.preview.exaggerate import exaggerated
+
+    np.testing.assert_allclose(exaggerated(Q, P, pairs, 5.0), P + 5.0 * (Q - P), atol=1e-12)
+    assert exaggerated(Q, P, pairs, 1.0) is Q
+
+
+@pytest.mark.parametrize("factor", [0, -2, float("nan"), float("inf")])
+def test_exaggeration_must_be_a_positive_number(tmp_path, factor):
+    rig, sim, _, _ = _tall(tmp_path)
+    with pytest.raises(InputError, match="--exaggerate"):
+        _frames(sim, rig, exaggerate=factor, size=(64, 64))
+
+
+def test_exaggeration_needs_the_primary(tmp_path):
+    X, F = sphere(1)
+    cache = write_cache(tmp_path / "plain.usdc", X, F)
+    with pytest.raises(InputError, match="--against INPUT.usd for --exaggerate"):
+        _frames(cache, exaggerate=5)
