@@ -75,6 +75,8 @@ def summary_table(entries: list, labels: dict | None = None, message_width: int 
     rows = [("shot", "status", "frames", "wall s", "ms/frame", "output", "message")]
     for e in entries:
         msg = e.get("message") or ""
+        if msg.startswith(f"{e['shot']}: "):   # the shot column names the file already
+            msg = msg[len(e["shot"]) + 2:]
         if e.get("preview_status") == "failed":
             msg = (msg + "; " if msg else "") + f"preview failed: {e.get('preview_message')}"
         ms = e.get("ms_per_frame")
