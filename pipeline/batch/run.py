@@ -93,15 +93,16 @@ def _merge(batch: BatchConfig, decided: dict, jobs: list, results: dict,
 
 def _no_preview(e: dict, planned: bool) -> dict:
     """The preview keys of a row whose contact sheet was not made in this batch."""
-    if planned:       # its preview job never ran or never reported
-        return {"preview": None, "preview_status": "skipped",
-                "preview_message": "the preview did not run (the batch was stopped, or the "
-                                   "shot did not finish)"}
-    if e["status"] == "skipped" and e.get("output"):
+    if e["status"] == "failed":
+        why = "the shot failed: the preview did not run"
+    elif e["status"] == "skipped" and e.get("output") and not planned:
         return {"preview": str(contact_sheet_path(e["output"])), "preview_status": "skipped",
                 "preview_message": "the contact sheet is up to date"}
-    return {"preview": None, "preview_status": "skipped",
-            "preview_message": "the shot did not run"}
+    elif planned:     # its preview job never ran or never reported
+        why = "the preview did not run (the batch was stopped first)"
+    else:
+        why = "the shot did not run"
+    return {"preview": None, "preview_status": "skipped", "preview_message": why}
 
 
 def _log_outcomes(entries: list, ran: set) -> None:
@@ -113,8 +114,8 @@ def _log_outcomes(entries: list, ran: set) -> None:
             continue
         try:
             append_log_line(e["log"], logging.ERROR if e["status"] == "failed"
-                            else logging.INFO, f"{e['shot']}: {e['status']} in this batch "
-                            f"(it did not run): {e.get('message') or '(no message)'}",
+                            else logging.INFO, f"{e['shot']}: {e['status']} in this batch: "
+                            f"{e.get('message') or '(no message)'}",
                             name=__name__)
         except OSError as err:  # the summary still says it all
             log.warning("cannot write the log %s: %s", e["log"], err.strerror or err)
