@@ -188,7 +188,7 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
 
     from .exaggerate import check_factor, exaggerated, factor_text
     from .heat import heat_pairs, nice_ceiling, point_distances
-    from .overlay import FrameText, format_length, heat_bar, panel_text
+    from .overlay import FrameText, format_length, panel_text
     from .raster import Look, Rasteriser
 
     factor = check_factor(options.exaggerate)
@@ -248,9 +248,7 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
         corner = f"grid {format_length(ground.cell, mpu)}" if options.ground else ""
         titles = _titles(cache, against, main_c.input_path, factor_text(factor))
         texts = [panel_text(t, src.cache, corner) for t, src in zip(titles, panels)]
-        # exaggerated, the picture moves more than the colours measure: say which is real
-        bar = heat_bar(H, vmax, mpu, "secondary" if factor == 1.0 else "real secondary") \
-            if vmax is not None else None
+        bar = _colour_bar(H, pw, vmax, mpu, factor) if vmax is not None else None
         text = FrameText(pw, H, texts, frames[-1], bar)
     # the picture framed left of the colour bar and between the text rows
     cams = shot_cameras(bounds, up_axis, options.camera, pw, H, options.view,
@@ -267,6 +265,24 @@ def preview_frames(cache, against=None, options: PreviewOptions = PreviewOptions
                            cameras=cams, raster=raster,
                            ground=ground if options.ground else None, text=text,
                            threads=options.threads, factor=factor))
+
+
+def _colour_bar(H: int, pw: int, vmax: float, mpu: float, factor: float):
+    """The heat map's colour bar, made smaller until it takes at most half a panel's
+    width (a narrow panel: it stays inside its panel). Exaggerated, the picture moves more than the colours measure:
+    the bar says which is real."""
+    from .overlay import heat_bar
+
+    label = "secondary" if factor == 1.0 else "real secondary"
+    room = pw // 2
+    size = H
+    bar = heat_bar(size, vmax, mpu, label)
+    for _ in range(4):
+        if bar.shape[1] <= room or size <= 16:
+            break
+        size = max(16, int(size * room / bar.shape[1]))
+        bar = heat_bar(size, vmax, mpu, label)
+    return bar
 
 
 def _titles(cache, against, input_path, factor_note: str) -> list:
