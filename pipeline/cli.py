@@ -171,7 +171,7 @@ def cmd_compare(args) -> int:
         return 0
     from .compare.caches import compare_caches
 
-    result = compare_caches(args.a, args.b, prims=args.prim)
+    result = compare_caches(args.a, args.b, prims=args.prim, common_frames=args.common_frames)
     for line in result.lines():
         print(line)
     if args.json:
@@ -182,9 +182,8 @@ def cmd_compare(args) -> int:
 
         mpu = usd.stage_info(args.a).meters_per_unit
         print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
-    if args.tol is not None and result.max_deviation > args.tol:
-        raise CheckFailed(f"largest deviation {result.max_deviation:.6g} is above the "
-                          f"tolerance {args.tol:g}")
+    if result.failures(args.tol):
+        raise CheckFailed("; ".join(result.failures(args.tol)))
     return 0
 
 
@@ -208,7 +207,7 @@ def cmd_preview(args) -> int:
     options = PreviewOptions(
         size=args.size, camera=camera, heat=args.heat, text=not args.no_text,
         frames=args.frames, shading="flat" if args.flat else "smooth",
-        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation))
+        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation), exaggerate=args.exaggerate)
     try:
         res = render_preview(cache, out, against=args.against, options=options,
                              progress=None if args.quiet else Progress("preview"))
@@ -358,6 +357,7 @@ def _add_compare(sub) -> None:
     m.add_argument("--tol", type=float, help="exit 1 if the largest deviation is above this "
                                              "(stage units)")
     m.add_argument("--prim", action="append", help="compare only this mesh prim (repeatable)")
+    m.add_argument("--common-frames", action="store_true", help="caches that cover different frames: compare the frames both cover and pass (default: exit 1)")
     m.add_argument("--plot", metavar="FILE", help="write a per-frame deviation plot (.png, "
                                                   ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)
@@ -389,6 +389,7 @@ def _add_preview(sub) -> None:
     v.add_argument("--no-text", action="store_true",
                    help="no text, colour bar or divider: the bare render")
     v.add_argument("--flat", action="store_true", help="flat shading (default smooth)")
+    v.add_argument("--exaggerate", type=float, default=1.0, metavar="K", help="draw the cache as its input (or --against) plus K times its secondary motion, the frame saying 'secondary xK'; the cache is not changed (default 1)")
     v.add_argument("--azimuth", type=float, default=35.0,
                    help="camera degrees round the up axis from the front (default 35)")
     v.add_argument("--elevation", type=float, default=14.0,
