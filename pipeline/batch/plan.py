@@ -68,6 +68,8 @@ def entry(label_path, status: str, output=None, frames=None, message: str = "",
 
 
 def _previous_report(output) -> dict | None:
+    if not report_path(output).is_file():  # nor a named pipe, which would block the read
+        return None
     try:
         data = json.loads(report_path(output).read_text())
         return data if isinstance(data, dict) else None

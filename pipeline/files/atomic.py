@@ -26,6 +26,7 @@ Three forms, for three kinds of writer:
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -35,7 +36,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["atomic_file", "atomic_path", "staged_path", "publish", "write_json_atomic",
-           "write_text_atomic", "sync", "temporary_name", "stale_temporaries", "TEMP_MARK"]
+           "write_text_atomic", "write_staged", "sync", "temporary_name", "stale_temporaries",
+           "process_alive", "os_error_text", "TEMP_MARK"]
 
 #: what marks a temporary name (before the target's suffix)
 TEMP_MARK = ".tmp"
@@ -82,6 +84,31 @@ def publish(tmp, target) -> None:
 def sync(path) -> None:
     """fsync a file written by name (before :func:`publish`)."""
     _fsync_file(Path(path))
+
+
+def os_error_text(exc: OSError) -> str:
+    """A short account of an OS error for a message: ``"No space left on device
+    (ENOSPC)"`` (the file is named by the message around it)."""
+    name = errno.errorcode.get(exc.errno or 0)
+    text = exc.strerror or str(exc)
+    return f"{text} ({name})" if name else text
+
+
+def write_staged(tmp, data: bytes) -> None:
+    """Write ``data`` to the new file ``tmp`` (from :func:`staged_path`) and fsync it; on
+    an error (a full disk) the partial file is removed and the OSError raised."""
+    tmp = Path(tmp)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
+    except BaseException:
+        os.close(fd)
+        tmp.unlink(missing_ok=True)
+        raise
+    os.close(fd)
 
 
 def staged_path(target) -> Path:
@@ -143,7 +170,10 @@ _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[A-Za-z0-9-]+)\.(?P<pid>\d+)\.
                       + re.escape(TEMP_MARK))
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host."""
+    if pid <= 0:
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -166,6 +196,6 @@ def stale_temporaries(target) -> list:
         m = _TEMP_RE.match(p.name)
         if m is None or m["name"] != target.name:
             continue
-        if m["host"] == _HOST and not _alive(int(m["pid"])):
+        if m["host"] == _HOST and not process_alive(int(m["pid"])):
             out.append(p)
     return sorted(out)

@@ -9,17 +9,19 @@ report. An interruption before the commit leaves the previous pair as it was and
 temporary file; a SIGKILL inside the commit can at worst leave the new cache without a
 report (never beside a report of another cache), which the next run sees as not up to
 date. Temporaries that a killed run of this tool left beside the output are removed when
-the next run starts (:meth:`OutputPair.clean_stale`).
+the next run starts (:meth:`OutputPair.clean_stale`). A file system error (a full disk)
+while staging or publishing is an :class:`pipeline.errors.InputError` (exit code 2)
+naming the file and the error in one line; the previous pair stays as it was.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import os
 from pathlib import Path
 
-from ..files.atomic import publish, stale_temporaries, staged_path
+from ..errors import InputError
+from ..files.atomic import os_error_text, publish, stale_temporaries, staged_path, write_staged
 from ..files.digest import file_sha256
 from .report import report_path
 from .signals import deferred_signals
@@ -76,12 +78,14 @@ class OutputPair:
             raise RuntimeError("the cache must be staged before its report")
         data = dict(data)
         data["cache_sha256"] = self.cache_sha256
-        self._report_tmp = staged_path(self.report)
-        with open(self._report_tmp, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=1, allow_nan=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
+        text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+        try:
+            tmp = staged_path(self.report)
+            write_staged(tmp, text.encode("utf-8"))
+        except OSError as exc:
+            raise InputError(f"cannot write the report ({os_error_text(exc)}); the previous "
+                             "cache and report are kept", path=self.report) from None
+        self._report_tmp = tmp
         return data
 
     def commit(self) -> None:
@@ -89,11 +93,16 @@ class OutputPair:
         if self._cache_tmp is None or self._report_tmp is None:
             raise RuntimeError("commit needs both the cache and its report staged")
         with deferred_signals():
-            self.report.unlink(missing_ok=True)
-            publish(self._cache_tmp, self.output)
-            self._cache_tmp = None
-            publish(self._report_tmp, self.report)
-            self._report_tmp = None
+            try:
+                self.report.unlink(missing_ok=True)
+                publish(self._cache_tmp, self.output)
+                self._cache_tmp = None
+                publish(self._report_tmp, self.report)
+                self._report_tmp = None
+            except OSError as exc:
+                raise InputError(f"cannot put the output in place ({os_error_text(exc)})",
+                                 path=self.output if self._cache_tmp else self.report) \
+                    from None
             self.committed = True
 
     def abort(self) -> None:

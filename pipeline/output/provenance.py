@@ -157,6 +157,8 @@ def up_to_date(shot: ShotConfig, provenance: Provenance | None = None) -> UpToDa
     out = Path(shot.output)
     if not out.is_file():
         return UpToDate(False, "no output yet")
+    if not report_path(out).is_file():  # nor a named pipe, which would block the read
+        return UpToDate(False, "no readable report beside the output")
     try:
         report = json.loads(report_path(out).read_text())
     except (OSError, ValueError):

@@ -3,7 +3,8 @@
 USD caches go to :mod:`pipeline.shot.usd_shot`, reference scenes (``.json``) to
 :mod:`pipeline.shot.reference_shot`; both build their characters and call
 :func:`pipeline.shot.simulate.simulate`, then write the cache and the report. Around them,
-:func:`run_shot` records what the result depends on (:mod:`pipeline.output.provenance`),
+:func:`run_shot` holds the output's lock (:mod:`pipeline.output.lock`: one run at a time
+writes an output), records what the result depends on (:mod:`pipeline.output.provenance`),
 resumes from and saves checkpoints (:mod:`pipeline.output.checkpoint`), and publishes the cache
 with its report (:mod:`pipeline.output.pair`).
 """
@@ -18,6 +19,7 @@ from .. import usd
 from ..output.checkpoint import ShotCheckpoint, checkpoint_key, checkpoint_path
 from ..config.shot import ShotConfig
 from ..output.provenance import provenance_of, provenance_of_overrides
+from ..output.lock import OutputLock
 from ..output.pair import OutputPair
 from .reference_shot import run_reference_shot
 from .context import ShotRun
@@ -51,9 +53,18 @@ def run_shot(shot: ShotConfig, progress_factory: Callable | None = None,
     ``progress_factory(label)`` may return a callable ``(done, total)`` for progress.
     With ``shot.checkpoint_every`` the run saves checkpoints beside the output and, when
     ``resume``, continues from one that matches; the checkpoint is removed once the
-    shot's whole frame range is done.
+    shot's whole frame range is done. A second run of the same output while this one
+    holds its lock raises :class:`pipeline.output.lock.OutputLocked` (exit code 2) at
+    once, before simulating.
     """
     stage = None if shot.is_reference_scene else usd.open_stage(shot.input)  # once a run
+    usd.check_output_path(shot.output, shot.input, stage)  # before the lock makes its folder
+    with OutputLock(shot.output):
+        return _run_locked(shot, stage, progress_factory, resume)
+
+
+def _run_locked(shot: ShotConfig, stage, progress_factory, resume: bool) -> dict:
+    """:func:`run_shot` once the output's lock is held."""
     provenance = provenance_of(shot, stage)
     checkpoint = None
     if shot.checkpoint_every is not None:

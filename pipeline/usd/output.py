@@ -3,7 +3,10 @@ customLayerData values, and the atomic export every writer of the package uses."
 
 from __future__ import annotations
 
+import errno
 import os
+import re
+import stat
 from pathlib import Path
 from typing import Mapping
 
@@ -11,7 +14,7 @@ import numpy as np
 from pxr import Sdf, Tf, Vt
 
 from pipeline.errors import InputError
-from pipeline.files.atomic import publish, staged_path, sync
+from pipeline.files.atomic import os_error_text, publish, staged_path, sync
 
 __all__ = ["file_format", "check_output_path", "layer_data_value", "write_layer_atomically",
            "reload_layer"]
@@ -33,8 +36,8 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
     """Raise InputError now, before any simulating, for an output that cannot be written:
     an unsupported extension, the input itself or any layer the input stage opens
     (sublayers, references, payloads, value clips: overwriting one would destroy part of
-    the input), an existing folder at the output's or its report's path, or a folder
-    that cannot be made. ``stage``: the input stage when it is already open."""
+    the input), an existing folder, named pipe, device or socket at the output's or its
+    report's path (only a regular file is replaced), or a folder that cannot be made. ``stage``: the input stage when it is already open."""
     from pipeline.output.report import report_path
 
     out = Path(out_path)
@@ -58,6 +61,10 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
         if p.is_dir():
             raise InputError(f"{what} would go where a folder is ({p}); name a file",
                              path=out)
+        kind = _special_kind(p)
+        if kind is not None:
+            raise InputError(f"{what} would replace {p}, which is {kind}, not a regular "
+                             "file: choose another output path (or remove it)", path=out)
     parent = out.resolve().parent
     while not parent.exists():
         parent = parent.parent
@@ -65,6 +72,23 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
         raise InputError(f"cannot make the output's folder: {parent} is a file", path=out)
     if not os.access(parent, os.W_OK):
         raise InputError(f"cannot write the output: {parent} is not writable", path=out)
+
+
+def _special_kind(path: Path) -> str | None:
+    """What ``path`` is when it exists and is neither a regular file nor a folder (after
+    symbolic links), else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None  # absent (or a dangling link): nothing to replace
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    for test, kind in ((stat.S_ISFIFO, "a named pipe (FIFO)"),
+                       (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
 
 
 #: extensions of the USD files a stage can be opened from
@@ -106,6 +130,24 @@ def layer_data_value(v):
     return str(v)
 
 
+#: most characters of USD's own words kept in a message
+_USD_WORDS = 200
+
+
+def usd_error_text(text: str) -> str:
+    """One short line for what USD said when a write failed: the OS error it reports
+    (``"No space left on device (ENOSPC)"``) when it names one, else its first message.
+    USD repeats an error for every chunk it fails to write (tens of kilobytes for a
+    large cache); none of that repetition belongs in a message."""
+    for code, name in sorted(errno.errorcode.items()):
+        words = os.strerror(code)
+        if words and not words.startswith("Unknown error") and words in text:
+            return f"{words} ({name})"
+    said = re.findall(r" : '(.*?)'(?= Error in |$)", text)
+    first = (said[0] if said else text).strip()
+    return first if len(first) <= _USD_WORDS else first[:_USD_WORDS - 3] + "..."
+
+
 def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str, publish_to=None) -> None:
     """Export `layer` to a temporary file beside `out`, then rename it over `out`.
 
@@ -120,9 +162,11 @@ def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str, publish_to=Non
         try:
             ok = layer.Export(str(tmp), args={"format": fmt})
         except Tf.ErrorException as exc:
-            raise OSError(" ".join(str(exc).split())) from None
+            said = usd_error_text(" ".join(str(exc).split()))
+            raise InputError(f"cannot write the output ({said})", path=out) from None
         if not ok:
-            raise OSError("USD could not export the layer")
+            raise InputError("cannot write the output (USD could not export the layer)",
+                             path=out)
         sync(tmp)
         if publish_to is not None:
             publish_to(tmp, out)
@@ -131,7 +175,8 @@ def write_layer_atomically(layer: Sdf.Layer, out: Path, fmt: str, publish_to=Non
         publish(tmp, out)
         tmp = None
     except OSError as exc:
-        raise InputError(f"cannot write the output ({exc})", path=out) from exc
+        raise InputError(f"cannot write the output ({os_error_text(exc)})", path=out) \
+            from None
     finally:
         if tmp is not None:
             try:
