@@ -24,12 +24,15 @@ import hashlib
 import json
 import logging
 import shutil
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..files.atomic import TEMP_MARK, atomic_file
+from ..errors import InputError
+from ..files.atomic import TEMP_MARK, atomic_file, os_error_text
 
 __all__ = ["ShotCheckpoint", "Restored", "checkpoint_path", "checkpoint_key", "FORMAT"]
 
@@ -77,10 +80,41 @@ class Restored:
     state: dict
 
 
+#: what reading a damaged checkpoint raises (truncated, empty, garbled or a record of
+#: the wrong shape)
+_UNREADABLE = (OSError, EOFError, ValueError, KeyError, TypeError, IndexError,
+               AttributeError, zipfile.BadZipFile, zlib.error)
+
+
+def _reason(err: BaseException) -> str:
+    text = str(err) or type(err).__name__
+    return f"{type(err).__name__}: {text}" if isinstance(err, (KeyError, EOFError)) else text
+
+
+def _read_state(path: Path):
+    """The record and the arrays of a ``state.npz``; raises one of :data:`_UNREADABLE`."""
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if head != b"PK\x03\x04":  # np.load would take other bytes for a pickle
+        raise ValueError("the file is empty" if not head else "not a NumPy .npz file")
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        arrays = {k: np.array(z[k]) for k in z.files if k != "meta"}
+    if not isinstance(meta, dict):
+        raise ValueError("its record is not a mapping")
+    return meta, arrays
+
+
 def _write_atomic(path: Path, write) -> None:
-    """``write(file object)`` into ``path``, atomically."""
-    with atomic_file(path, "wb") as f:
-        write(f)
+    """``write(file object)`` into ``path``, atomically; a file system error (a full
+    disk) is an InputError naming the file (exit code 2: the run stops, the previous
+    output and the checkpoint's earlier saves are kept)."""
+    try:
+        with atomic_file(path, "wb") as f:
+            write(f)
+    except OSError as exc:
+        raise InputError(f"cannot save the checkpoint ({os_error_text(exc)})",
+                         path=path) from None
 
 
 class ShotCheckpoint:
@@ -104,6 +138,7 @@ class ShotCheckpoint:
         self._states: dict = {}    # prim -> solver state
         self._fresh = True         # the folder on disk is not ours yet (missing or stale)
         self.resumed_at = None     # first frame simulated after a resume, for the report
+        self._warnings: dict = {}  # prim (None: the whole checkpoint) -> discarded, why
 
     # -- reading ---------------------------------------------------------------------
 
@@ -112,30 +147,53 @@ class ShotCheckpoint:
         """The checkpoint beside ``output``: its saved frames when it is valid for ``key``
         (and ``resume``), else an empty one that replaces it at the first save."""
         ck = cls(checkpoint_path(output), key, every)
+        if ck.path.exists() and not ck.path.is_dir():
+            raise InputError(f"{ck.path} is in the way of the checkpoint folder (it is not a "
+                             "folder): remove it", path=output)
         state = ck.path / _STATE
-        if not (resume and state.is_file()):
+        if not (resume and state.exists()):
             return ck
         for tmp in ck.path.glob(f".*{TEMP_MARK}*"):
             tmp.unlink(missing_ok=True)
         try:
-            with np.load(state, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"]))
-                arrays = {k: np.array(z[k]) for k in z.files if k != "meta"}
-        except (OSError, ValueError, KeyError) as err:
-            log.warning("%s: unreadable checkpoint ignored (%s)", ck.path, err)
+            meta, arrays = _read_state(state)
+        except _UNREADABLE as err:
+            ck.discard(f"its {_STATE} is unreadable ({_reason(err)})")
             return ck
         if meta.get("format") != FORMAT or meta.get("key") != key:
             log.warning("%s: checkpoint of another config, input or version ignored", ck.path)
             return ck
-        for j, c in enumerate(meta["characters"]):
-            prim = c["prim"]
-            ck._chars[prim] = {"frames": c["frames"], "chunks": c["chunks"],
-                               "report": c["report"], "index": j}
-            prefix = f"c{j}_s_"
-            ck._states[prim] = {k[len(prefix):]: v for k, v in arrays.items()
-                                if k.startswith(prefix)}
+        try:
+            for j, c in enumerate(meta["characters"]):
+                prim = c["prim"]
+                ck._chars[prim] = {"frames": [float(t) for t in c["frames"]],
+                                   "chunks": [[str(n), int(a), int(b)] for n, a, b in c["chunks"]],
+                                   "report": dict(c["report"]), "index": j}
+                prefix = f"c{j}_s_"
+                ck._states[prim] = {k[len(prefix):]: v for k, v in arrays.items()
+                                    if k.startswith(prefix)}
+        except _UNREADABLE as err:
+            ck._chars, ck._states = {}, {}
+            ck.discard(f"its record is damaged ({_reason(err)})")
+            return ck
         ck._fresh = False
         return ck
+
+    def discard(self, why: str, prim: str | None = None) -> None:
+        """Say (in the log, and in the report through :meth:`warnings_for`) that the
+        checkpoint, or ``prim``'s part of it, cannot be used: the shot (or that
+        character) is simulated from the start and the checkpoint replaced at the next
+        save. A damaged checkpoint never stops a run."""
+        text = (f"the checkpoint {self.path} was discarded: {why}; "
+                + ("this character was " if prim else "the shot was ")
+                + "simulated from the start")
+        log.warning("%s", text if prim is None else f"{prim}: {text}")
+        self._warnings.setdefault(prim, []).append(text)
+
+    def warnings_for(self, prim: str) -> list:
+        """What the report of ``prim`` says about the checkpoint (a damaged one that was
+        discarded), once per character."""
+        return self._warnings.get(None, []) + self._warnings.get(prim, [])
 
     def span(self):
         """(first frame, last frame done by every character) saved, or None."""
@@ -168,14 +226,13 @@ class ShotCheckpoint:
             return None
         try:
             parts = [np.load(self.path / name, allow_pickle=False) for name, _, _ in c["chunks"]]
-        except (OSError, ValueError) as err:
-            log.warning("%s: %s: checkpoint chunk unreadable (%s): simulating from the start",
-                        self.path, prim, err)
+            u_c = np.concatenate(parts) if parts else np.zeros((0, 0, 3))
+        except _UNREADABLE as err:
+            self.discard(f"a chunk of its frames is unreadable ({_reason(err)})", prim)
             return None
-        u_c = np.concatenate(parts) if parts else np.zeros((0, 0, 3))
-        if u_c.shape[0] != k:
-            log.warning("%s: %s: checkpoint holds %d frames, its record %d: simulating from "
-                        "the start", self.path, prim, u_c.shape[0], k)
+        if u_c.ndim != 3 or u_c.shape[0] != k or u_c.shape[2] != 3:
+            self.discard(f"it holds {u_c.shape[0] if u_c.ndim else 0} frames of "
+                          f"displacements where its record says {k}", prim)
             return None
         if self.resumed_at is None and k < frames.size:
             self.resumed_at = float(frames[k])
@@ -202,9 +259,13 @@ class ShotCheckpoint:
             The solver's state after frame ``k``.
         """
         if self._fresh:
-            if self.path.exists():
-                shutil.rmtree(self.path)
-            self.path.mkdir(parents=True)
+            try:
+                if self.path.exists():
+                    shutil.rmtree(self.path)
+                self.path.mkdir(parents=True)
+            except OSError as exc:
+                raise InputError(f"cannot make the checkpoint folder ({os_error_text(exc)})",
+                                 path=self.path) from None
             self._fresh = False
         c = self._chars.setdefault(prim, {"frames": [], "chunks": [],
                                           "index": len(self._chars)})

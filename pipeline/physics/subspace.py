@@ -92,11 +92,12 @@ def _reduced_settings(cfg: SubspaceConfig, material) -> ReducedSettings:
 
 
 def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
-                        folder: Path | None) -> ReducedSetup:
+                        folder: Path | None, save: bool = True) -> ReducedSetup:
     """Load the character's subspace from the cache (or build and cache it) and return
     its :class:`ReducedSolver` with what the report says of it.
 
-    ``folder`` None keeps the subspace in memory only.
+    ``folder`` None keeps the subspace in memory only; ``save`` False reads the cache
+    but never writes it (``secondary check``, which writes nothing).
 
     Raises
     ------
@@ -123,7 +124,9 @@ def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceCon
     except ValueError as err:
         raise InputError(f"the subspace cannot be built: {err}", key=f"{prim}: subspace") \
             from None
-    if path is not None and status != "loaded":
+    if path is not None and status != "loaded" and not save:
+        status += "; not cached"
+    elif path is not None and status != "loaded":
         try:
             with atomic_file(path, "wb") as f:
                 save_subspace(sub, f, key)
@@ -167,7 +170,8 @@ def _run(solver, rig_displacement, frames: int):
 
 
 def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
-                    rig_displacement, n_frames: int, embedding, folder: Path | None):
+                    rig_displacement, n_frames: int, embedding, folder: Path | None,
+                    save: bool = True):
     """The smallest configuration whose error against the full solve stays within
     ``cfg.error`` on the first ``cfg.calibration_frames`` frames.
 
@@ -175,8 +179,8 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
     ``sqrt(sum_f |u_c,f - u_c,f^ref|^2 / sum_f |u_c,f^ref|^2)``. The choice is cached in
     the subspace folder (keyed by everything the calibration depends on, including the
     rig's motion over the window), so later runs of the shot reuse it without
-    calibrating. Where no candidate meets the budget the most accurate is taken and the
-    returned note says so.
+    calibrating (``save`` False: reused but never written). Where no candidate meets
+    the budget the most accurate is taken and the returned note says so.
 
     Returns
     -------
@@ -214,7 +218,7 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
     for modes, clusters in CANDIDATES:
         trial = replace(cfg, modes=modes, error=None,
                         clusters=clusters if cfg.type == "skinning_eigenmodes" else None)
-        setup = make_reduced_solver(prim, mesh, material, J, settings, trial, folder)
+        setup = make_reduced_solver(prim, mesh, material, J, settings, trial, folder, save)
         err = _render_error(embedding, _run(setup.solver, rig_displacement, frames), ref)
         tried.append({"modes": modes, "clusters": trial.clusters, "error": round(err, 6)})
         if best is None or err < best[1]:
@@ -228,7 +232,7 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
             "met": err <= cfg.error,
             "note": "the error is measured on the calibration window; over a whole shot it "
                     "can be larger"}
-    if path is not None:
+    if path is not None and save:
         try:
             write_text_atomic(path, json.dumps({"key": key, "modes": chosen.modes,
                                                 "clusters": chosen.clusters, "info": info}))

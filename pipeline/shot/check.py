@@ -3,7 +3,9 @@
 Everything up to the solve is done for real (the config, the input file and every file
 it opens, the output path, every prim, the sim meshes, the embedding, the rig, the
 material's range for the body, the solver with its constraint), so a check that passes
-means ``secondary run`` will start simulating and can write its output.
+means ``secondary run`` will start simulating and can write its output. It writes
+nothing: no output folder, no subspace cache (a subspace already cached is read; one
+that is not is built in memory and dropped), no lock.
 """
 
 from __future__ import annotations
@@ -51,9 +53,9 @@ def check_config(shot) -> list[str]:
 
     provenance_of(shot)  # every file the shot reads can be read (run hashes them first)
     for s in sims:
-        # the mass, the constraint and the linear solver (and a subspace's precompute,
-        # which is cached for the run)
-        solver, sub = make_solver(s)
+        # the mass, the constraint and the linear solver (and a subspace's precompute:
+        # read from its cache when there, never written: a check writes nothing)
+        solver, sub = make_solver(s, save_cache=False)
         lines += [f"{s.prim}: warning: {w}" for w in setup_warnings(s, solver)]
         if sub is not None:
             lines.append(f"{s.prim}: subspace {sub['type']}, {sub.get('modes')} modes, "

@@ -119,12 +119,13 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
         preroll=char.preroll, initial_velocity=char.initial_velocity)
 
 
-def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
+def make_solver(ch: SimCharacter, save_cache: bool = True) -> tuple[FrameSolver, dict | None]:
     """The character's solver and what the report says of its subspace (None in the
     full space): a :class:`secondary.Solver` (everything before the first frame: mass,
     constraint, linear solver), or with ``ch.subspace`` a
     :class:`secondary.subspace.ReducedSolver` (its precompute loaded from the cache or
-    built); :class:`InputError` naming the prim if the solver refuses its settings."""
+    built, and cached unless ``save_cache`` is False); :class:`InputError` naming the
+    prim if the solver refuses its settings."""
     if ch.subspace is not None:
         from ..physics.subspace import make_reduced_solver
 
@@ -141,10 +142,10 @@ def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
 
             cfg, chosen, setup = choose_by_error(
                 ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
-                len(ch.frames), ch.embedding, ch.subspace_cache)
+                len(ch.frames), ch.embedding, ch.subspace_cache, save=save_cache)
         if setup is None:  # not built by the calibration (a reused choice, or no budget)
             setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
-                                        cfg, ch.subspace_cache)
+                                        cfg, ch.subspace_cache, save=save_cache)
         info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
         return setup.solver, info
     try:
@@ -198,11 +199,14 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     start = 0
     restored = checkpoint.restore(ch.prim, ch.frames) if checkpoint is not None else None
     if restored is not None:
+        restored = _usable(restored, solver, ch, checkpoint)
+    if checkpoint is not None:
+        rep.warnings.extend(checkpoint.warnings_for(ch.prim))
+    if restored is not None:
         start = restored.done
         out[:start] = restored.u_c
         rep.restore_frames(restored.report)
         if start < F:
-            solver.set_state(restored.state)
             log.info("%s: resumed from the checkpoint after frame %g", ch.prim,
                      ch.frames[start - 1])
         if progress is not None:
@@ -238,6 +242,24 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     if note:
         rep.warnings.append(note)
     return out, rep, solver
+
+
+def _usable(restored, solver: FrameSolver, ch: SimCharacter, checkpoint):
+    """``restored`` with the solver set to its state, or None (the checkpoint's part for
+    this character discarded) when its displacements or state do not fit the solver."""
+    n = ch.mesh.n_vertices
+    if restored.u_c.shape[1:] != (n, 3):
+        checkpoint.discard(f"its displacements are of {restored.u_c.shape[1]} vertices, "
+                           f"the sim mesh has {n}", ch.prim)
+        return None
+    if restored.done < len(ch.frames):
+        try:
+            solver.set_state(restored.state)
+        except (KeyError, ValueError, TypeError, IndexError) as err:
+            checkpoint.discard(f"its solver state does not fit ({type(err).__name__}: "
+                               f"{err})", ch.prim)
+            return None
+    return restored
 
 
 def _start_or_restart(solver: FrameSolver, ch: SimCharacter, i: int, first: bool) -> np.ndarray:
