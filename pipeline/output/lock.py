@@ -66,6 +66,19 @@ def lock_path(output) -> Path:
     return output.with_name(output.name + ".lock")
 
 
+def _make_folders(folder: Path) -> list:
+    """Make ``folder`` and its missing parents; returns those made, innermost first."""
+    missing = []
+    while not folder.exists():
+        missing.append(folder)
+        if folder.parent == folder:
+            break
+        folder = folder.parent
+    for f in reversed(missing):
+        f.mkdir(exist_ok=True)
+    return missing
+
+
 class OutputLocked(InputError):
     """Another run holds the output's lock (exit code 2)."""
 
@@ -103,6 +116,7 @@ class OutputLock:
         self._record = None
         self._stop = threading.Event()
         self._beat = None
+        self._made = []   # the folders this lock made, innermost first
 
     @property
     def held(self) -> bool:
@@ -116,7 +130,7 @@ class OutputLock:
         if self.held:
             return self
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._made = _make_folders(self.path.parent)
         except OSError as exc:
             raise InputError(f"cannot make the output's folder ({os_error_text(exc)})",
                              path=self.output) from None
@@ -129,9 +143,11 @@ class OutputLock:
                 continue
             why = self._stale(found)
             if why is None:
+                self._remove_folders()
                 raise OutputLocked(self._held_message(found), path=self.output)
             log.warning("%s: taking over the lock of a run that is gone (%s)", self.path, why)
             self._take_over(found)
+        self._remove_folders()
         raise OutputLocked(f"could not take the lock {self.path}: other runs keep taking "
                            "it; try again", path=self.output)
 
@@ -274,6 +290,17 @@ class OutputLock:
                 if exc.errno != errno.ENOENT:
                     log.warning("%s: could not remove the lock file (%s)", self.path,
                                 os_error_text(exc))
+        self._remove_folders()
+
+    def _remove_folders(self) -> None:
+        """Remove the folders the lock made that are still empty (a run refused before
+        writing anything leaves no output folder behind)."""
+        for folder in self._made:
+            try:
+                folder.rmdir()
+            except OSError:
+                break  # not empty: the run wrote there (or another run is writing)
+        self._made = []
 
     def __enter__(self):
         return self.acquire()

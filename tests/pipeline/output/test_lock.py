@@ -253,3 +253,13 @@ def test_another_runs_cleanup_removes_only_the_temporaries_of_dead_writers(tmp_p
         if writer.poll() is None:
             writer.kill()
             writer.wait()
+
+
+def test_a_lock_given_back_leaves_no_folder_it_made_for_nothing(tmp_path):
+    out = tmp_path / "a" / "b" / "o.usdc"
+    with OutputLock(out):
+        pass
+    assert list(tmp_path.iterdir()) == []
+    with OutputLock(out):
+        out.write_bytes(b"a cache")             # the run wrote: its folder stays
+    assert out.read_bytes() == b"a cache"
