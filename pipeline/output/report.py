@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..files.atomic import write_json_atomic
+from ..errors import InputError
+from ..files.atomic import os_error_text, write_json_atomic
 from .versions import versions
 
 __all__ = ["report_path", "CharacterReport", "assemble_report", "write_report",
@@ -149,7 +150,11 @@ def write_report(shot, data: dict, pair=None) -> dict:
     """
     if pair is not None:
         return pair.stage_report(data)
-    write_json_atomic(report_path(shot.output), data)
+    try:
+        write_json_atomic(report_path(shot.output), data)
+    except OSError as exc:
+        raise InputError(f"cannot write the report ({os_error_text(exc)})",
+                         path=report_path(shot.output)) from None
     return data
 
 
