@@ -20,8 +20,12 @@ Three forms, for three kinds of writer:
 
 * :func:`atomic_file`: a writer that takes an open file (JSON, ``np.savez``);
 * :func:`atomic_path`: a writer that takes a path (USD's ``Export``, ``savefig``);
-* :func:`staged_path` and :func:`publish`: a file written now and put in place later,
-  together with another (:class:`pipeline.output.pair.OutputPair`).
+* :func:`staged_path` (written with :func:`write_staged` or by name) and :func:`publish`:
+  a file written now and put in place later, together with another
+  (:class:`pipeline.output.pair.OutputPair`).
+
+Errors of the file system (a full disk) propagate as ``OSError``; the callers that face
+users turn them into one-line messages with :func:`os_error_text`.
 """
 
 from __future__ import annotations
