@@ -175,7 +175,8 @@ _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[A-Za-z0-9-]+)\.(?P<pid>\d+)\.
 
 
 def process_alive(pid: int) -> bool:
-    """Whether process ``pid`` runs on this host."""
+    """Whether process ``pid`` runs on this host (a zombie, ended but not yet reaped by
+    its parent, does not)."""
     if pid <= 0:
         return False
     try:
@@ -183,8 +184,12 @@ def process_alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True  # someone else's process
-    return True
+        pass  # someone else's process
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc (macOS): os.kill said it exists
+    return state not in ("Z", "X")
 
 
 def stale_temporaries(target) -> list:

@@ -263,3 +263,19 @@ def test_a_lock_given_back_leaves_no_folder_it_made_for_nothing(tmp_path):
     with OutputLock(out):
         out.write_bytes(b"a cache")             # the run wrote: its folder stays
     assert out.read_bytes() == b"a cache"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc")
+def test_a_lock_of_an_ended_process_not_yet_reaped_is_taken_over(tmp_path):
+    out = tmp_path / "o.usdc"
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        t0 = time.monotonic()
+        while Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+            assert time.monotonic() - t0 < WAIT_S
+            time.sleep(0.01)
+        _write_lock(out, pid=proc.pid)              # ended, its parent (us) not waited yet
+        with OutputLock(out) as held:
+            assert json.loads(held.path.read_text())["pid"] == os.getpid()
+    finally:
+        proc.wait()
