@@ -5,16 +5,17 @@ removes stale temporaries, and gives it back once the pair is published or the r
 failed or been stopped. The lock is the file ``<output>.lock`` beside the output,
 created exclusively (``O_CREAT | O_EXCL``: atomic on local file systems and on NFS
 version 3 and later, which farms share outputs on), holding JSON: the ``host``, the
-``pid``, the process's start on that host (``process_start``, so that a reused pid is
-not taken for the holder), when the run started (``started``, UTC) and its
-``command``. While a run holds the lock it touches the file every :data:`HEARTBEAT_S`
+``pid`` and its ``pid_namespace`` (containers that share a host name have their own),
+the process's start on that host (``process_start``, so that a reused pid is not taken
+for the holder), when the run started (``started``, UTC) and its ``command``. While a run holds the lock it touches the file every :data:`HEARTBEAT_S`
 seconds.
 
 A second run of the same output finds the lock and
 
 * takes it over when its holder is gone: a run of this host whose process no longer
   runs (killed, out of memory, the machine rebooted);
-* takes it over when its holder is on another host and the file has not been touched
+* takes it over when its holder is on another host (or in another container of this
+  one) and the file has not been touched
   for :data:`STALE_AFTER_S` seconds (that machine crashed or lost the file system: its
   processes cannot be asked from here; the hosts' clocks are taken to agree within a
   few minutes, as NTP keeps them);
@@ -93,9 +94,20 @@ def _process_start(pid: int):
         return None
 
 
+def _pid_namespace():
+    """This process's pid namespace (Linux: ``"pid:[4026531836]"``), or None. Containers
+    that share a host name (host networking) have their own: a pid of another
+    namespace cannot be asked about from here."""
+    try:
+        return os.readlink("/proc/self/ns/pid")
+    except OSError:
+        return None
+
+
 def _record() -> dict:
     now = time.time()
     return {"host": socket.gethostname(), "pid": os.getpid(),
+            "pid_namespace": _pid_namespace(),
             "process_start": _process_start(os.getpid()),
             "started": datetime.fromtimestamp(now, timezone.utc).isoformat(timespec="seconds"),
             "command": " ".join(sys.argv)[:500], "token": secrets.token_hex(8)}
@@ -134,22 +146,25 @@ class OutputLock:
         except OSError as exc:
             raise InputError(f"cannot make the output's folder ({os_error_text(exc)})",
                              path=self.output) from None
-        for _ in range(_ATTEMPTS):
-            if self._create():
-                self._start_heartbeat()
-                return self
-            found = self._read(self.path)
-            if found is None:       # removed in the meantime: try again
-                continue
-            why = self._stale(found)
-            if why is None:
-                self._remove_folders()
-                raise OutputLocked(self._held_message(found), path=self.output)
-            log.warning("%s: taking over the lock of a run that is gone (%s)", self.path, why)
-            self._take_over(found)
-        self._remove_folders()
-        raise OutputLocked(f"could not take the lock {self.path}: other runs keep taking "
-                           "it; try again", path=self.output)
+        try:
+            for _ in range(_ATTEMPTS):
+                if self._create():
+                    self._start_heartbeat()
+                    return self
+                found = self._read(self.path)
+                if found is None:       # removed in the meantime: try again
+                    continue
+                why = self._stale(found)
+                if why is None:
+                    raise OutputLocked(self._held_message(found), path=self.output)
+                log.warning("%s: taking over the lock of a run that is gone (%s)", self.path,
+                            why)
+                self._take_over(found)
+            raise OutputLocked(f"could not take the lock {self.path}: other runs keep "
+                               "taking it; try again", path=self.output)
+        except InputError:
+            self._remove_folders()
+            raise
 
     def _create(self) -> bool:
         record = _record()
@@ -203,7 +218,9 @@ class OutputLock:
             if age > _EMPTY_GRACE_S:
                 return f"a lock file without a record, untouched for {age:.0f} s"
             return None
-        if host == socket.gethostname():
+        ours = _pid_namespace()
+        theirs = found.get("pid_namespace")
+        if host == socket.gethostname() and (ours is None or theirs is None or ours == theirs):
             if not process_alive(pid):
                 return f"process {pid} of this host no longer runs"
             start = found.get("process_start")
@@ -214,7 +231,7 @@ class OutputLock:
         if age > STALE_AFTER_S:
             return (f"host {host} has not touched it for {age:.0f} s (more than "
                     f"{STALE_AFTER_S:.0f})")
-        return None
+        return None  # another host (or another container of this one): it may be running
 
     def _take_over(self, found: dict) -> None:
         aside = self.path.with_name(f".{self.path.name}.{os.getpid()}."
@@ -239,7 +256,9 @@ class OutputLock:
         if "host" not in found:
             return (f"another run is creating the lock {self.path} right now: wait for it, "
                     "or, if no run of this output is going, delete that file")
-        where = "this host" if found["host"] == socket.gethostname() else f"host {found['host']}"
+        here = found["host"] == socket.gethostname() and \
+            found.get("pid_namespace") in (None, _pid_namespace())
+        where = "this host" if here else f"host {found['host']}"
         since = found.get("started", "an unknown time")
         cmd = f" ({found['command']})" if found.get("command") else ""
         clear = (f"if that process is gone, delete {self.path}" if where == "this host" else

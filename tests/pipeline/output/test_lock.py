@@ -279,3 +279,14 @@ def test_a_lock_of_an_ended_process_not_yet_reaped_is_taken_over(tmp_path):
             assert json.loads(held.path.read_text())["pid"] == os.getpid()
     finally:
         proc.wait()
+
+
+def test_a_lock_of_another_container_with_this_host_name_is_not_asked_by_pid(tmp_path,
+                                                                              dead_pid):
+    """Containers with host networking share the host name, not their pids."""
+    out = tmp_path / "o.usdc"
+    _write_lock(out, pid=dead_pid, pid_namespace="pid:[1]")
+    if lock_module._pid_namespace() in (None, "pid:[1]"):
+        pytest.skip("no pid namespaces here")
+    with pytest.raises(OutputLocked, match="600 s"):
+        OutputLock(out).acquire()
