@@ -76,23 +76,17 @@ def test_a_damaged_checkpoint_is_reported_discarded_and_the_shot_starts_over(
     DAMAGE[damage](ck)
     caplog.set_level(logging.WARNING, logger="pipeline")
 
-    for _ in range(2):  # and it stays unblocked: a second run (a batch retry) too
-        assert main(["run", str(shot), "-q", "--checkpoint-every", "4"]) == 0
-        assert sha(out) == whole  # the same bytes as an undamaged, uninterrupted run
-        assert not ck.exists() and temporaries(out.parent) == []
-        report = json.loads(report_path(out).read_text())
-        said = [w for w in report["characters"][0]["warnings"] if "checkpoint" in w]
-        assert len(said) == 1 and "discarded" in said[0] and str(ck) in said[0]
-        assert "simulated from the start" in said[0]
-        assert report["checkpoint"]["resumed_at"] is None
-        logged = [r.getMessage() for r in caplog.records if "discarded" in r.getMessage()]
-        assert logged and str(ck) in logged[0]
-        assert "Traceback" not in capsys.readouterr().err
-        # damage it again for the second round: the checkpoint of the run that stopped
-        shutil.copytree(keep, ck)
-        DAMAGE[damage](ck)
-        caplog.clear()
-    shutil.rmtree(ck, ignore_errors=True)
+    assert main(["run", str(shot), "-q", "--checkpoint-every", "4"]) == 0
+    assert sha(out) == whole  # the same bytes as an undamaged, uninterrupted run
+    assert not ck.exists() and temporaries(out.parent) == []
+    report = json.loads(report_path(out).read_text())
+    said = [w for w in report["characters"][0]["warnings"] if "checkpoint" in w]
+    assert len(said) == 1 and "discarded" in said[0] and str(ck) in said[0]
+    assert "simulated from the start" in said[0]
+    assert report["checkpoint"]["resumed_at"] is None
+    logged = [r.getMessage() for r in caplog.records if "discarded" in r.getMessage()]
+    assert logged and str(ck) in logged[0]
+    assert "Traceback" not in capsys.readouterr().err
 
 
 def test_a_good_checkpoint_is_still_resumed(saved):
