@@ -25,9 +25,8 @@ import glob
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from pipeline.config.shot import ShotConfig, _Reader, shot_from_dict
+from pipeline.config.yamlload import load_yaml
 from pipeline.errors import InputError
 
 __all__ = ["BatchConfig", "BATCH_KEYS", "load_batch", "is_batch_file", "merge_common",
@@ -73,24 +72,13 @@ class BatchConfig:
             return str(shot)
 
 
-def _read_yaml(path: Path, what: str):
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{what} not found", path) from None
-    except OSError as err:
-        raise InputError(f"cannot read the {what}: {err.strerror}", path) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise InputError(f"not valid YAML: {err}", path) from None
-
-
 def is_batch_file(path) -> bool:
-    """Whether a YAML file is a batch file (a mapping with ``shots`` and no ``input``)."""
+    """Whether a YAML file is a batch file (a mapping with ``shots`` and no ``input``);
+    False for a file that cannot be read as a config at all (the shot loader then says
+    why)."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
+        data = load_yaml(path, "config")
+    except InputError:
         return False
     return isinstance(data, dict) and "shots" in data and "input" not in data
 
@@ -182,7 +170,7 @@ def load_batch(path) -> BatchConfig:
         file that does not exist or a glob that matches none.
     """
     path = Path(path).resolve()
-    data = _read_yaml(path, "batch file")
+    data = load_yaml(path, "batch file")
     r = _Reader(data, path, "")
     r.check_keys(BATCH_KEYS)
     if "shots" not in r.data:
@@ -204,7 +192,7 @@ def load_batch(path) -> BatchConfig:
 
 def shot_data(batch: BatchConfig, shot_path: Path) -> dict:
     """A shot file's data with ``common`` merged in (raises InputError for a bad file)."""
-    data = _read_yaml(Path(shot_path), "shot config")
+    data = load_yaml(Path(shot_path), "shot config")
     if not isinstance(data, dict):
         raise InputError(f"expected a mapping of shot keys, got {type(data).__name__}",
                          shot_path)

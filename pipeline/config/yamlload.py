@@ -12,6 +12,11 @@ distinct values) and refuses more than :data:`MAX_VALUES` values, more than
 :data:`MAX_DEPTH` levels of nesting, or a structure that contains itself. :func:`echo`
 quotes a value in a message at most :data:`ECHO_CHARS` characters long, whatever its
 size.
+
+A key given twice in one mapping is refused (PyYAML would keep the last value
+silently), naming the key and both lines; a merge key (``<<: *base``) may still be
+overridden, as YAML means it to be. Every YAML file the tool reads (shot configs, batch
+files, the shots of a batch) goes through :func:`load_yaml`.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import yaml
 
 from ..errors import InputError
 
-__all__ = ["load_yaml", "measure", "echo", "MAX_VALUES", "MAX_DEPTH", "MAX_BYTES",
+__all__ = ["load_yaml", "parse_yaml", "measure", "echo", "MAX_VALUES", "MAX_DEPTH", "MAX_BYTES",
            "ECHO_CHARS"]
 
 #: most values (scalars, lists and mappings, counting every reference of an alias) a
@@ -46,6 +51,44 @@ def echo(value, limit: int = ECHO_CHARS) -> str:
     an expanded alias bomb included)."""
     text = _REPR.repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+class DuplicateKey(yaml.YAMLError):
+    """A mapping gives one key twice (``key``, ``lines``: 1-based, first and second)."""
+
+    def __init__(self, key, lines: tuple):
+        self.key, self.lines = key, lines
+        super().__init__(f"key {echo(key)} is given twice in one mapping (lines {lines[0]} "
+                         f"and {lines[1]}): YAML would keep only the last; remove one")
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in a mapping."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                line = key_node.start_mark.line + 1
+                try:
+                    if key in seen:
+                        raise DuplicateKey(key, (seen[key], line))
+                    seen[key] = line
+                except TypeError:  # an unhashable key: construct_mapping refuses it
+                    continue
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text: str):
+    """``yaml.safe_load(text)`` refusing duplicate keys (:class:`DuplicateKey`)."""
+    loader = _Loader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 class _TooLarge(Exception):
@@ -109,15 +152,19 @@ def load_yaml(path, what: str = "config"):
         if size > MAX_BYTES:
             raise InputError(f"the {what} is {size / 2**20:.0f} MiB, larger than the "
                              f"{MAX_BYTES >> 20} MiB a {what} may be", path)
-        text = path.read_text()
+        if not path.is_file() and path.exists():
+            raise InputError(f"the {what} is not a file", path)
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"{what} not found", path) from None
     except UnicodeDecodeError:
-        raise InputError(f"the {what} is not a text file", path) from None
+        raise InputError(f"the {what} is not a text file (not UTF-8)", path) from None
     except OSError as err:
         raise InputError(f"cannot read the {what}: {err.strerror or err}", path) from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
+    except DuplicateKey as err:
+        raise InputError(str(err), path) from None
     except yaml.YAMLError as err:
         raise InputError(f"not valid YAML: {_cut(str(err), 400)}", path) from None
     except RecursionError:

@@ -62,12 +62,11 @@ def prepare(path: Path, workdir: Path, overrides=None):
     """The shot of ``path`` with its input made or found and its output in ``workdir``;
     None when its input needs the shared assets and they are missing. ``overrides``
     (``{"solver": {...}}`` and the like) are merged into the config's data first."""
-    import yaml
-
     from pipeline.config.shot import shot_from_dict
+    from pipeline.config.yamlload import load_yaml
     from pipeline.reference.scene import assets_dir
 
-    data = yaml.safe_load(path.read_text())
+    data = load_yaml(path, "shot config")
     for key, value in (overrides or {}).items():
         data[key] = (data.get(key) or {}) | value if isinstance(value, dict) else value
     shot = shot_from_dict(data, path)
