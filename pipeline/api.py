@@ -29,6 +29,8 @@ from typing import Callable, NamedTuple
 
 from . import usd
 from .config.shot import shot_from_dict
+from .config.yamlload import MAX_DEPTH, MAX_VALUES
+from .errors import InputError
 from .shot.context import ShotRun
 from .usd import apply_in_session, apply_to_edit_target, stage_over
 from .shot.usd_shot import simulate_usd_stage
@@ -113,16 +115,40 @@ def augment_with_report(stage, config: Mapping, *,
     return Augmented(layer, report)
 
 
-def _plain(value):
+def _plain(value, _active=None, _depth: int = 0):
     """The config as YAML would give it: mappings as dicts, tuples and numpy arrays as
-    lists, numpy scalars (a DCC script's ``np.float32`` modulus) as Python numbers."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, "tolist") and hasattr(value, "dtype"):  # numpy array or scalar
-        return _plain(value.tolist())
-    return value
+    lists, numpy scalars (a DCC script's ``np.float32`` modulus) as Python numbers.
+
+    Raises
+    ------
+    InputError
+        The config contains itself (a mapping or list inside itself), is nested deeper
+        than a YAML config may be, or expands to more values
+        (:data:`pipeline.config.yamlload.MAX_DEPTH`, ``MAX_VALUES``).
+    """
+    if not isinstance(value, (Mapping, list, tuple)):
+        if hasattr(value, "tolist") and hasattr(value, "dtype"):  # numpy array or scalar
+            return _plain(value.tolist(), _active, _depth)
+        return value
+    _active = {"count": 0} if _active is None else _active
+    _active["count"] += 1
+    if _active["count"] > MAX_VALUES:
+        raise InputError(f"the config holds more than {MAX_VALUES:,} values (the same "
+                         "mapping or list referenced inside itself over and over)",
+                         key="config")
+    if id(value) in _active:
+        raise InputError("the config contains itself (a mapping or list inside itself): "
+                         "give plain data, as a YAML file would", key="config")
+    if _depth >= MAX_DEPTH:
+        raise InputError(f"the config is nested more than {MAX_DEPTH} levels deep",
+                         key="config")
+    _active[id(value)] = True
+    try:
+        if isinstance(value, Mapping):
+            return {k: _plain(v, _active, _depth + 1) for k, v in value.items()}
+        return [_plain(v, _active, _depth + 1) for v in value]
+    finally:
+        del _active[id(value)]
 
 
 def _progress_factory(progress: Progress | None):

@@ -323,3 +323,26 @@ def test_the_command_line_without_pxr_says_what_to_install(demo, tmp_path):
     assert "Traceback" not in res.stderr
     assert "install secondary[usd]" in res.stderr and "DCC" in res.stderr
     assert not (tmp_path / "out.usdc").exists() and not report_path(tmp_path / "out.usdc").exists()
+
+
+@pytest.mark.parametrize("make", ["mapping", "list", "deep", "shared"])
+def test_a_config_that_contains_itself_is_an_input_error(make):
+    """Issue 16 (11): a config dict that contains itself raised RecursionError."""
+    config: dict = {"frames": [1, 2]}
+    if make == "mapping":
+        config["defaults"] = config
+    elif make == "list":
+        config["characters"] = [{"prim": "/A"}]
+        config["characters"].append(config["characters"])
+    elif make == "deep":
+        inner = config
+        for _ in range(5000):
+            inner["defaults"] = {}
+            inner = inner["defaults"]
+    else:  # a billion laughs of shared lists: bounded work, refused
+        level = ["x"] * 10
+        for _ in range(9):
+            level = [level] * 10
+        config["characters"] = level
+    with pytest.raises(InputError, match="config"):
+        augment(Usd.Stage.CreateInMemory(), config)
