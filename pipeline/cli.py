@@ -170,7 +170,9 @@ def cmd_compare(args) -> int:
                               + (" ..." if len(res.failures) > 3 else ""))
         return 0
     from .compare.caches import compare_caches
+    from .compare.limits import check_tolerance
 
+    check_tolerance(args.tol)  # a NaN would pass every comparison
     result = compare_caches(args.a, args.b, prims=args.prim)
     for line in result.lines():
         print(line)

@@ -114,8 +114,12 @@ class BenchSettings:
             raise InputError("frames must be at least 1", key="--frames")
         if self.repeats < 1:
             raise InputError("repeats must be at least 1", key="--repeats")
-        if not all(t > 0 for t in self.tolerances) or not self.reference_tolerance > 0:
-            raise InputError("Newton tolerances must be positive", key="--tolerances")
+        if not all(0 < t < float("inf") for t in self.tolerances):
+            raise InputError("Newton tolerances must be positive and finite",
+                             key="--tolerances")
+        if not 0 < self.reference_tolerance < float("inf"):
+            raise InputError("the Newton tolerance must be positive and finite, got "
+                             f"{self.reference_tolerance:g}", key="--reference-tolerance")
 
 
 def pareto_front(rows: list) -> list:

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import usd
 from ..errors import InputError
+from .limits import check_tolerance
 
 __all__ = ["CacheComparison", "compare_caches"]
 
@@ -62,6 +63,7 @@ class CacheComparison:
     def as_dict(self, tolerance: float | None = None) -> dict:
         """Plain data for ``--json``: the per-mesh rows and each mesh's deviation per
         frame (stage units)."""
+        tolerance = check_tolerance(tolerance)
         return {"a": self.a, "b": self.b, "frames": [float(f) for f in self.frames],
                 "tolerance": tolerance, "max_deviation": self.max_deviation,
                 "passed": tolerance is None or self.max_deviation <= tolerance,

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
+from .limits import check_ratio
 
 __all__ = ["ReportComparison", "compare_reports", "RESIDUAL_FLOOR", "DEFAULT_RATIO"]
 
@@ -106,10 +107,9 @@ def compare_reports(a, b, ratio: float = DEFAULT_RATIO) -> ReportComparison:
     Raises
     ------
     InputError
-        A file that is not a shot report, or a ratio below 1.
+        A file that is not a shot report, or a ratio below 1 or not finite.
     """
-    if not ratio >= 1.0:
-        raise InputError(f"the ratio must be at least 1, got {ratio:g}", key="--ratio")
+    ratio = check_ratio(ratio)
     A, B = _read(a), _read(b)
     res = ReportComparison(str(a), str(b), float(ratio))
     fa, fb = A.get("frames"), B.get("frames")

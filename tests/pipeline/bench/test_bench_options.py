@@ -87,3 +87,12 @@ def test_a_sphere_run_with_both_constraints_and_fixed_iterations(tmp_path):
         assert r["max_constraint_residual"] < 1e-8
     # the two constraints are two different subspaces
     assert rows["eig 4x10 newton"]["err"] != rows["eig 4x10 weights newton"]["err"]
+
+
+from tests.conftest import assert_refused  # noqa: E402
+
+
+@pytest.mark.parametrize("flag", ["--reference-tolerance", "--tolerances"])
+def test_bench_refuses_nan_and_infinite_newton_tolerances(capsys, tmp_path, flag):
+    assert_refused(capsys, ["bench", "--scene", "sphere", "--frames", "1", flag, "inf",
+                            "--out", tmp_path / "b"], names=[flag], absent=[tmp_path / "b"])

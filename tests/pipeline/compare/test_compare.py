@@ -134,3 +134,32 @@ def test_bad_report_comparisons_exit_2(tmp_path, capsys, case):
         argv += ["--ratio", "0.5"]
         names = ["--ratio"]
     assert_refused(capsys, argv, names=names, inputs=[a])
+
+
+@pytest.mark.parametrize("tol", ["nan", "-0.1", "inf"])
+def test_a_nan_or_negative_tolerance_is_refused(tmp_path, capsys, caches, tol):
+    """Issue 16 (9): ``--tol nan`` passed every comparison (NaN compares false)."""
+    src, layer = caches
+    js = tmp_path / "cmp.json"
+    assert_refused(capsys, ["compare", src, layer, "--tol", tol, "--json", js],
+                   names=["--tol"], inputs=[src, layer], absent=[js])
+
+
+@pytest.mark.parametrize("ratio", ["nan", "-2", "inf"])
+def test_a_nan_or_negative_ratio_is_refused(tmp_path, capsys, ratio):
+    a = _write(tmp_path / "a.json", _report())
+    b = _write(tmp_path / "b.json", _report())
+    assert_refused(capsys, ["compare", "--report", a, b, "--ratio", ratio],
+                   names=["--ratio"], inputs=[a, b])
+
+
+def test_the_library_refuses_nan_bounds_too():
+    from pipeline.compare.caches import CacheComparison
+    from pipeline.compare.reports import compare_reports
+    from pipeline.errors import InputError
+
+    with pytest.raises(InputError, match="finite"):
+        CacheComparison("a", "b", np.arange(3.0)).as_dict(float("nan"))
+    with pytest.raises(InputError, match="finite"):
+        compare_reports("a.json", "b.json", ratio=float("nan"))
+
