@@ -65,7 +65,7 @@ def check_config(shot) -> list[str]:
             + (f"{s.mesh.n_tets} tets, " if s.mesh.element_kind == "tet" else
                f"{s.mesh.n_faces} triangles (mass-spring), ") +
             f"{s.embedding.shape[0]} render points, rig parameters {s.J.shape[1]}, "
-            f"dt {s.settings.time_step:.4g} s x {s.settings.substeps} substep(s)")
+            f"dt {s.settings.time_step:.4g} s x {s.settings.frame_substeps} substep(s)")
         lines += [f"{s.prim}: {line}" for line in _controls(s.info)]
     return lines
 

@@ -11,6 +11,7 @@ render points ``primary + embedding @ u_c``.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -107,6 +108,7 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
     density = material.density
     newton = {} if shot.solver.max_iterations is None else {
         "max_iterations": shot.solver.max_iterations}  # unset: Newton's own, larger cap
+    _check_max_time_step(char, shot, time_step)
     return ShotSolverSettings(
         time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
         newton=NewtonSettings(tolerance=shot.solver.tolerance,
@@ -117,6 +119,25 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
         mass_damping=char.damping[0], stiffness_damping=char.damping[1],
         integrator=char.integrator, max_time_step=char.max_time_step, rig_cut=char.rig_cut,
         preroll=char.preroll, initial_velocity=char.initial_velocity)
+
+
+def _check_max_time_step(char: CharacterConfig, shot: ShotConfig, time_step: float) -> None:
+    """Refuse a ``max_time_step`` that asks for more substeps a frame than
+    ``max_substeps`` allows (1e-300 s would be about 4e298 substeps at 24 fps: the run
+    would never leave its first frame), naming both keys."""
+    if char.max_time_step is None:
+        return
+    ratio = time_step / char.max_time_step
+    needed = math.ceil(ratio * (1.0 - 1e-12)) if math.isfinite(ratio) else ratio
+    if needed > char.max_substeps:
+        where = f"{char.prim}: max_time_step" if char.prim else "max_time_step"
+        fix = f"max_time_step to at least {time_step / char.max_substeps:.4g} s"
+        if needed <= 1024:
+            fix = f"max_substeps to at least {needed}, or {fix}"
+        raise InputError(
+            f"max_time_step {char.max_time_step:g} s asks for {needed:.4g} substeps a frame "
+            f"of {time_step:.4g} s, more than max_substeps ({char.max_substeps}): raise "
+            f"{fix}", shot.path, where)
 
 
 def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
