@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["stiffness_warning", "material_range_error", "STILL_MOTION", "STIFF_RESPONSE",
+__all__ = ["stiffness_warning", "material_range_error", "effective_range_error", "STILL_MOTION", "STIFF_RESPONSE",
            "VISIBLE_MOTION", "STIFFNESS_RANGE", "SCALE_RANGE", "DENSITIES", "AREAL_DENSITIES"]
 
 #: a largest secondary displacement below this fraction of the body's size is no motion
@@ -135,6 +135,49 @@ def material_range_error(material: dict, size: float, time_step: float):
                 f"({facts}); {fix}")
     return ("material", f"too soft for the body: {name} dt^2 / (density L^2) = {S}, below "
             f"{s_lo:.0e}, so the body would not hold its shape ({facts}); {fix}")
+
+
+def effective_range_error(material: dict, effective: dict, size: float, time_step: float,
+                          sources: str = "the paint maps, regions and dials"):
+    """:func:`material_range_error` for the moduli the elements really get.
+
+    A stiffness map, regions and the ``jiggle`` dial make a modulus per element (the
+    report's ``material_effective``); each of its smallest and largest is held to the
+    same range as a config's own ``youngs_modulus`` (``stretch_stiffness`` for
+    mass_spring), so a painted factor of 1e30 is refused as ``youngs_modulus: 1e35`` is.
+
+    Parameters
+    ----------
+    material : dict
+        The resolved material, as for :func:`material_range_error`.
+    effective : dict
+        ``material_effective``: ``youngs_modulus`` (or ``stretch_stiffness``), a float
+        or ``{"min", "max", "mean"}``; a material without one is not checked.
+    size, time_step : float
+        As for :func:`material_range_error`.
+    sources : str
+        What made the per-element values, for the message.
+
+    Returns
+    -------
+    (key, message) or None
+    """
+    name = "stretch_stiffness" if material.get("model") == "mass_spring" else "youngs_modulus"
+    v = effective.get(name)
+    if v is None:
+        return None
+    values = (v["min"], v["max"]) if isinstance(v, dict) else (v,)
+    for x in values:
+        if not x > 0 or not math.isfinite(x):
+            return ("material", f"{sources} give elements a {name} of {x:g}: it must be "
+                    "positive and finite")
+        bad = material_range_error(dict(material, **{name: x}), size, time_step)
+        if bad is not None:
+            span = (f"{values[0]:.3g} to {values[1]:.3g}" if len(values) == 2
+                    else f"{values[0]:.3g}")
+            return (bad[0], f"with {sources}, elements get a {name} of {span}: at {x:.3g}, "
+                    f"{bad[1]}")
+    return None
 
 
 def _scale_error(lE, lrho, lL, spring, name, power, facts):

@@ -28,7 +28,7 @@ from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from .simulate import SimCharacter, simulate, solver_settings
 from ..simmesh import embed
-from ..physics.stiffness import material_range_error
+from ..physics.stiffness import effective_range_error, material_range_error
 
 __all__ = ["run_reference_shot", "reference_character", "ignored_keys", "IGNORED_KEYS"]
 
@@ -122,7 +122,9 @@ def reference_character(shot: ShotConfig, scene=None):
         render = scene.X
         faces = mesh.surface_faces
     size = float(np.linalg.norm(render.max(axis=0) - render.min(axis=0)))
-    bad = material_range_error(vars(material_cfg), size, scene.dt)
+    bad = material_range_error(vars(material_cfg), size, scene.dt) or \
+        effective_range_error(vars(material_cfg), resolved.effective, size, scene.dt,
+                              "the dials")
     if bad is not None:
         raise InputError(bad[1] + " (a reference scene's lengths are normalised: its "
                          "largest coordinate is 1)", shot.path, bad[0])

@@ -42,7 +42,7 @@ from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from ..physics.paint import read_paint_maps
 from .simulate import SimCharacter, simulate, solver_settings
-from ..physics.stiffness import material_range_error
+from ..physics.stiffness import effective_range_error, material_range_error
 from ..simmesh import (DisplacementTransfer, WeightTransfer, embed, tet_mesh_from_file,
                       tetrahedralize, voxel_tet_mesh)
 
@@ -262,6 +262,9 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     resolved = character_material(material_cfg, cfg.regions, paint, mesh=mesh, J=J,
                                   settings=settings, time_step=dt, prim=ch.prim,
                                   config_path=shot.path)
+    bad = effective_range_error(vars(material_cfg), resolved.effective, size, dt)
+    if bad is not None:
+        raise InputError(bad[1], shot.path, f"{ch.prim}: {bad[0]}")
     material = resolved.material
     if resolved.stiffness_damping is not None:
         settings = replace(settings, stiffness_damping=resolved.stiffness_damping,

@@ -252,3 +252,29 @@ def test_the_stage_already_showing_a_result_is_named(tmp_path, capsys):
                        characters=[{"prim": BOX_PRIM, "sim_mesh": {"resolution": 6}}])
     assert_refused(capsys, ["run", again], names=[BOX_PRIM, "skinning is switched off",
                                                   "without that layer"], inputs=[first])
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+@pytest.mark.parametrize("case", ["painted 1e30", "painted 1e-30", "region 1e35",
+                                  "config 1e35"])
+def test_effective_moduli_are_held_to_the_configs_range(tmp_path, capsys, command, case,
+                                                        no_simulation):
+    """Issue 16 (10): a painted stiffness of 1e30 passed where ``youngs_modulus: 1e35``
+    is refused; every element's modulus (maps, regions, dials) is checked alike."""
+    P, _ = box_points()
+    x = P[:, 0]
+    character = {"prim": BOX_PRIM, "sim_mesh": {"resolution": 6}}
+    primvars = None
+    if case.startswith("painted"):
+        primvars = {"secondary:stiffness": np.where(x > 0.3, float(case.split()[1]), 1.0)}
+    elif case == "region 1e35":
+        character["regions"] = [{"joints": ["tip"], "material": {"youngs_modulus": 1e35}}]
+    else:
+        character["material"] = {"youngs_modulus": 1e35}
+    stage = write_box(tmp_path / "box.usda", primvars)
+    out = tmp_path / "out" / "o.usdc"
+    shot = write_shot(tmp_path / "s.yaml", input=stage, output=out, characters=[character])
+    argv = [command, shot] + (["-q"] if command == "run" else [])
+    assert_refused(capsys, argv, names=[str(shot), BOX_PRIM, "material",
+                                        "too soft" if "-30" in case else "too stiff"],
+                   inputs=[stage], absent=[tmp_path / "out"])
