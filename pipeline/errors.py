@@ -12,7 +12,8 @@ exception              exit code  meaning
 
 from __future__ import annotations
 
-__all__ = ["SecondaryError", "InputError", "MissingUsd", "NumericalError", "CheckFailed"]
+__all__ = ["SecondaryError", "InputError", "MissingUsd", "NumericalError", "CheckFailed",
+           "problems_error"]
 
 
 class SecondaryError(Exception):
@@ -42,6 +43,20 @@ class InputError(SecondaryError, ValueError):
         self.message = message
         where = ": ".join(s for s in (self.path, key) if s)
         super().__init__(f"{where}: {message}" if where else message)
+
+
+def problems_error(problems, path=None, key: str | None = None) -> InputError:
+    """One :class:`InputError` for every problem found at once: ``problems`` is a list of
+    ``(key, message)`` (the key relative to ``key``; "" for ``key`` itself). One problem
+    reads as ``FILE: KEY.SUB: message``; several as ``FILE: KEY: N problems`` followed by
+    a line ``SUB: message`` for each."""
+    problems = list(problems)
+    if len(problems) == 1:
+        sub, message = problems[0]
+        return InputError(message, path, ": ".join(s for s in (key, sub) if s) or None)
+    lines = [f"{len(problems)} problems:"] + [
+        f"  - {sub}: {message}" if sub else f"  - {message}" for sub, message in problems]
+    return InputError("\n".join(lines), path, key)
 
 
 #: what to do without pxr (the usd-core wheel is the ``usd`` extra: a DCC brings its own)

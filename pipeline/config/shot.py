@@ -26,7 +26,7 @@ from secondary.linsolve import SOLVER_NAMES
 from secondary.tolerances import DEFAULT_RIG_CUT
 
 from .reader import Reader as _Reader
-from ..errors import InputError
+from ..errors import InputError, problems_error
 from .material import (DEFAULT_AREAL_DENSITY, DEFAULT_MATERIAL,  # noqa: F401 (re-exported)
                              DEFAULT_STRETCH_STIFFNESS, MODELS, TET_MODELS, MaterialConfig,
                              RegionConfig)
@@ -106,29 +106,48 @@ class SubspaceConfig:
 
     @classmethod
     def read(cls, r: _Reader) -> "SubspaceConfig":
+        """The subspace mapping; every problem in it is reported at once."""
         r.check_keys(cls.KEYS)
-        kind = r.string("type", "skinning_eigenmodes", cls.TYPES)
+        problems = []
+
+        def value(read, *args, **kwargs):
+            try:
+                return read(*args, **kwargs)
+            except InputError as err:
+                problems.append(err)
+                return None
+
+        kind = value(r.string, "type", "skinning_eigenmodes", cls.TYPES)
         if kind == "linear_modes" and r.get("clusters") is not None:
-            raise r.error("clusters", "clusters belong to skinning_eigenmodes: linear_modes "
-                                      "use the exact energy over all tets")
-        method = r.string("method", None, cls.METHODS)
+            problems.append(r.error("clusters", "clusters belong to skinning_eigenmodes: "
+                                                "linear_modes use the exact energy over all "
+                                                "tets"))
+        method = value(r.string, "method", None, cls.METHODS)
         if kind == "linear_modes" and method == "local_global":
-            raise r.error("method", "linear_modes are solved by Newton (local_global needs "
-                                    "skinning eigenmodes with clusters)")
-        error = r.number("error", None, positive=True)
+            problems.append(r.error("method", "linear_modes are solved by Newton "
+                                              "(local_global needs skinning eigenmodes with "
+                                              "clusters)"))
+        error = value(r.number, "error", None, positive=True)
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
-                    raise r.error(name, "'error' picks the modes and clusters itself: give "
-                                        "either 'error' or 'modes'/'clusters'")
-        return cls(type=kind, modes=r.integer("modes", 16, minimum=1),
-                   clusters=r.integer("clusters", 100, minimum=1)
-                   if kind == "skinning_eigenmodes" else None,
-                   method=method, iterations=r.integer("iterations", None, minimum=1),
-                   tolerance=r.number("tolerance", 1e-6, positive=True),
-                   max_iterations=r.integer("max_iterations", 200, minimum=1),
-                   cache=r.path_value("cache"), error=error,
-                   calibration_frames=r.integer("calibration_frames", 48, minimum=2))
+                    problems.append(r.error(name, "'error' picks the modes and clusters "
+                                                  "itself: give either 'error' or "
+                                                  "'modes'/'clusters'"))
+        out = dict(
+            type=kind, modes=value(r.integer, "modes", 16, minimum=1),
+            clusters=value(r.integer, "clusters", 100, minimum=1)
+            if kind == "skinning_eigenmodes" else None,
+            method=method, iterations=value(r.integer, "iterations", None, minimum=1),
+            tolerance=value(r.number, "tolerance", 1e-6, positive=True),
+            max_iterations=value(r.integer, "max_iterations", 200, minimum=1),
+            cache=value(r.path_value, "cache"), error=error,
+            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2))
+        if len(problems) == 1:
+            raise problems[0]
+        if problems:
+            raise problems_error([(e.key, e.message) for e in problems], r.path)
+        return cls(**out)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,8 @@ from ..files.atomic import atomic_file, write_text_atomic
 from ..files.digest import value_digest
 from ..output.versions import tool_version
 
-__all__ = ["CACHE_ENV", "cache_dir", "subspace_key", "make_reduced_solver", "ReducedSetup"]
+__all__ = ["CACHE_ENV", "cache_dir", "subspace_key", "make_reduced_solver", "ReducedSetup",
+           "subspace_problems"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +90,37 @@ def _reduced_settings(cfg: SubspaceConfig, material) -> ReducedSettings:
     return ReducedSettings(method=method, cubature="clusters" if clusters else "all_tets",
                            iterations=cfg.iterations, tolerance=cfg.tolerance,
                            max_iterations=cfg.max_iterations)
+
+
+def subspace_problems(mesh, material, settings, cfg: SubspaceConfig) -> list:
+    """Every setting of a character that a subspace cannot run with, found before
+    anything is built: a list of ``(key, message)`` (the character's key), empty when
+    none. What only building the subspace can tell (fewer modes than asked for on this
+    mesh and rig) is said by :func:`make_reduced_solver`."""
+    out = []
+    tet = getattr(mesh, "element_kind", "tet") == "tet"
+    if not tet:
+        out.append(("sim_mesh", "a subspace needs a tet sim mesh (mass_spring surfaces run "
+                                "in the full space): remove 'subspace'"))
+    if getattr(settings, "initial_velocity", "rest") == "rig":
+        out.append(("initial_velocity", "the reduced solve starts at rest: use 'preroll' "
+                                        "instead of initial_velocity 'rig' with a subspace"))
+    if settings.integrator != "backward_euler":
+        out.append(("integrator", f"the reduced solve integrates with backward Euler only, "
+                                  f"not {settings.integrator!r}: leave 'integrator' out (or "
+                                  "remove 'subspace')"))
+    if tet and cfg.method == "local_global" and type(material).__name__ != "ARAP":
+        out.append(("subspace.method", "local_global steps need the arap material model: "
+                                       "use method 'newton' (or leave it out)"))
+    if tet and cfg.error is None:
+        # upper bounds of the reduced space: a scalar weight per sim vertex for
+        # skinning eigenmodes, three displacements per vertex for linear modes
+        most = mesh.n_vertices * (1 if cfg.type == "skinning_eigenmodes" else 3)
+        if cfg.modes > most:
+            out.append(("subspace.modes", f"{cfg.modes} modes asked for, but this sim mesh "
+                                          f"of {mesh.n_vertices} vertices has fewer than "
+                                          f"{most + 1}: ask for fewer, or a finer sim_mesh"))
+    return out
 
 
 def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,

@@ -135,6 +135,7 @@ def reference_character(shot: ShotConfig, scene=None):
         prim=f"/{usd.valid_prim_name(scene.name)}", mesh=mesh, warnings=warnings, material=material, J=scene.J,
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
+        config_path=shot.path,
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
               "material": material_cfg.report | {"arap_modulus": "lambda"}

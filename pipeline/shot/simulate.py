@@ -25,7 +25,7 @@ from secondary.stepping import FrameSolver
 from secondary.tetmesh import TetMesh
 
 from ..config.shot import CharacterConfig, MaterialConfig, ShotConfig
-from ..errors import InputError, NumericalError
+from ..errors import InputError, NumericalError, problems_error
 from ..output.report import CharacterReport
 from ..output.signals import Terminated
 from . import initial_state as startup
@@ -78,6 +78,8 @@ class SimCharacter:
     finer_mesh : str or None
         What to change on the sim mesh when it is too coarse for the rig (said in the
         dropped-rows warning); None: nothing to say.
+    config_path : Path or None
+        The shot config, named in the errors of the solver's setup (None in memory).
     """
 
     prim: str
@@ -95,6 +97,8 @@ class SimCharacter:
     subspace_cache: object = None
     handle_names: tuple = ()
     finer_mesh: str | None = None
+    #: the shot config the character comes from (named in errors; None in memory)
+    config_path: object = None
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
@@ -127,7 +131,7 @@ def _check_max_time_step(char: CharacterConfig, shot: ShotConfig, time_step: flo
     would never leave its first frame), naming both keys."""
     if char.max_time_step is None:
         return
-    ratio = time_step / char.max_time_step
+    ratio = float(time_step) / char.max_time_step
     needed = math.ceil(ratio * (1.0 - 1e-12)) if math.isfinite(ratio) else ratio
     if needed > char.max_substeps:
         where = f"{char.prim}: max_time_step" if char.prim else "max_time_step"
@@ -147,31 +151,36 @@ def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
     :class:`secondary.subspace.ReducedSolver` (its precompute loaded from the cache or
     built); :class:`InputError` naming the prim if the solver refuses its settings."""
     if ch.subspace is not None:
-        from ..physics.subspace import make_reduced_solver
-
-        key = f"{ch.prim}: subspace"
-        if ch.mesh.element_kind != "tet":
-            raise InputError("a subspace needs a tet sim mesh (mass_spring surfaces run in "
-                             "the full space): remove 'subspace'", key=key)
-        if getattr(ch.settings, "initial_velocity", "rest") == "rig":
-            raise InputError("the reduced solve starts at rest: use 'preroll' instead of "
-                             "initial_velocity 'rig' with a subspace", key=key)
-        cfg, chosen, setup = ch.subspace, None, None
-        if cfg.error is not None:
-            from ..physics.subspace import choose_by_error
-
-            cfg, chosen, setup = choose_by_error(
-                ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
-                len(ch.frames), ch.embedding, ch.subspace_cache)
-        if setup is None:  # not built by the calibration (a reused choice, or no budget)
-            setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
-                                        cfg, ch.subspace_cache)
-        info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
-        return setup.solver, info
+        try:
+            return _make_reduced_solver(ch)
+        except InputError as err:
+            if err.path is None and ch.config_path is not None:
+                raise InputError(err.message, ch.config_path, err.key) from None
+            raise
     try:
         return Solver(ch.mesh, ch.material, ch.J, ch.settings), None
     except ValueError as err:
-        raise InputError(str(err), key=ch.prim) from None
+        raise InputError(str(err), ch.config_path, key=ch.prim) from None
+
+
+def _make_reduced_solver(ch: SimCharacter) -> tuple[FrameSolver, dict]:
+    from ..physics.subspace import make_reduced_solver, subspace_problems
+
+    problems = subspace_problems(ch.mesh, ch.material, ch.settings, ch.subspace)
+    if problems:
+        raise problems_error(problems, ch.config_path, ch.prim)
+    cfg, chosen, setup = ch.subspace, None, None
+    if cfg.error is not None:
+        from ..physics.subspace import choose_by_error
+
+        cfg, chosen, setup = choose_by_error(
+            ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
+            len(ch.frames), ch.embedding, ch.subspace_cache)
+    if setup is None:  # not built by the calibration (a reused choice, or no budget)
+        setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
+                                    cfg, ch.subspace_cache)
+    info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
+    return setup.solver, info
 
 
 def setup_warnings(ch: SimCharacter, solver: FrameSolver) -> list:

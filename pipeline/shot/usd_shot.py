@@ -287,7 +287,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
               "render_points": int(ch.n_points)} | info_extra,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
-        finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+        finer_mesh=_finer_mesh_hint(cfg) if not surface else None, config_path=shot.path)
 
 
 def _finer_mesh_hint(cfg: CharacterConfig) -> str | None:
