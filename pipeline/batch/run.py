@@ -183,7 +183,7 @@ def check_batch(path) -> tuple[list, int]:
             failed += 1
             lines.append(f"FAILED {label}: {err}")
             continue
-        lines.append(f"ok     {label}")
+        lines.append(f"ok     {label}" + shot_lines[0].partition(": ok")[2])
         lines += [f"       {line}" for line in shot_lines[1:]]
     lines.append(f"{len(batch.shots) - failed} of {len(batch.shots)} shot(s) ok")
     return lines, failed

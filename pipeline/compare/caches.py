@@ -15,7 +15,20 @@ from .. import usd
 from ..errors import InputError
 from .limits import check_tolerance
 
-__all__ = ["CacheComparison", "compare_caches"]
+__all__ = ["CacheComparison", "compare_caches", "mesh_size"]
+
+
+def mesh_size(prim: str, A: np.ndarray, rest_a: dict, rest_b: dict) -> float:
+    """The size a mesh's deviation is a percentage of ("of size"): the one
+    ``secondary run`` measures its secondary motion by (the report's
+    ``secondary_displacement``), so that the two agree for an output compared with its
+    input: the bounding-box diagonal of the mesh's rest points in world space where
+    either cache skins it by UsdSkel (the first's if both), else of its points at the
+    first compared frame (a point cache's rest, as the run takes it)."""
+    for rest in (rest_a, rest_b):
+        if rest.get(prim, 0.0) > 0:
+            return float(rest[prim])
+    return float(np.linalg.norm(A[0].max(axis=0) - A[0].min(axis=0)))
 
 
 @dataclass
@@ -73,8 +86,9 @@ class CacheComparison:
 
 def compare_caches(a, b, prims=None, frames=None) -> CacheComparison:
     """Compare the meshes two caches have in common (or ``prims``) over common frames."""
-    fa, pa = usd.rendered_points(a, frames)
-    fb, pb = usd.rendered_points(b, frames if frames is not None else fa)
+    rest_a, rest_b = {}, {}  # the sizes `secondary run` measures skinned meshes by
+    fa, pa = usd.rendered_points(a, frames, rest_sizes=rest_a)
+    fb, pb = usd.rendered_points(b, frames if frames is not None else fa, rest_sizes=rest_b)
     common = [p for p in pa if p in pb] if prims is None else list(prims)
     for p in common:
         for name, pts in ((a, pa), (b, pb)):
@@ -89,6 +103,6 @@ def compare_caches(a, b, prims=None, frames=None) -> CacheComparison:
         if A.shape != B.shape:
             raise InputError(f"point counts differ: {A.shape[1]} against {B.shape[1]}", b, p)
         res.deviation[p] = np.max(np.linalg.norm(A - B, axis=2), axis=1)
-        res.size[p] = float(np.linalg.norm(A[0].max(axis=0) - A[0].min(axis=0)))
+        res.size[p] = mesh_size(p, A, rest_a, rest_b)
         res.points[p] = int(A.shape[1])
     return res

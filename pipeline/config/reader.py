@@ -75,7 +75,9 @@ class Reader:
         if nonnegative and v < 0:
             raise self.error(name, f"must be nonnegative, got {v}")
         if lo is not None and not v > lo or hi is not None and not v < hi:
-            raise self.error(name, f"must lie strictly between {lo} and {hi}, got {v}")
+            within = (f"strictly between {lo:g} and {hi:g}" if lo is not None and hi is not None
+                      else f"above {lo:g}" if lo is not None else f"below {hi:g}")
+            raise self.error(name, f"must lie {within}, got {v:g}")
         return v
 
     def integer(self, name, default=None, minimum=None):

@@ -374,6 +374,11 @@ class ShotConfig:
             data["checkpoint_every"] = int(self.checkpoint_every)
         return data
 
+    def frames_origin(self) -> tuple:
+        """``(path, key)`` to name in a message about the frame range: the config's
+        ``frames``, or ``--frames`` when the command line gave the range."""
+        return (None, "--frames") if "frames" in self.overrides else (self.path, "frames")
+
     def digest(self) -> str:
         """sha256 of :meth:`effective_config` (recorded in outputs and reports)."""
         return hashlib.sha256(json.dumps(self.effective_config(), sort_keys=True, default=str)

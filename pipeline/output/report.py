@@ -83,8 +83,8 @@ class CharacterReport:
         out = []
         for name, counts, what in (
                 ("inverted_elements", self.inverted_elements,
-                 "end with inverted elements (det F <= 0 from the shape strain is measured "
-                 "from: the rest shape, or the rig's with rest_shape rig)"),
+                 "end with inverted elements (det F <= 0, F measured from the rest shape, "
+                 "or from the rig's shape with rest_shape: rig)"),
                 ("flattened_elements", self.flattened,
                  "have elements that the rig flattens, which carry no elastic energy")):
             frames = [c for c in counts if c]

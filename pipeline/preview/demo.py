@@ -41,7 +41,7 @@ def preview_demo(out_dir, name: str = DEMO_PREVIEW, heat: bool = True, size=None
     MissingExtra
         The preview extra is not installed.
     """
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()  # absolute, as run_demo names its files
     return render_preview(out_dir / "demo_secondary.usdc", out_dir / name,
                           against=out_dir / "demo_anim.usdc",
                           options=PreviewOptions(heat=heat, size=size), progress=progress)

@@ -325,8 +325,17 @@ def _json_number(cfg: dict, key: str, path: Path, lo=None, hi=None) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise InputError(f"must be a finite number, got {v!r}", path=path, key=key)
     if (lo is not None and v <= lo) or (hi is not None and v >= hi):
-        raise InputError(f"must be in ({lo}, {hi}), got {v!r}", path=path, key=key)
+        raise InputError(f"must be {_bounds(lo, hi)}, got {v!r}", path=path, key=key)
     return float(v)
+
+
+def _bounds(lo, hi) -> str:
+    """``lo < v < hi`` in words: "positive", "above -1", "between -1 and 0.5"."""
+    if hi is None:
+        return "positive" if lo == 0 else f"above {lo:g}"
+    if lo is None:
+        return f"below {hi:g}"
+    return f"strictly between {lo:g} and {hi:g}"
 
 
 def _orient_tets(X: np.ndarray, T: np.ndarray, path: Path):

@@ -8,10 +8,15 @@ means ``secondary run`` will start simulating and can write its output.
 
 from __future__ import annotations
 
+import textwrap
+
 from ..config.shot import load_shot
 from ..errors import InputError
 
-__all__ = ["check_shot", "check_config"]
+__all__ = ["check_shot", "check_config", "warning_lines"]
+
+#: longest line of a warning's details
+WIDTH = 100
 
 
 def check_shot(path) -> list[str]:
@@ -32,7 +37,7 @@ def check_config(shot) -> list[str]:
         sims = [ch] if enabled else []
         lines.append(f"reference scene {scene.name}: {scene.n_frames} frames, "
                      f"{scene.n_handles} {scene.kind}")
-        lines += [f"warning: {w}" for w in ch.warnings]
+        lines += [x for w in ch.warnings for x in warning_lines("", w)]
         if not enabled:
             lines.append(f"{ch.prim}: secondary motion off (enabled: false)")
     else:
@@ -45,7 +50,7 @@ def check_config(shot) -> list[str]:
         lines += [f"note: {n}" for n in notes]
         lines += [f"{c.prim}: secondary motion off (enabled: false)"
                   for c, _, s, _ in chars if s is None]
-        lines += [f"{s.prim}: warning: {w}" for s in sims for w in s.warnings]
+        lines += [x for s in sims for w in s.warnings for x in warning_lines(f"{s.prim}: ", w)]
     from ..output.provenance import provenance_of
     from .simulate import make_solver, setup_warnings
 
@@ -54,7 +59,7 @@ def check_config(shot) -> list[str]:
         # the mass, the constraint and the linear solver (and a subspace's precompute,
         # which is cached for the run)
         solver, sub = make_solver(s)
-        lines += [f"{s.prim}: warning: {w}" for w in setup_warnings(s, solver)]
+        lines += [x for w in setup_warnings(s, solver) for x in warning_lines(f"{s.prim}: ", w)]
         if sub is not None:
             lines.append(f"{s.prim}: subspace {sub['type']}, {sub.get('modes')} modes, "
                          f"{sub.get('clusters')} clusters ({sub['cache']}, "
@@ -67,7 +72,41 @@ def check_config(shot) -> list[str]:
             f"{s.embedding.shape[0]} render points, rig parameters {s.J.shape[1]}, "
             f"dt {s.settings.time_step:.4g} s x {s.settings.frame_substeps} substep(s)")
         lines += [f"{s.prim}: {line}" for line in _controls(s.info)]
+    prefixes = ("warning: ",) + tuple(f"{s.prim}: warning: " for s in sims)
+    warned = sum(1 for line in lines if line.startswith(prefixes))
+    lines[0] = (f"config {shot.path}: ok, nothing to act on" if not warned else
+                f"config {shot.path}: ok, the run will start; review the {warned} "
+                f"warning(s) below")
     return lines
+
+
+def warning_lines(prefix: str, text: str) -> list[str]:
+    """A warning as check prints it: ``PREFIXwarning: WHAT`` on one line, then its
+    details (the clauses after the first ``:``, one per ``;``) indented and wrapped
+    on the next lines. Parentheses are never split."""
+    parts, depth, start, head = [], 0, 0, None
+    i = 0
+    while i < len(text):
+        if text[i] in "([":
+            depth += 1
+        elif text[i] in ")]" and depth:
+            depth -= 1
+        if depth == 0 and text.startswith(": " if head is None else "; ", i):
+            if head is None:
+                head = text[start:i]
+            else:
+                parts.append(text[start:i])
+            start = i = i + 2
+            continue
+        i += 1
+    rest = text[start:]
+    if head is None:
+        head, rest = rest, ""
+    parts += [rest] if rest else []
+    out = [f"{prefix}warning: {head}"]
+    for part in parts:
+        out += textwrap.wrap(part, WIDTH, initial_indent="    ", subsequent_indent="      ")
+    return out
 
 
 def _range(v, unit: str) -> str:

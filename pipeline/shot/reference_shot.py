@@ -95,7 +95,7 @@ def reference_character(shot: ShotConfig, scene=None):
         first, last = int(shot.frames[0]), int(shot.frames[1])
         if first != shot.frames[0] or last != shot.frames[1] or first < 0 or last >= n_frames:
             raise InputError(f"frames must be whole numbers within [0, {n_frames - 1}] for "
-                             f"this scene, got {list(shot.frames)}", shot.path, "frames")
+                             f"this scene, got {list(shot.frames)}", *shot.frames_origin())
     frames = np.arange(first, last + 1, dtype=float)
     try:
         mesh = TetMesh(scene.X, scene.T)

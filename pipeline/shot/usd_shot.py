@@ -136,7 +136,7 @@ def usd_characters(shot: ShotConfig, stage=None):
         all_frames = chars[0].frames
         if shot.frames[0] < all_frames[0] or shot.frames[1] > all_frames[-1]:
             raise InputError(f"frames {list(shot.frames)} reach outside the stage's range "
-                             f"[{all_frames[0]:g}, {all_frames[-1]:g}]", shot.path, "frames")
+                             f"[{all_frames[0]:g}, {all_frames[-1]:g}]", *shot.frames_origin())
     if not chars:
         raise InputError("no skinned meshes found: name the meshes to simulate under "
                          "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
@@ -149,7 +149,7 @@ def usd_characters(shot: ShotConfig, stage=None):
             sel = np.flatnonzero((ch.frames >= shot.frames[0]) & (ch.frames <= shot.frames[1]))
             if len(sel) == 0:
                 raise InputError(f"no time code of the stage lies in frames {list(shot.frames)}",
-                                 shot.path, "frames")
+                                 *shot.frames_origin())
         if not cfg.enabled:
             out.append((cfg, ch, None, sel))
             continue

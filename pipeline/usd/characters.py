@@ -76,8 +76,9 @@ def read_characters(path, prims: Sequence[str] | None = None, frames=None):
             off = [str(q.GetPath()) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)
                    and _skinning_off(q)]
             raise InputError(
-                "no skinned meshes found under any SkelRoot; name point-cached meshes with "
-                "`prims` (the config's characters[].prim)" + (
+                "no skinned meshes found under any SkelRoot; name point-cached meshes in "
+                "the config, one 'characters' entry each with its 'prim' path (and "
+                "'rig: handles' with its 'handles')" + (
                     f"; the skinning of {', '.join(off[:3])}{' ...' if len(off) > 3 else ''} "
                     "is switched off (an empty skel:skeleton over its weights): the stage "
                     "already shows secondary's result for it; simulate the stage without "

@@ -14,11 +14,15 @@ from .stage import (check_finite, check_frames, default_frames, local_to_world,
 __all__ = ["rendered_points", "world_points"]
 
 
-def world_points(stage, prims, skinned, frames, path) -> dict:
+def world_points(stage, prims, skinned, frames, path, rest_sizes: dict | None = None) -> dict:
     """World-space points of the meshes ``prims`` of an open ``stage`` at ``frames``, as
     they render: UsdSkel's skinning for those in ``skinned``, else their composed
     points (``path`` names the stage in errors). Shared by `rendered_points` and the
     preview's `pipeline.usd.meshes.read_mesh_points`.
+
+    ``rest_sizes``, when given, receives the size ``secondary run`` measures each skinned
+    mesh by (the bounding-box diagonal of its rest points in world space,
+    :attr:`pipeline.usd.Character.extent_diagonal`, stage units).
 
     Returns
     -------
@@ -29,6 +33,8 @@ def world_points(stage, prims, skinned, frames, path) -> dict:
     if want:
         chars, _ = read_characters(stage, prims=want, frames=frames)
         out.update({c.prim: c.primary_points for c in chars})
+        if rest_sizes is not None:
+            rest_sizes.update({c.prim: float(c.extent_diagonal) for c in chars})
     xf_cache = UsdGeom.XformCache()
     for sp in prims:
         if sp in out:
@@ -41,7 +47,8 @@ def world_points(stage, prims, skinned, frames, path) -> dict:
     return out
 
 
-def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
+def rendered_points(path, frames=None, rest_sizes: dict | None = None
+                    ) -> tuple[np.ndarray, dict]:
     """World-space points of every mesh as it renders: skinned by UsdSkel where bound,
     else its composed points.
 
@@ -50,6 +57,8 @@ def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
     path : str or os.PathLike
     frames : sequence of float, optional
         Default: the stage's integer time codes (or the points' time samples).
+    rest_sizes : dict, optional
+        Receives the rest size of each skinned mesh (see :func:`world_points`).
 
     Returns
     -------
@@ -68,4 +77,4 @@ def rendered_points(path, frames=None) -> tuple[np.ndarray, dict]:
         fr = default_frames(stage, times)
     else:
         fr = check_frames(frames, path)
-    return fr, world_points(stage, sorted(mesh_paths), skinned, fr, path)
+    return fr, world_points(stage, sorted(mesh_paths), skinned, fr, path, rest_sizes)
