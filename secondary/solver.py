@@ -145,11 +145,9 @@ class SolverSettings:
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
-        needed = self.substeps_for_max_time_step
-        if needed > self.max_substeps:
-            raise ValueError(f"max_time_step {self.max_time_step:g} s asks for {needed:.4g} "
-                             f"substeps a frame of {self.time_step:g} s, more than "
-                             f"max_substeps ({self.max_substeps})")
+        if self.max_time_step is not None and self._bound_ratio > self.max_substeps:
+            raise ValueError(f"max_time_step {self.max_time_step:g} s asks for more than "
+                             f"max_substeps ({self.max_substeps}) substeps a frame")
         if self.mass not in MASS_TYPES:
             raise ValueError(f"mass must be 'lumped' or 'consistent', got {self.mass!r}")
         if self.mass_damping < 0 or self.stiffness_damping < 0:
@@ -158,21 +156,17 @@ class SolverSettings:
             raise ValueError("density must be positive")
 
     @property
-    def substeps_for_max_time_step(self) -> float:
-        """``ceil(time_step / max_time_step)`` as a float (1 without a bound; it may be
-        far beyond any count a run could take: the settings refuse more than
-        ``max_substeps``)."""
-        if self.max_time_step is None:
-            return 1.0
+    def _bound_ratio(self) -> float:
         # a ratio that is a whole number up to round-off stays that number
-        return float(np.ceil(self.time_step / self.max_time_step * (1.0 - 1e-12)))
+        return float(self.time_step) / self.max_time_step * (1.0 - 1e-12)
 
     @property
     def frame_substeps(self) -> int:
-        """Substeps of a frame's first attempt: ``substeps``, or more where
-        ``max_time_step`` asks for them (never more than ``max_substeps``: the settings
-        refuse a ``max_time_step`` that would)."""
-        return max(self.substeps, int(self.substeps_for_max_time_step))
+        """Substeps of a frame's first attempt: ``substeps``, or more (at most
+        ``max_substeps``) where ``max_time_step`` asks for them."""
+        if self.max_time_step is None:
+            return self.substeps
+        return max(self.substeps, int(np.ceil(self._bound_ratio)))
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}

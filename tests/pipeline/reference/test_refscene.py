@@ -269,7 +269,7 @@ def test_missing_files_and_keys(tmp_path):
     cfg["anim_file"] = "tiny_anim.txt"
     cfg["pr"] = 0.5
     j.write_text(json.dumps(cfg))
-    _raises(j, "must be in", key="pr")
+    _raises(j, "must be strictly between -1 and 0.5", key="pr")
 
 
 def test_weight_rows_and_columns(tmp_path):
