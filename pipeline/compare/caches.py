@@ -16,8 +16,22 @@ import numpy as np
 from .. import usd
 from ..errors import InputError
 from .coverage import Coverage, frame_coverage, frame_runs
+from .limits import check_tolerance
 
-__all__ = ["CacheComparison", "compare_caches"]
+__all__ = ["CacheComparison", "compare_caches", "mesh_size"]
+
+
+def mesh_size(prim: str, A: np.ndarray, rest_a: dict, rest_b: dict) -> float:
+    """The size a mesh's deviation is a percentage of ("of size"): the one
+    ``secondary run`` measures its secondary motion by (the report's
+    ``secondary_displacement``), so that the two agree for an output compared with its
+    input: the bounding-box diagonal of the mesh's rest points in world space where
+    either cache skins it by UsdSkel (the first's if both), else of its points at the
+    first compared frame (a point cache's rest, as the run takes it)."""
+    for rest in (rest_a, rest_b):
+        if rest.get(prim, 0.0) > 0:
+            return float(rest[prim])
+    return float(np.linalg.norm(A[0].max(axis=0) - A[0].min(axis=0)))
 
 
 @dataclass
@@ -85,6 +99,7 @@ class CacheComparison:
     def as_dict(self, tolerance: float | None = None) -> dict:
         """Plain data for ``--json``: the per-mesh rows and each mesh's deviation per
         frame (stage units), and the frames only one cache covers."""
+        tolerance = check_tolerance(tolerance)
         cov = self.coverage
         only = ((), ()) if cov is None else (cov.only_a, cov.only_b)
         return {"a": self.a, "b": self.b, "frames": [float(f) for f in self.frames],
@@ -125,8 +140,9 @@ def compare_caches(a, b, prims=None, frames=None,
                              f"{frame_runs(usd.covered_frames(a))}, {b} covers "
                              f"{frame_runs(usd.covered_frames(b))})", b)
         frames = coverage.frames
-    fa, pa = usd.rendered_points(a, frames)
-    _, pb = usd.rendered_points(b, fa)
+    rest_a, rest_b = {}, {}  # the sizes `secondary run` measures skinned meshes by
+    fa, pa = usd.rendered_points(a, frames, rest_sizes=rest_a)
+    _, pb = usd.rendered_points(b, fa, rest_sizes=rest_b)
     common = [p for p in pa if p in pb] if prims is None else list(prims)
     for p in common:
         for name, pts in ((a, pa), (b, pb)):
@@ -142,6 +158,6 @@ def compare_caches(a, b, prims=None, frames=None,
         if A.shape != B.shape:
             raise InputError(f"point counts differ: {A.shape[1]} against {B.shape[1]}", b, p)
         res.deviation[p] = np.max(np.linalg.norm(A - B, axis=2), axis=1)
-        res.size[p] = float(np.linalg.norm(A[0].max(axis=0) - A[0].min(axis=0)))
+        res.size[p] = mesh_size(p, A, rest_a, rest_b)
         res.points[p] = int(A.shape[1])
     return res

@@ -358,3 +358,26 @@ def test_logged_warnings_are_returned_in_the_report(demo, tmp_path, monkeypatch,
 
 def test_a_clean_run_logs_no_warnings(augmented):
     assert augmented[1]["log_warnings"] == []
+
+
+@pytest.mark.parametrize("make", ["mapping", "list", "deep", "shared"])
+def test_a_config_that_contains_itself_is_an_input_error(make):
+    """Issue 16 (11): a config dict that contains itself raised RecursionError."""
+    config: dict = {"frames": [1, 2]}
+    if make == "mapping":
+        config["defaults"] = config
+    elif make == "list":
+        config["characters"] = [{"prim": "/A"}]
+        config["characters"].append(config["characters"])
+    elif make == "deep":
+        inner = config
+        for _ in range(5000):
+            inner["defaults"] = {}
+            inner = inner["defaults"]
+    else:  # a billion laughs of shared lists: bounded work, refused
+        level = ["x"] * 10
+        for _ in range(9):
+            level = [level] * 10
+        config["characters"] = level
+    with pytest.raises(InputError, match="config"):
+        augment(Usd.Stage.CreateInMemory(), config)
