@@ -3,13 +3,11 @@ sees it."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 from pxr import Usd, UsdGeom
 
-from pipeline.cli import main
 from pipeline.config.shot import shot_from_dict
 from pipeline.errors import InputError
 from pipeline.output.report import CharacterReport

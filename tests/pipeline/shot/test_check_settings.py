@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.cli import main
 from pipeline.shot.check import check_shot
 from secondary.solver import SolverSettings
 from tests.conftest import assert_refused, write_shot

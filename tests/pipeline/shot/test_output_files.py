@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import errno
-import json
 import os
 import signal
 import stat
@@ -27,7 +26,7 @@ import pytest
 from pipeline.cli import main
 from pipeline.output.report import report_path
 
-from tests.pipeline.batch.helpers import demo_cache, sha, shot_data, temporaries, write_yaml
+from tests.pipeline.batch.helpers import demo_cache, shot_data, temporaries, write_yaml
 
 REPO = Path(__file__).resolve().parents[3]
 #: the longest an error line may be (the cache's used to be ~20 KB of USD's repetitions)
