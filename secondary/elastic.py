@@ -11,6 +11,7 @@ import scipy.sparse as sp
 
 from .assembly import (SparseAssembler, tet_element_forces, tet_element_hessians,
                        tet_gradient_blocks)
+from .kernels import active_kernels, kernel_material
 from .materials.svd import svd_rv
 from .tetmesh import TetMesh
 from .tolerances import CUBIC_LEADING_TOL, FLATTENED_VOLUME_FRACTION, REAL_ROOT_TOL
@@ -40,6 +41,7 @@ class ElasticEnergy:
         self.material = material
         self.assembler = SparseAssembler(mesh.element_dofs, mesh.n_dofs)
         self._K0 = None
+        self._kernel = (None, None)  # (material, its kernel_material) for the compiled path
         self.set_reference(None)
 
     @property
@@ -68,13 +70,42 @@ class ElasticEnergy:
         self._D = tet_gradient_blocks(G, weight)
         return 0 if self._flat is None else int(np.sum(self._flat))
 
+    def _compiled(self):
+        """``(tets module, (x -> (n, 3)), code, p1, p2)`` when the compiled kernels are
+        active and have this material, else None (the numpy definitions)."""
+        if active_kernels() != "numba":
+            return None
+        if self._kernel[0] is not self.material:
+            self._kernel = (self.material, kernel_material(self.material, self.mesh.n_tets))
+        return self._kernel[1]
+
+    def _kernel_args(self, x):
+        from .kernels import tets
+
+        code, p1, p2 = self._kernel[1]
+        X = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
+        return tets, (X, self.mesh.T, self._G, self._vol, code, p1, p2)
+
     def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
         """(t, 3, 3) deformation gradients at positions ``x`` (from the reference shape)."""
         return _deformation_gradients(self.mesh, x, self._G)
 
     def element_energies(self, x: np.ndarray) -> np.ndarray:
         """(t,) energies ``vol_e * psi(F_e)`` in joules."""
+        if self._compiled() is not None:
+            tets, args = self._kernel_args(x)
+            return tets.energies(*args)
         return self._vol * self.material.energy(self.deformation_gradients(x))
+
+    def energies_and_gradient(self, x: np.ndarray):
+        """``(element energies (t,) or None, gradient (3n,))``: with the compiled
+        kernels both from one pass (one SVD per element); on the numpy path only the
+        gradient (the energies are then None, computed where they are needed)."""
+        if self._compiled() is not None:
+            tets, args = self._kernel_args(x)
+            E, fe = tets.energies_forces(*args)
+            return E, self.assembler.vector(fe)
+        return None, self.gradient(x)
 
     def energy(self, x: np.ndarray) -> float:
         """Total elastic energy (J)."""
@@ -82,11 +113,16 @@ class ElasticEnergy:
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """(3n,) gradient dPsi/dx (N)."""
+        if self._compiled() is not None:
+            return self.energies_and_gradient(x)[1]
         P = self.material.gradient(self.deformation_gradients(x))
         return self.assembler.vector(tet_element_forces(P, self._G, self._vol))
 
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
         """(t, 12, 12) element Hessians, per-element PSD when ``project``."""
+        if self._compiled() is not None:
+            tets, args = self._kernel_args(x)
+            return tets.element_hessians(*args, bool(project))
         H = self.material.hessian(self.deformation_gradients(x), project=project)
         return tet_element_hessians(H, self._G, self._vol, self._D)
 

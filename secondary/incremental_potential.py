@@ -142,7 +142,15 @@ class IncrementalPotential:
         """(N,) dE/du_c."""
         h = self.h
         w = self.u_r + u_c - self.u_pred
-        g = self.M @ w + h * h * self.elastic.gradient(self.X + self.u_r + u_c)
+        x = self.X + self.u_r + u_c
+        both = getattr(self.elastic, "energies_and_gradient", None)
+        if both is not None:
+            E, ge = both(x)
+            if E is not None:  # one pass gave them: the line search's energies at u_c
+                self._E_elem = (u_c, E)
+        else:
+            ge = self.elastic.gradient(x)
+        g = self.M @ w + h * h * ge
         if self.f_ext is not None:
             g -= h * h * self.f_ext
         if self.damped:

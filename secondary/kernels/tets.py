@@ -1,0 +1,244 @@
+"""Compiled element loops of a tet mesh: deformation gradients, energies, forces and
+element Hessians in one pass per element (what :class:`secondary.ElasticEnergy` sums).
+
+Every loop runs over blocks of ``BLOCK`` elements with ``prange`` (one thread per
+block, scratch allocated per block); each element writes only its own slot, and the
+sums over elements are left to the caller, taken in element order: the results do not
+depend on the thread count.
+
+Shapes: ``x`` (n, 3) positions, ``T`` (t, 4) vertex indices, ``G`` (t, 4, 3) shape
+gradients (``F = sum_a x_a G_a^T``), ``vol`` (t,) weights (rest volumes, 0 for elements
+with no energy), ``p1, p2`` (t,) material parameters (:mod:`.densities`), ``code`` the
+material.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .densities import density_energy, density_hessian, density_stress, needs_svd
+from .svd3 import svd_rv3
+
+__all__ = ["deformation_gradients", "svd_batch", "energies", "energies_forces",
+           "element_hessians", "batch_energy", "batch_stress", "batch_hessian"]
+
+#: elements per parallel block
+BLOCK = 256
+
+
+@njit(cache=True, inline="always")
+def _F(x, T, G, e, F):
+    ok = True
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for a in range(4):
+                s += x[T[e, a], i] * G[e, a, j]
+            F[i, j] = s
+            if not math.isfinite(s):
+                ok = False
+    return ok
+
+
+@njit(cache=True, parallel=True)
+def deformation_gradients(x, T, G):
+    """(t, 3, 3) deformation gradients."""
+    t = T.shape[0]
+    out = np.empty((t, 3, 3))
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            _F(x, T, G, e, out[e])
+    return out
+
+
+@njit(cache=True, parallel=True)
+def svd_batch(F):
+    """Rotation-variant SVD of (t, 3, 3): (U, S, Vt)."""
+    t = F.shape[0]
+    U = np.empty((t, 3, 3))
+    S = np.empty((t, 3))
+    Vt = np.empty((t, 3, 3))
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        A = np.empty((3, 3))
+        V = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            svd_rv3(F[e], U[e], S[e], Vt[e], A, V)
+    return U, S, Vt
+
+
+@njit(cache=True, parallel=True)
+def energies(x, T, G, vol, code, p1, p2):
+    """(t,) element energies ``vol_e psi(F_e)`` (NaN where F is not finite)."""
+    t = T.shape[0]
+    out = np.empty(t)
+    svd = needs_svd(code, False, False)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        F = np.empty((3, 3))
+        U = np.empty((3, 3))
+        S = np.zeros(3)
+        Vt = np.empty((3, 3))
+        A = np.empty((3, 3))
+        V = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if not _F(x, T, G, e, F):
+                out[e] = np.nan
+                continue
+            if svd:
+                svd_rv3(F, U, S, Vt, A, V)
+            out[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def energies_forces(x, T, G, vol, code, p1, p2):
+    """Element energies (t,) and gradients ``dE_e/dx_e`` (t, 12), ordered ``3 a + i``,
+    from one SVD per element."""
+    t = T.shape[0]
+    E = np.empty(t)
+    f = np.empty((t, 12))
+    svd = needs_svd(code, False, False)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        F = np.empty((3, 3))
+        U = np.zeros((3, 3))
+        S = np.zeros(3)
+        Vt = np.zeros((3, 3))
+        A = np.empty((3, 3))
+        V = np.empty((3, 3))
+        P = np.empty((3, 3))
+        C = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if not _F(x, T, G, e, F):
+                E[e] = np.nan
+                f[e, :] = np.nan
+                continue
+            if svd:
+                svd_rv3(F, U, S, Vt, A, V)
+            E[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
+            density_stress(code, p1[e], p2[e], F, U, Vt, P, C)
+            for a in range(4):
+                for i in range(3):
+                    s = 0.0
+                    for j in range(3):
+                        s += P[i, j] * G[e, a, j]
+                    f[e, 3 * a + i] = s * vol[e]
+    return E, f
+
+
+@njit(cache=True, parallel=True)
+def element_hessians(x, T, G, vol, code, p1, p2, project):
+    """(t, 12, 12) element Hessians ``vol_e sum_jl G_aj H_(ij),(kl) G_bl``, each
+    PSD-projected if ``project``."""
+    t = T.shape[0]
+    K = np.empty((t, 12, 12))
+    svd = needs_svd(code, True, project)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        F = np.empty((3, 3))
+        U = np.zeros((3, 3))
+        S = np.zeros(3)
+        Vt = np.zeros((3, 3))
+        A3 = np.empty((3, 3))
+        V = np.empty((3, 3))
+        H = np.empty((9, 9))
+        Ab = np.empty((3, 3))
+        tw = np.empty(3)
+        fl = np.empty(3)
+        M = np.empty((9, 9))
+        N = np.empty((9, 9))
+        C = np.empty((3, 3))
+        HG = np.empty((9, 12))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if not _F(x, T, G, e, F):
+                K[e, :, :] = np.nan
+                continue
+            if svd:
+                svd_rv3(F, U, S, Vt, A3, V)
+            density_hessian(code, p1[e], p2[e], F, U, S, Vt, project, H, Ab, tw, fl, M, N, C)
+            # HG[(i, j), (b, k)] = sum_l H[(i, j), (k, l)] G[b, l]
+            for m in range(9):
+                for bb in range(4):
+                    for k in range(3):
+                        HG[m, 3 * bb + k] = (H[m, 3 * k] * G[e, bb, 0]
+                                             + H[m, 3 * k + 1] * G[e, bb, 1]
+                                             + H[m, 3 * k + 2] * G[e, bb, 2])
+            w = vol[e]
+            for a in range(4):
+                for i in range(3):
+                    for n in range(12):
+                        K[e, 3 * a + i, n] = w * (G[e, a, 0] * HG[3 * i, n]
+                                                  + G[e, a, 1] * HG[3 * i + 1, n]
+                                                  + G[e, a, 2] * HG[3 * i + 2, n])
+            # exactly symmetric
+            for m in range(12):
+                for n in range(m + 1, 12):
+                    s = 0.5 * (K[e, m, n] + K[e, n, m])
+                    K[e, m, n] = s
+                    K[e, n, m] = s
+    return K
+
+
+@njit(cache=True, parallel=True)
+def batch_energy(F, code, p1, p2):
+    """psi (t,) of deformation gradients (t, 3, 3)."""
+    t = F.shape[0]
+    out = np.empty(t)
+    svd = needs_svd(code, False, False)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        U = np.empty((3, 3))
+        S = np.zeros(3)
+        Vt = np.empty((3, 3))
+        A = np.empty((3, 3))
+        V = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if svd:
+                svd_rv3(F[e], U, S, Vt, A, V)
+            out[e] = density_energy(code, p1[e], p2[e], F[e], S)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def batch_stress(F, code, p1, p2):
+    """P = dpsi/dF (t, 3, 3)."""
+    t = F.shape[0]
+    out = np.empty((t, 3, 3))
+    svd = needs_svd(code, False, False)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        U = np.zeros((3, 3))
+        S = np.zeros(3)
+        Vt = np.zeros((3, 3))
+        A = np.empty((3, 3))
+        V = np.empty((3, 3))
+        C = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if svd:
+                svd_rv3(F[e], U, S, Vt, A, V)
+            density_stress(code, p1[e], p2[e], F[e], U, Vt, out[e], C)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def batch_hessian(F, code, p1, p2, project):
+    """d2psi/dvec(F)^2 (t, 9, 9), row-major vec, PSD-projected if ``project``."""
+    t = F.shape[0]
+    out = np.empty((t, 9, 9))
+    svd = needs_svd(code, True, project)
+    for b in prange((t + BLOCK - 1) // BLOCK):
+        U = np.zeros((3, 3))
+        S = np.zeros(3)
+        Vt = np.zeros((3, 3))
+        A3 = np.empty((3, 3))
+        V = np.empty((3, 3))
+        Ab = np.empty((3, 3))
+        tw = np.empty(3)
+        fl = np.empty(3)
+        M = np.empty((9, 9))
+        N = np.empty((9, 9))
+        C = np.empty((3, 3))
+        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+            if svd:
+                svd_rv3(F[e], U, S, Vt, A3, V)
+            density_hessian(code, p1[e], p2[e], F[e], U, S, Vt, project, out[e], Ab, tw,
+                            fl, M, N, C)
+    return out
