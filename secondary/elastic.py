@@ -97,6 +97,12 @@ class ElasticEnergy:
             return tets.energies(*args)
         return self._vol * self.material.energy(self.deformation_gradients(x))
 
+    @property
+    def fused(self) -> bool:
+        """Whether :meth:`energies_and_gradient` gives both from one pass (the compiled
+        kernels are active and have this material)."""
+        return self._compiled() is not None
+
     def energies_and_gradient(self, x: np.ndarray):
         """``(element energies (t,) or None, gradient (3n,))``: with the compiled
         kernels both from one pass (one SVD per element); on the numpy path only the

@@ -86,6 +86,8 @@ class IncrementalPotential:
         self.rest_shape = rest_shape
         self.flattened = 0  # elements the rig flattens (no elastic energy this step)
         self.h = None
+        self._E_elem = None
+        self._trial = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
         """Fix the step's time step ``h`` (s), rig displacement, prediction and the
@@ -106,6 +108,7 @@ class IncrementalPotential:
             Ke = self.elastic.corotated_rest_hessians(self.X + self.u_r + self.u_c_prev)
             self._Kd = self.elastic.assembler.assemble(Ke)
         self._E_elem = None
+        self._trial = None  # (u_c, element energies, elastic gradient) of the last trial
 
     # the damping metric D = alpha M + beta K_R, applied to a vector
     def _D(self, v: np.ndarray) -> np.ndarray:
@@ -142,14 +145,17 @@ class IncrementalPotential:
         """(N,) dE/du_c."""
         h = self.h
         w = self.u_r + u_c - self.u_pred
-        x = self.X + self.u_r + u_c
-        both = getattr(self.elastic, "energies_and_gradient", None)
-        if both is not None:
-            E, ge = both(x)
-            if E is not None:  # one pass gave them: the line search's energies at u_c
-                self._E_elem = (u_c, E)
+        trial = self._trial
+        if trial is not None and np.array_equal(trial[0], u_c):
+            # the line search's accepted trial point: its energies and gradient are known
+            E, ge = trial[1], trial[2]
+            self._E_elem = (u_c, E)
+        elif getattr(self.elastic, "fused", False):
+            # one pass gives the energies too: the line search's energies at u_c
+            E, ge = self.elastic.energies_and_gradient(self.X + self.u_r + u_c)
+            self._E_elem = (u_c, E)
         else:
-            ge = self.elastic.gradient(x)
+            ge = self.elastic.gradient(self.X + self.u_r + u_c)
         g = self.M @ w + h * h * ge
         if self.f_ext is not None:
             g -= h * h * self.f_ext
@@ -214,7 +220,15 @@ class IncrementalPotential:
         dE = a * (d @ (self.M @ w)) + 0.5 * a * a * (d @ Md)
         if self._E_elem is None or self._E_elem[0] is not u_c:
             self._E_elem = (u_c, self.elastic.element_energies(self.X + self.u_r + u_c))
-        E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
+        if getattr(self.elastic, "fused", False):
+            # the gradient at the trial point comes with its energies: Newton's next
+            # iteration starts there when the step is accepted (u_c + a d is how Newton
+            # forms it, so gradient() recognises it bit for bit)
+            u1 = u_c + a * d
+            E1, g1 = self.elastic.energies_and_gradient(self.X + self.u_r + u1)
+            self._trial = (u1, E1, g1)
+        else:
+            E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
         dE += h * h * float(np.sum(E1 - self._E_elem[1]))
         if self.f_ext is not None:
             dE -= h * h * a * (self.f_ext @ d)

@@ -1,7 +1,8 @@
 """Compiled rotation-variant SVD of one 3x3 matrix (the per-element form of
 :func:`secondary.materials.svd_rv`).
 
-The same method as the numpy one, element by element: scale by the largest entry, three
+The same method as the numpy one, element by element: scale by the power of two at or
+above the largest entry (exact), three
 two-sided Jacobi sweeps on ``F^T F`` for a first ``V``, one-sided (Hestenes) Jacobi on
 the columns of ``F V`` until they are orthogonal to ``tol``, columns sorted by norm
 (a swap negates one column so ``det V`` stays +1), ``U`` by Gram-Schmidt with
@@ -118,15 +119,16 @@ def svd_rv3(F, U, S, Vt, A, V):
     """Rotation-variant SVD of F (3, 3): writes U (3, 3), S (3,), Vt (3, 3) with
     ``F = U diag(S) Vt``, ``det U = det Vt = +1``, ``S[0] >= S[1] >= |S[2]|``.
     ``A`` and ``V`` (3, 3) are scratch."""
-    scale = 0.0
+    big = 0.0
     for i in range(3):
         for j in range(3):
-            scale = max(scale, abs(F[i, j]))
-    if scale == 0.0:
-        scale = 1.0
+            big = max(big, abs(F[i, j]))
+    # scale by the power of two at or above the largest entry: exact, no division
+    scale = math.ldexp(1.0, math.frexp(big)[1]) if big > 0.0 else 1.0
+    inv = 1.0 / scale
     for i in range(3):
         for j in range(3):
-            A[i, j] = F[i, j] / scale
+            A[i, j] = F[i, j] * inv
             V[i, j] = 1.0 if i == j else 0.0
     # 1. two-sided sweeps on the Gram matrix G = A^T A (symmetric, 6 entries)
     g00 = A[0, 0] * A[0, 0] + A[1, 0] * A[1, 0] + A[2, 0] * A[2, 0]
@@ -203,7 +205,8 @@ def svd_rv3(F, U, S, Vt, A, V):
     # 4. U by Gram-Schmidt, u3 = u1 x u2
     s1 = math.sqrt(n0)
     if s1 > 2.2250738585072014e-308:
-        u10, u11, u12 = A[0, 0] / s1, A[1, 0] / s1, A[2, 0] / s1
+        r1 = 1.0 / s1
+        u10, u11, u12 = A[0, 0] * r1, A[1, 0] * r1, A[2, 0] * r1
     else:
         u10, u11, u12 = 1.0, 0.0, 0.0
     proj = u10 * A[0, 1] + u11 * A[1, 1] + u12 * A[2, 1]
@@ -212,7 +215,8 @@ def svd_rv3(F, U, S, Vt, A, V):
     a2 = A[2, 1] - proj * u12
     s2 = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     if s2 > 1e-30 * s1:
-        u20, u21, u22 = a0 / s2, a1 / s2, a2 / s2
+        r2 = 1.0 / s2
+        u20, u21, u22 = a0 * r2, a1 * r2, a2 * r2
     else:
         # rank <= 1: a unit vector orthogonal to u1 (u1 x e_x or u1 x e_y, the longer)
         if u10 * u10 < u11 * u11:
@@ -235,3 +239,4 @@ def svd_rv3(F, U, S, Vt, A, V):
     for i in range(3):
         for j in range(3):
             Vt[i, j] = V[j, i]
+
