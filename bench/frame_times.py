@@ -5,7 +5,7 @@
 Wraps ``secondary.solver.Solver.step`` (the whole frame: every Newton iteration, every
 substep) with ``time.perf_counter`` and ``time.process_time``, runs ``secondary run``
 in-process and prints one JSON line: ``wall_ms`` and ``cpu_ms`` per frame (CPU time is
-what a shared machine's other load disturbs least), Newton ``iterations`` per frame and
+what a shared machine's other load disturbs least), Newton ``iterations`` and ``factorizations`` per frame and
 the kernels in use. Works on checkouts from before the compiled kernels too.
 """
 
@@ -27,7 +27,7 @@ def main(argv=None) -> int:
     import secondary.solver as solver_module
     from pipeline.cli import main as cli
 
-    wall, cpu, its = [], [], []
+    wall, cpu, its, facs = [], [], [], []
     step = solver_module.Solver.step
 
     def timed(self, u_r):
@@ -36,6 +36,7 @@ def main(argv=None) -> int:
         wall.append(1e3 * (time.perf_counter() - w0))
         cpu.append(1e3 * (time.process_time() - c0))
         its.append(res.iterations)
+        facs.append(getattr(res, "factorizations", None))
         return res
 
     solver_module.Solver.step = timed
@@ -48,7 +49,7 @@ def main(argv=None) -> int:
     except ImportError:
         kernels = "numpy"
     print(json.dumps({"exit": code, "kernels": kernels, "wall_ms": wall, "cpu_ms": cpu,
-                      "iterations": its}))
+                      "iterations": its, "factorizations": facs}))
     return code
 
 

@@ -3,6 +3,6 @@
 name: fish_soft
 input: ../../../shared/assets/complementary-dynamics-cpp/fish/fish.json
 output: ../../out/bench/fish_soft.usdc
-frames: [1, 180]
+frames: [0, 179]
 defaults:
   material: {youngs_modulus: 1.75e5}
