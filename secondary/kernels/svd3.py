@@ -192,6 +192,17 @@ def svd_rv3(F, U, S, Vt, A, V):
     if not converged:
         _lapack_fallback(F, U, S, Vt)
         return
+    # one more sweep: the test above passes at orthogonality TOL, where U (and the
+    # rotation U V^T of the stresses) still has errors of that size; the sweep takes it to
+    # round-off (quadratic convergence). The numpy version gets it from sweeping its whole
+    # batch until the slowest element converges; without it, gradients near a converged
+    # Newton solve are 100x noisier and line searches stall there
+    _one_sided(A, V, 0, 1)
+    _one_sided(A, V, 0, 2)
+    _one_sided(A, V, 1, 2)
+    n0 = _dot_columns(A, 0, 0)
+    n1 = _dot_columns(A, 1, 1)
+    n2 = _dot_columns(A, 2, 2)
     # 3. sort by norm, descending: swap p and q, negating the old p
     if n1 > n0:
         _swap(A, V, 0, 1)
