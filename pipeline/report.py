@@ -18,7 +18,7 @@ def versions() -> dict:
 
     out = {"python": platform.python_version()}
     for dist in ("secondary", "numpy", "scipy", "usd-core", "trimesh", "pyyaml",
-                 "scikit-sparse"):
+                 "scikit-sparse", "numba"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

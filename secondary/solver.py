@@ -40,6 +40,7 @@ from .constraint import KKTSolver, OrthonormalConstraint
 from .body import MASS_TYPES, make_body
 from .incremental_potential import IncrementalPotential
 from .integrators import INTEGRATORS, step_form
+from .kernels import active_kernels, set_threads
 from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
@@ -90,6 +91,10 @@ class SolverSettings:
         A rig displacement that changes by more than this many body sizes (bounding-box
         diagonals at rest) within one frame, at any sim vertex, is a jump: the secondary
         motion restarts (``"rig_cut"``). None: never.
+    threads : int
+        Threads of the compiled element loops (default 1, like the BLAS). Results are
+        bit-identical for every count (each element is computed alone, sums are taken
+        in element order afterwards); no effect on the numpy kernels.
     newton : NewtonSettings
     linear_solver : str
         ``"auto"``, ``"cholmod"`` or ``"superlu"``.
@@ -129,6 +134,7 @@ class SolverSettings:
     integrator: str = "backward_euler"
     max_time_step: float | None = None
     rig_cut: float | None = DEFAULT_RIG_CUT
+    threads: int = 1
 
     def __post_init__(self):
         if not self.time_step > 0:
@@ -140,6 +146,8 @@ class SolverSettings:
             raise ValueError(f"max_time_step must be positive, got {self.max_time_step}")
         if self.rig_cut is not None and not self.rig_cut > 0:
             raise ValueError(f"rig_cut must be positive (or None), got {self.rig_cut}")
+        if not (isinstance(self.threads, (int, np.integer)) and self.threads >= 1):
+            raise ValueError(f"threads must be a whole number >= 1, got {self.threads!r}")
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
@@ -163,6 +171,7 @@ class SolverSettings:
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}
         d["newton"] = dict(vars(self.newton))
+        d["kernels"] = active_kernels()  # numba or numpy: they agree to round-off
         if self.gravity is not None:
             d["gravity"] = [float(g) for g in self.gravity]
         if np.ndim(self.density):
@@ -381,6 +390,7 @@ class Solver:
             When the frame is not finite or blows up even at ``max_substeps``.
         """
         t0 = time.perf_counter()
+        set_threads(self.settings.threads)
         u_r = self._check(u_r)
         cut = self.settings.rig_cut
         if cut is not None:

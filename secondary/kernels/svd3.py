@@ -27,7 +27,7 @@ MAX_SWEEPS = 12
 TINY = 1e-300
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rotation(alpha, beta, gamma):
     """(tan, c, s) of the rotation p' = c p - s q, q' = s p + c q that zeroes gamma
     (the smaller of the two), as :func:`secondary.materials.jacobi.jacobi_rotation`."""
@@ -39,7 +39,7 @@ def _rotation(alpha, beta, gamma):
     return tan, c, c * tan
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rotate_columns(X, p, q, c, s):
     for i in range(3):
         xp = X[i, p]
@@ -48,12 +48,12 @@ def _rotate_columns(X, p, q, c, s):
         X[i, q] = s * xp + c * xq
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dot_columns(A, p, q):
     return A[0, p] * A[0, q] + A[1, p] * A[1, q] + A[2, p] * A[2, q]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _one_sided(A, V, p, q):
     """One Hestenes rotation making columns p and q of A orthogonal (V alike)."""
     _, c, s = _rotation(_dot_columns(A, p, p), _dot_columns(A, q, q), _dot_columns(A, p, q))
@@ -61,7 +61,7 @@ def _one_sided(A, V, p, q):
     _rotate_columns(V, p, q, c, s)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _swap(A, V, p, q):
     """Columns p, q of A and V swapped, the old p negated (A V^T and det V kept)."""
     for i in range(3):

@@ -1,10 +1,12 @@
 """Compiled element loops of a tet mesh: deformation gradients, energies, forces and
 element Hessians in one pass per element (what :class:`secondary.ElasticEnergy` sums).
 
-Every loop runs over blocks of ``BLOCK`` elements with ``prange`` (one thread per
-block, scratch allocated per block); each element writes only its own slot, and the
-sums over elements are left to the caller, taken in element order: the results do not
-depend on the thread count.
+Every loop runs over blocks of ``BLOCK`` elements (scratch allocated per block); each
+element writes only its own slot, and the sums over elements are left to the caller,
+taken in element order: the results do not depend on the thread count. The three loops
+of a solve (``energies``, ``energies_forces``, ``element_hessians``) have a serial and a
+``prange`` version, two compiled functions: one thread (the default) runs, and compiles,
+only the serial one (a parallel loop costs several times as long to compile).
 
 Shapes: ``x`` (n, 3) positions, ``T`` (t, 4) vertex indices, ``G`` (t, 4, 3) shape
 gradients (``F = sum_a x_a G_a^T``), ``vol`` (t,) weights (rest volumes, 0 for elements
@@ -19,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .selection import kernel_threads
+
 from .densities import density_energy, density_hessian, density_stress, needs_svd
 from .svd3 import svd_rv3
 
@@ -29,7 +33,7 @@ __all__ = ["deformation_gradients", "svd_batch", "energies", "energies_forces",
 BLOCK = 256
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _F(x, T, G, e, F):
     ok = True
     for i in range(3):
@@ -43,25 +47,25 @@ def _F(x, T, G, e, F):
     return ok
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def deformation_gradients(x, T, G):
     """(t, 3, 3) deformation gradients."""
     t = T.shape[0]
     out = np.empty((t, 3, 3))
-    for b in prange((t + BLOCK - 1) // BLOCK):
+    for b in range((t + BLOCK - 1) // BLOCK):
         for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
             _F(x, T, G, e, out[e])
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def svd_batch(F):
     """Rotation-variant SVD of (t, 3, 3): (U, S, Vt)."""
     t = F.shape[0]
     U = np.empty((t, 3, 3))
     S = np.empty((t, 3))
     Vt = np.empty((t, 3, 3))
-    for b in prange((t + BLOCK - 1) // BLOCK):
+    for b in range((t + BLOCK - 1) // BLOCK):
         A = np.empty((3, 3))
         V = np.empty((3, 3))
         for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
@@ -69,123 +73,180 @@ def svd_batch(F):
     return U, S, Vt
 
 
-@njit(cache=True, parallel=True)
-def energies(x, T, G, vol, code, p1, p2):
-    """(t,) element energies ``vol_e psi(F_e)`` (NaN where F is not finite)."""
+@njit(cache=True)
+def _energies_block(x, T, G, vol, code, p1, p2, out, b):
     t = T.shape[0]
-    out = np.empty(t)
     svd = needs_svd(code, False, False)
-    for b in prange((t + BLOCK - 1) // BLOCK):
-        F = np.empty((3, 3))
-        U = np.empty((3, 3))
-        S = np.zeros(3)
-        Vt = np.empty((3, 3))
-        A = np.empty((3, 3))
-        V = np.empty((3, 3))
-        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
-            if not _F(x, T, G, e, F):
-                out[e] = np.nan
-                continue
-            if svd:
-                svd_rv3(F, U, S, Vt, A, V)
-            out[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
+    F = np.empty((3, 3))
+    U = np.empty((3, 3))
+    S = np.zeros(3)
+    Vt = np.empty((3, 3))
+    A = np.empty((3, 3))
+    V = np.empty((3, 3))
+    for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+        if not _F(x, T, G, e, F):
+            out[e] = np.nan
+            continue
+        if svd:
+            svd_rv3(F, U, S, Vt, A, V)
+        out[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
+
+
+@njit(cache=True)
+def _energies_serial(x, T, G, vol, code, p1, p2):
+    out = np.empty(T.shape[0])
+    for b in range((T.shape[0] + BLOCK - 1) // BLOCK):
+        _energies_block(x, T, G, vol, code, p1, p2, out, b)
     return out
 
 
 @njit(cache=True, parallel=True)
-def energies_forces(x, T, G, vol, code, p1, p2):
-    """Element energies (t,) and gradients ``dE_e/dx_e`` (t, 12), ordered ``3 a + i``,
-    from one SVD per element."""
+def _energies_parallel(x, T, G, vol, code, p1, p2):
+    out = np.empty(T.shape[0])
+    for b in prange((T.shape[0] + BLOCK - 1) // BLOCK):
+        _energies_block(x, T, G, vol, code, p1, p2, out, b)
+    return out
+
+
+def energies(x, T, G, vol, code, p1, p2):
+    """(t,) element energies ``vol_e psi(F_e)`` (NaN where F is not finite)."""
+    run = _energies_serial if kernel_threads() == 1 else _energies_parallel
+    return run(x, T, G, vol, code, p1, p2)
+
+
+@njit(cache=True)
+def _energies_forces_block(x, T, G, vol, code, p1, p2, E, f, b):
+    t = T.shape[0]
+    svd = needs_svd(code, False, False)
+    F = np.empty((3, 3))
+    U = np.zeros((3, 3))
+    S = np.zeros(3)
+    Vt = np.zeros((3, 3))
+    A = np.empty((3, 3))
+    V = np.empty((3, 3))
+    P = np.empty((3, 3))
+    C = np.empty((3, 3))
+    for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+        if not _F(x, T, G, e, F):
+            E[e] = np.nan
+            f[e, :] = np.nan
+            continue
+        if svd:
+            svd_rv3(F, U, S, Vt, A, V)
+        E[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
+        density_stress(code, p1[e], p2[e], F, U, Vt, P, C)
+        for a in range(4):
+            for i in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += P[i, j] * G[e, a, j]
+                f[e, 3 * a + i] = s * vol[e]
+
+
+@njit(cache=True)
+def _energies_forces_serial(x, T, G, vol, code, p1, p2):
     t = T.shape[0]
     E = np.empty(t)
     f = np.empty((t, 12))
-    svd = needs_svd(code, False, False)
-    for b in prange((t + BLOCK - 1) // BLOCK):
-        F = np.empty((3, 3))
-        U = np.zeros((3, 3))
-        S = np.zeros(3)
-        Vt = np.zeros((3, 3))
-        A = np.empty((3, 3))
-        V = np.empty((3, 3))
-        P = np.empty((3, 3))
-        C = np.empty((3, 3))
-        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
-            if not _F(x, T, G, e, F):
-                E[e] = np.nan
-                f[e, :] = np.nan
-                continue
-            if svd:
-                svd_rv3(F, U, S, Vt, A, V)
-            E[e] = vol[e] * density_energy(code, p1[e], p2[e], F, S)
-            density_stress(code, p1[e], p2[e], F, U, Vt, P, C)
-            for a in range(4):
-                for i in range(3):
-                    s = 0.0
-                    for j in range(3):
-                        s += P[i, j] * G[e, a, j]
-                    f[e, 3 * a + i] = s * vol[e]
+    for b in range((t + BLOCK - 1) // BLOCK):
+        _energies_forces_block(x, T, G, vol, code, p1, p2, E, f, b)
     return E, f
 
 
 @njit(cache=True, parallel=True)
-def element_hessians(x, T, G, vol, code, p1, p2, project):
-    """(t, 12, 12) element Hessians ``vol_e sum_jl G_aj H_(ij),(kl) G_bl``, each
-    PSD-projected if ``project``."""
+def _energies_forces_parallel(x, T, G, vol, code, p1, p2):
     t = T.shape[0]
-    K = np.empty((t, 12, 12))
+    E = np.empty(t)
+    f = np.empty((t, 12))
+    for b in range((t + BLOCK - 1) // BLOCK):
+        _energies_forces_block(x, T, G, vol, code, p1, p2, E, f, b)
+    return E, f
+
+
+def energies_forces(x, T, G, vol, code, p1, p2):
+    """Element energies (t,) and gradients ``dE_e/dx_e`` (t, 12), ordered ``3 a + i``,
+    from one SVD per element."""
+    run = _energies_forces_serial if kernel_threads() == 1 else _energies_forces_parallel
+    return run(x, T, G, vol, code, p1, p2)
+
+
+@njit(cache=True)
+def _hessians_block(x, T, G, vol, code, p1, p2, project, K, b):
+    t = T.shape[0]
     svd = needs_svd(code, True, project)
-    for b in prange((t + BLOCK - 1) // BLOCK):
-        F = np.empty((3, 3))
-        U = np.zeros((3, 3))
-        S = np.zeros(3)
-        Vt = np.zeros((3, 3))
-        A3 = np.empty((3, 3))
-        V = np.empty((3, 3))
-        H = np.empty((9, 9))
-        Ab = np.empty((3, 3))
-        tw = np.empty(3)
-        fl = np.empty(3)
-        M = np.empty((9, 9))
-        N = np.empty((9, 9))
-        C = np.empty((3, 3))
-        HG = np.empty((9, 12))
-        for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
-            if not _F(x, T, G, e, F):
-                K[e, :, :] = np.nan
-                continue
-            if svd:
-                svd_rv3(F, U, S, Vt, A3, V)
-            density_hessian(code, p1[e], p2[e], F, U, S, Vt, project, H, Ab, tw, fl, M, N, C)
-            # HG[(i, j), (b, k)] = sum_l H[(i, j), (k, l)] G[b, l]
-            for m in range(9):
-                for bb in range(4):
-                    for k in range(3):
-                        HG[m, 3 * bb + k] = (H[m, 3 * k] * G[e, bb, 0]
-                                             + H[m, 3 * k + 1] * G[e, bb, 1]
-                                             + H[m, 3 * k + 2] * G[e, bb, 2])
-            w = vol[e]
-            for a in range(4):
-                for i in range(3):
-                    for n in range(12):
-                        K[e, 3 * a + i, n] = w * (G[e, a, 0] * HG[3 * i, n]
-                                                  + G[e, a, 1] * HG[3 * i + 1, n]
-                                                  + G[e, a, 2] * HG[3 * i + 2, n])
-            # exactly symmetric
-            for m in range(12):
-                for n in range(m + 1, 12):
-                    s = 0.5 * (K[e, m, n] + K[e, n, m])
-                    K[e, m, n] = s
-                    K[e, n, m] = s
+    F = np.empty((3, 3))
+    U = np.zeros((3, 3))
+    S = np.zeros(3)
+    Vt = np.zeros((3, 3))
+    A3 = np.empty((3, 3))
+    V = np.empty((3, 3))
+    H = np.empty((9, 9))
+    Ab = np.empty((3, 3))
+    tw = np.empty(3)
+    fl = np.empty(3)
+    M = np.empty((9, 9))
+    N = np.empty((9, 9))
+    C = np.empty((3, 3))
+    HG = np.empty((9, 12))
+    for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
+        if not _F(x, T, G, e, F):
+            K[e, :, :] = np.nan
+            continue
+        if svd:
+            svd_rv3(F, U, S, Vt, A3, V)
+        density_hessian(code, p1[e], p2[e], F, U, S, Vt, project, H, Ab, tw, fl, M, N, C)
+        # HG[(i, j), (b, k)] = sum_l H[(i, j), (k, l)] G[b, l]
+        for m in range(9):
+            for bb in range(4):
+                for k in range(3):
+                    HG[m, 3 * bb + k] = (H[m, 3 * k] * G[e, bb, 0]
+                                         + H[m, 3 * k + 1] * G[e, bb, 1]
+                                         + H[m, 3 * k + 2] * G[e, bb, 2])
+        w = vol[e]
+        for a in range(4):
+            for i in range(3):
+                for n in range(12):
+                    K[e, 3 * a + i, n] = w * (G[e, a, 0] * HG[3 * i, n]
+                                              + G[e, a, 1] * HG[3 * i + 1, n]
+                                              + G[e, a, 2] * HG[3 * i + 2, n])
+        # exactly symmetric
+        for m in range(12):
+            for n in range(m + 1, 12):
+                s = 0.5 * (K[e, m, n] + K[e, n, m])
+                K[e, m, n] = s
+                K[e, n, m] = s
+
+
+@njit(cache=True)
+def _hessians_serial(x, T, G, vol, code, p1, p2, project):
+    K = np.empty((T.shape[0], 12, 12))
+    for b in range((T.shape[0] + BLOCK - 1) // BLOCK):
+        _hessians_block(x, T, G, vol, code, p1, p2, project, K, b)
     return K
 
 
 @njit(cache=True, parallel=True)
+def _hessians_parallel(x, T, G, vol, code, p1, p2, project):
+    K = np.empty((T.shape[0], 12, 12))
+    for b in prange((T.shape[0] + BLOCK - 1) // BLOCK):
+        _hessians_block(x, T, G, vol, code, p1, p2, project, K, b)
+    return K
+
+
+def element_hessians(x, T, G, vol, code, p1, p2, project):
+    """(t, 12, 12) element Hessians ``vol_e sum_jl G_aj H_(ij),(kl) G_bl``, each
+    PSD-projected if ``project``."""
+    run = _hessians_serial if kernel_threads() == 1 else _hessians_parallel
+    return run(x, T, G, vol, code, p1, p2, bool(project))
+
+
+@njit(cache=True)
 def batch_energy(F, code, p1, p2):
     """psi (t,) of deformation gradients (t, 3, 3)."""
     t = F.shape[0]
     out = np.empty(t)
     svd = needs_svd(code, False, False)
-    for b in prange((t + BLOCK - 1) // BLOCK):
+    for b in range((t + BLOCK - 1) // BLOCK):
         U = np.empty((3, 3))
         S = np.zeros(3)
         Vt = np.empty((3, 3))
@@ -198,13 +259,13 @@ def batch_energy(F, code, p1, p2):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def batch_stress(F, code, p1, p2):
     """P = dpsi/dF (t, 3, 3)."""
     t = F.shape[0]
     out = np.empty((t, 3, 3))
     svd = needs_svd(code, False, False)
-    for b in prange((t + BLOCK - 1) // BLOCK):
+    for b in range((t + BLOCK - 1) // BLOCK):
         U = np.zeros((3, 3))
         S = np.zeros(3)
         Vt = np.zeros((3, 3))
@@ -218,13 +279,13 @@ def batch_stress(F, code, p1, p2):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def batch_hessian(F, code, p1, p2, project):
     """d2psi/dvec(F)^2 (t, 9, 9), row-major vec, PSD-projected if ``project``."""
     t = F.shape[0]
     out = np.empty((t, 9, 9))
     svd = needs_svd(code, True, project)
-    for b in prange((t + BLOCK - 1) // BLOCK):
+    for b in range((t + BLOCK - 1) // BLOCK):
         U = np.zeros((3, 3))
         S = np.zeros(3)
         Vt = np.zeros((3, 3))
