@@ -67,6 +67,7 @@ class ElasticEnergy:
             weight = np.where(self._flat, 0.0, weight)
         self._G = G
         self._vol = weight
+        self._kernel_arrays = None  # writable (T, G, vol) for the compiled loops
         self._D = tet_gradient_blocks(G, weight)
         return 0 if self._flat is None else int(np.sum(self._flat))
 
@@ -83,8 +84,17 @@ class ElasticEnergy:
         from .kernels import tets
 
         code, p1, p2 = self._kernel[1]
-        X = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
-        return tets, (X, self.mesh.T, self._G, self._vol, code, p1, p2)
+        if self._kernel_arrays is None:
+            # writable, contiguous copies (the mesh's arrays are read-only, and numba
+            # compiles read-only arrays as another type: one compiled signature only)
+            self._kernel_arrays = tuple(np.array(a, dtype=dt, order="C") for a, dt in
+                                        ((self.mesh.T, np.int64), (self._G, float),
+                                         (self._vol, float)))
+        T, G, vol = self._kernel_arrays
+        X = np.array(x, dtype=float, order="C").reshape(-1, 3) if not (
+            isinstance(x, np.ndarray) and x.flags.writeable and x.flags.c_contiguous
+            and x.dtype == float) else x.reshape(-1, 3)
+        return tets, (X, T, G, vol, code, p1, p2)
 
     def deformation_gradients(self, x: np.ndarray) -> np.ndarray:
         """(t, 3, 3) deformation gradients at positions ``x`` (from the reference shape)."""

@@ -23,6 +23,7 @@ def kernel_material(material, t: int):
         a, b = material.k, 0.0
     else:
         a, b = material.mu, material.lam
-    p1 = np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (t,)))
-    p2 = np.ascontiguousarray(np.broadcast_to(np.asarray(b, dtype=float), (t,)))
+    # writable copies: numba compiles read-only arrays as another type
+    p1 = np.array(np.broadcast_to(np.asarray(a, dtype=float), (t,)), order="C")
+    p2 = np.array(np.broadcast_to(np.asarray(b, dtype=float), (t,)), order="C")
     return code, p1, p2
