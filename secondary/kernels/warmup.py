@@ -20,7 +20,7 @@ def warm_up(threads: int = 1) -> float:
     on a fresh machine, the cache load otherwise); 0 where the numpy kernels are active."""
     if active_kernels() != "numba":
         return 0.0
-    from . import tets
+    from .tets import element_hessians, energies, energies_forces
 
     t0 = time.perf_counter()
     x = np.array([[0.0, 0, 0], [1.01, 0, 0], [0, 1.01, 0], [0, 0, 1.01]])
@@ -31,9 +31,9 @@ def warm_up(threads: int = 1) -> float:
     before = kernel_threads()
     set_threads(threads)
     try:
-        tets.energies_forces(x, T, G, vol, 1, p, p)
-        tets.energies(x, T, G, vol, 1, p, p)
-        tets.element_hessians(x, T, G, vol, 1, p, p, True)
+        energies_forces(x, T, G, vol, 1, p, p)
+        energies(x, T, G, vol, 1, p, p)
+        element_hessians(x, T, G, vol, 1, p, p, True)
     finally:
         set_threads(before)
     return time.perf_counter() - t0
