@@ -23,11 +23,25 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .kernels import active_kernels
 from .linsolve import NotPositiveDefinite
-from .tolerances import MASS_FLOOR_MARGIN
+from .tolerances import FLOOR_TEST_MARGIN, MASS_FLOOR_MARGIN
 
 __all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
 
+
+
+def candidate_elements(Ke: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Indices of the element matrices ``Ke`` (t, k, k) that may have an eigenvalue
+    below ``floor`` (t,): all of them on the numpy path; with the compiled kernels those
+    whose Cholesky test at ``floor + FLOOR_TEST_MARGIN |floor|`` fails (a margin far
+    above the eigensolver's round-off, so that no element it would change is missed)."""
+    if active_kernels() == "numba":
+        from .kernels.tets import above_floor
+
+        return np.flatnonzero(~above_floor(np.ascontiguousarray(Ke), np.ascontiguousarray(
+            floor, dtype=float), FLOOR_TEST_MARGIN))
+    return np.arange(len(Ke))
 
 
 class IncrementalPotential:
@@ -192,13 +206,18 @@ class IncrementalPotential:
                 raise ValueError("mass-floored projection needs a lumped mass and element masses")
             if not np.all(np.isfinite(Ke)):  # never hand eigh a NaN block
                 raise NotPositiveDefinite("element Hessians with non-finite entries")
-            w, V = np.linalg.eigh(Ke)
             floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
-            low = w < floor[:, None]
+            # only elements with an eigenvalue near or below the floor can change: with
+            # the compiled kernels a Cholesky test per element finds them (the others
+            # skip the eigendecomposition; the result is the same)
+            cand = candidate_elements(Ke, floor)
+            w, V = np.linalg.eigh(Ke[cand])
+            low = w < floor[cand, None]
             if np.any(low):
-                rows = np.flatnonzero(low.any(axis=1))
-                w = np.where(low, floor[:, None], w)[rows]
-                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[rows], w, V[rows])
+                sel = np.flatnonzero(low.any(axis=1))
+                rows = cand[sel]
+                w = np.where(low, floor[cand, None], w)[sel]
+                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[sel], w, V[sel])
         diagonal, add = None, []
         if self.lumped:
             diagonal = self.m * (1.0 + h * self.alpha)

@@ -10,7 +10,7 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
-    "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLATTENED_VOLUME_FRACTION",
+    "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
     "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
     "BDF2_MAX_STEP_RATIO", "DEFAULT_RIG_CUT", "BLOW_UP_LIMIT",
@@ -100,6 +100,12 @@ RANK_TOLERANCE = 1e-13
 #: the "mass" projection keeps each element's stiffness plus mass at least this fraction
 #: of its mass (positive definite with room for round-off)
 MASS_FLOOR_MARGIN = 0.05
+#: the "mass" projection eigendecomposes only the elements whose Cholesky test at the
+#: floor plus this fraction of |floor| fails (compiled kernels): far above the
+#: eigensolver's round-off (1e-16 of the element's norm, at most 1e-12 of the floor
+#: on the bundled shots), so the elements it changes are exactly those it changed when it
+#: decomposed every element
+FLOOR_TEST_MARGIN = 1e-6
 
 #: with ``rest_shape="rig"``, an element whose rig shape has |det| below this fraction of
 #: its rest volume is flattened: no reference shape, no elastic energy for that step (a

@@ -303,3 +303,33 @@ def batch_hessian(F, code, p1, p2, project):
             density_hessian(code, p1[e], p2[e], F[e], U, S, Vt, project, out[e], Ab, tw,
                             fl, M, N, C)
     return out
+
+
+@njit(cache=True)
+def above_floor(K, floor, margin):
+    """(t,) bool: whether each symmetric ``K[e]`` (t, k, k) has every eigenvalue above
+    ``floor[e] + margin * |floor[e]|`` (a Cholesky factorisation of ``K[e]`` minus that
+    shift succeeds). The elements for which it is False are the only ones the "mass"
+    projection can change, so only they need an eigendecomposition."""
+    t, k = K.shape[0], K.shape[1]
+    out = np.empty(t, dtype=np.bool_)
+    L = np.empty((k, k))
+    for e in range(t):
+        shift = floor[e] + margin * abs(floor[e])
+        ok = True
+        for j in range(k):
+            s = K[e, j, j] - shift
+            for m in range(j):
+                s -= L[j, m] * L[j, m]
+            if not s > 0.0:  # NaN too
+                ok = False
+                break
+            d = math.sqrt(s)
+            L[j, j] = d
+            for i in range(j + 1, k):
+                r = K[e, i, j]
+                for m in range(j):
+                    r -= L[i, m] * L[j, m]
+                L[i, j] = r / d
+        out[e] = ok
+    return out

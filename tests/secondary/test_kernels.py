@@ -189,3 +189,20 @@ def test_a_material_without_kernels_keeps_its_numpy_methods(rng):
     assert not E.fused
     np.testing.assert_allclose(E.element_energies(x), 0.5 * ElasticEnergy(
         mesh, ARAP(k=1.0)).element_energies(x), rtol=1e-12)
+
+
+def test_the_mass_projection_decomposes_only_the_elements_it_can_change(rng):
+    """above_floor agrees with the eigenvalues: every element with an eigenvalue below
+    the floor (plus the margin) is a candidate, and no element well above it is."""
+    from secondary.incremental_potential import candidate_elements
+    from secondary.tolerances import FLOOR_TEST_MARGIN
+
+    A = rng.normal(size=(200, 12, 12))
+    K = A @ A.transpose(0, 2, 1) / 12.0 - rng.uniform(0.0, 2.0, size=200)[:, None, None] * np.eye(12)
+    floor = -rng.uniform(0.2, 1.0, size=200)
+    w = np.linalg.eigvalsh(K).min(axis=1)
+    below = w <= floor + FLOOR_TEST_MARGIN * np.abs(floor)
+    assert 0 < below.sum() < 200
+    got = ~tets.above_floor(K, floor, FLOOR_TEST_MARGIN)
+    assert np.array_equal(got, below)
+    assert np.array_equal(candidate_elements(K, floor), np.flatnonzero(below))
