@@ -66,7 +66,10 @@ class NewtonSettings:
         definite (its Cholesky factorisation succeeds; the mass term usually makes it
         so); where it is not, the "mass" projection (each element's eigenvalues kept
         above minus its share of the mass, which changes only the elements the mass
-        cannot carry), then the per-element PSD projection as the last resort.
+        cannot carry), then the per-element PSD projection as the last resort. Once a
+        solve has needed a projection, its later factorisations start from that one
+        (its iterates stay where the exact Hessian fails: a failed factorisation costs
+        almost as much as one that succeeds).
         ``"always"``: always the per-element PSD projection. All give descent
         directions and the same minimiser; the exact Hessian keeps Newton's quadratic
         convergence, where projection (which clamps every compressed element's
@@ -80,7 +83,10 @@ class NewtonSettings:
         decrease are unchanged; only the number of factorisations drops.
     reuse_rate : float
         Refactorise when a step with a stale Hessian is more than this fraction of the
-        step before it. With a stale Hessian the convergence test asks for
+        step before it. 0.8 (it was 0.5): with the compiled kernels an iteration costs
+        about a fifth of a factorisation, so a slower contraction still pays (on the
+        softer fish's hardest frames, 60 to 72: 85 factorisations instead of 110 for
+        325 iterations instead of 309, 17% less CPU time). With a stale Hessian the convergence test asks for
         ``step <= tolerance * (1 - rate)`` (the distance left to the minimiser of a
         contraction with that rate is at most ``step * rate / (1 - rate)``).
     """
@@ -92,7 +98,7 @@ class NewtonSettings:
     inversion_aware: bool = False
     projection: str = "auto"
     reuse_factorization: bool = True
-    reuse_rate: float = 0.5
+    reuse_rate: float = 0.8
 
     def __post_init__(self):
         if not self.tolerance > 0:
@@ -161,13 +167,20 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     tol = settings.tolerance * length_scale
     reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
     mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
+    first_mode = None  # the first Hessian _factor tries (None: the settings' first)
     for it in range(settings.max_iterations):
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
         if not reuse.stale:
-            mode = _factor(problem, x, kkt, settings)
+            mode = _factor(problem, x, kkt, settings, first=first_mode)
+            if mode is not None and mode != "none":
+                # the exact Hessian was not positive definite here: the iterates of this
+                # solve stay where it fails (compressed, inverted elements), so later
+                # factorisations start from the projection that worked instead of
+                # paying for a failed factorisation each time
+                first_mode = mode
             if mode is None:
                 result.reason = "not_positive_definite"
                 break
@@ -188,7 +201,9 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         rate = reuse.rate(step)
         theta = _contraction(result.step_norms, reuse.stale, rate, mode)
         # the distance left from x is at most step / (1 - theta) (a geometric series)
-        done = step <= tol * (1.0 - theta) if theta < 1.0 else False
+        # (a zero step: the constrained gradient is zero, x is the minimiser whatever
+        # the rate; the compiled kernels give exact zeros at an exact rest state)
+        done = step <= tol * (1.0 - theta) if theta < 1.0 else step == 0.0
         if not done and _hopeless(result.step_norms, settings, it):
             break
         slope = float(g @ d)
@@ -266,11 +281,13 @@ def _hopeless(step_norms, settings: NewtonSettings, it: int) -> bool:
     return needed > settings.max_iterations - (it + 1)
 
 
-def _factor(problem, x, kkt, settings):
-    """Factorise the first Hessian of the settings' sequence that is positive definite;
-    returns its projection mode, or None when none is."""
+def _factor(problem, x, kkt, settings, first=None):
+    """Factorise the first Hessian of the settings' sequence (from ``first`` on, when
+    given) that is positive definite; returns its projection mode, or None when none is."""
     modes = [m for m in HESSIANS[settings.projection]
              if m != "mass" or getattr(problem, "mass_projection", False)]
+    if first in modes:
+        modes = modes[modes.index(first):]
     for mode in modes:
         try:
             H = problem.hessian(x, project=mode)
