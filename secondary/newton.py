@@ -66,10 +66,7 @@ class NewtonSettings:
         definite (its Cholesky factorisation succeeds; the mass term usually makes it
         so); where it is not, the "mass" projection (each element's eigenvalues kept
         above minus its share of the mass, which changes only the elements the mass
-        cannot carry), then the per-element PSD projection as the last resort. Once a
-        solve has needed a projection, its later factorisations start from that one
-        (its iterates stay where the exact Hessian fails: a failed factorisation costs
-        almost as much as one that succeeds).
+        cannot carry), then the per-element PSD projection as the last resort.
         ``"always"``: always the per-element PSD projection. All give descent
         directions and the same minimiser; the exact Hessian keeps Newton's quadratic
         convergence, where projection (which clamps every compressed element's
@@ -167,20 +164,13 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     tol = settings.tolerance * length_scale
     reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
     mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
-    first_mode = None  # the first Hessian _factor tries (None: the settings' first)
     for it in range(settings.max_iterations):
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
         if not reuse.stale:
-            mode = _factor(problem, x, kkt, settings, first=first_mode)
-            if mode is not None and mode != "none":
-                # the exact Hessian was not positive definite here: the iterates of this
-                # solve stay where it fails (compressed, inverted elements), so later
-                # factorisations start from the projection that worked instead of
-                # paying for a failed factorisation each time
-                first_mode = mode
+            mode = _factor(problem, x, kkt, settings)
             if mode is None:
                 result.reason = "not_positive_definite"
                 break
@@ -281,13 +271,11 @@ def _hopeless(step_norms, settings: NewtonSettings, it: int) -> bool:
     return needed > settings.max_iterations - (it + 1)
 
 
-def _factor(problem, x, kkt, settings, first=None):
-    """Factorise the first Hessian of the settings' sequence (from ``first`` on, when
-    given) that is positive definite; returns its projection mode, or None when none is."""
+def _factor(problem, x, kkt, settings):
+    """Factorise the first Hessian of the settings' sequence that is positive definite;
+    returns its projection mode, or None when none is."""
     modes = [m for m in HESSIANS[settings.projection]
              if m != "mass" or getattr(problem, "mass_projection", False)]
-    if first in modes:
-        modes = modes[modes.index(first):]
     for mode in modes:
         try:
             H = problem.hessian(x, project=mode)
