@@ -242,10 +242,11 @@ class IncrementalPotential:
         if getattr(self.elastic, "fused", False):
             # the gradient at the trial point comes with its energies: Newton's next
             # iteration starts there when the step is accepted (u_c + a d is how Newton
-            # forms it, so gradient() recognises it bit for bit)
-            u1 = u_c + a * d
-            E1, g1 = self.elastic.energies_and_gradient(self.X + self.u_r + u1)
-            self._trial = (u1, E1, g1)
+            # forms it, so gradient() recognises it bit for bit). The positions are
+            # formed as the numpy path forms them, (X + u_r + u_c) + a d: within an ulp
+            # of X + u_r + (u_c + a d), and the differences E1 - E0 keep their digits
+            E1, g1 = self.elastic.energies_and_gradient(self.X + self.u_r + u_c + a * d)
+            self._trial = (u_c + a * d, E1, g1)
         else:
             E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
         dE += h * h * float(np.sum(E1 - self._E_elem[1]))
