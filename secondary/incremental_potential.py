@@ -23,11 +23,25 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .kernels import active_kernels
 from .linsolve import NotPositiveDefinite
-from .tolerances import MASS_FLOOR_MARGIN
+from .tolerances import FLOOR_TEST_MARGIN, MASS_FLOOR_MARGIN
 
 __all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
 
+
+
+def candidate_elements(Ke: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Indices of the element matrices ``Ke`` (t, k, k) that may have an eigenvalue
+    below ``floor`` (t,): all of them on the numpy path; with the compiled kernels those
+    whose Cholesky test at ``floor + FLOOR_TEST_MARGIN |floor|`` fails (a margin far
+    above the eigensolver's round-off, so that no element it would change is missed)."""
+    if active_kernels() == "numba":
+        from .kernels.tets import above_floor
+
+        return np.flatnonzero(~above_floor(np.ascontiguousarray(Ke), np.ascontiguousarray(
+            floor, dtype=float), FLOOR_TEST_MARGIN))
+    return np.arange(len(Ke))
 
 
 class IncrementalPotential:
@@ -86,6 +100,8 @@ class IncrementalPotential:
         self.rest_shape = rest_shape
         self.flattened = 0  # elements the rig flattens (no elastic energy this step)
         self.h = None
+        self._E_elem = None
+        self._trial = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
         """Fix the step's time step ``h`` (s), rig displacement, prediction and the
@@ -106,6 +122,7 @@ class IncrementalPotential:
             Ke = self.elastic.corotated_rest_hessians(self.X + self.u_r + self.u_c_prev)
             self._Kd = self.elastic.assembler.assemble(Ke)
         self._E_elem = None
+        self._trial = None  # (u_c, element energies, elastic gradient) of the last trial
 
     # the damping metric D = alpha M + beta K_R, applied to a vector
     def _D(self, v: np.ndarray) -> np.ndarray:
@@ -142,7 +159,18 @@ class IncrementalPotential:
         """(N,) dE/du_c."""
         h = self.h
         w = self.u_r + u_c - self.u_pred
-        g = self.M @ w + h * h * self.elastic.gradient(self.X + self.u_r + u_c)
+        trial = self._trial
+        if trial is not None and np.array_equal(trial[0], u_c):
+            # the line search's accepted trial point: its energies and gradient are known
+            E, ge = trial[1], trial[2]
+            self._E_elem = (u_c, E)
+        elif getattr(self.elastic, "fused", False):
+            # one pass gives the energies too: the line search's energies at u_c
+            E, ge = self.elastic.energies_and_gradient(self.X + self.u_r + u_c)
+            self._E_elem = (u_c, E)
+        else:
+            ge = self.elastic.gradient(self.X + self.u_r + u_c)
+        g = self.M @ w + h * h * ge
         if self.f_ext is not None:
             g -= h * h * self.f_ext
         if self.damped:
@@ -178,13 +206,18 @@ class IncrementalPotential:
                 raise ValueError("mass-floored projection needs a lumped mass and element masses")
             if not np.all(np.isfinite(Ke)):  # never hand eigh a NaN block
                 raise NotPositiveDefinite("element Hessians with non-finite entries")
-            w, V = np.linalg.eigh(Ke)
             floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
-            low = w < floor[:, None]
+            # only elements with an eigenvalue near or below the floor can change: with
+            # the compiled kernels a Cholesky test per element finds them (the others
+            # skip the eigendecomposition; the result is the same)
+            cand = candidate_elements(Ke, floor)
+            w, V = np.linalg.eigh(Ke[cand])
+            low = w < floor[cand, None]
             if np.any(low):
-                rows = np.flatnonzero(low.any(axis=1))
-                w = np.where(low, floor[:, None], w)[rows]
-                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[rows], w, V[rows])
+                sel = np.flatnonzero(low.any(axis=1))
+                rows = cand[sel]
+                w = np.where(low, floor[cand, None], w)[sel]
+                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[sel], w, V[sel])
         diagonal, add = None, []
         if self.lumped:
             diagonal = self.m * (1.0 + h * self.alpha)
@@ -206,7 +239,16 @@ class IncrementalPotential:
         dE = a * (d @ (self.M @ w)) + 0.5 * a * a * (d @ Md)
         if self._E_elem is None or self._E_elem[0] is not u_c:
             self._E_elem = (u_c, self.elastic.element_energies(self.X + self.u_r + u_c))
-        E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
+        if getattr(self.elastic, "fused", False):
+            # the gradient at the trial point comes with its energies: Newton's next
+            # iteration starts there when the step is accepted (u_c + a d is how Newton
+            # forms it, so gradient() recognises it bit for bit). The positions are
+            # formed as the numpy path forms them, (X + u_r + u_c) + a d: within an ulp
+            # of X + u_r + (u_c + a d), and the differences E1 - E0 keep their digits
+            E1, g1 = self.elastic.energies_and_gradient(self.X + self.u_r + u_c + a * d)
+            self._trial = (u_c + a * d, E1, g1)
+        else:
+            E1 = self.elastic.element_energies(self.X + self.u_r + u_c + a * d)
         dE += h * h * float(np.sum(E1 - self._E_elem[1]))
         if self.f_ext is not None:
             dE -= h * h * a * (self.f_ext @ d)
