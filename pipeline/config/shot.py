@@ -320,8 +320,9 @@ class SolverConfig:
     max_iterations: int | None = None   # None: Newton's own cap (DEFAULT_MAX_ITERATIONS)
     linear_solver: str = "auto"
     reuse_factorization: bool = True
+    threads: int = 1   # threads of the compiled element loops (results bit-identical)
 
-    KEYS = ("tolerance", "max_iterations", "linear_solver", "reuse_factorization")
+    KEYS = ("tolerance", "max_iterations", "linear_solver", "reuse_factorization", "threads")
 
     @classmethod
     def read(cls, r: _Reader) -> "SolverConfig":
@@ -329,7 +330,8 @@ class SolverConfig:
         return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", None, minimum=1),
                    linear_solver=r.string("linear_solver", "auto", LINEAR_SOLVERS),
-                   reuse_factorization=r.boolean("reuse_factorization", True))
+                   reuse_factorization=r.boolean("reuse_factorization", True),
+                   threads=r.integer("threads", 1, minimum=1))
 
 
 @dataclass(frozen=True)
