@@ -32,6 +32,7 @@ from secondary.materials import ARAP
 from secondary.tolerances import FLATTENED_VOLUME_FRACTION
 
 from .cubature import ClusterCubature
+from .cubature_gap import CubatureGap, body_rotation
 from .rotations import closest_rotations, ritz_rotations
 
 __all__ = ["ClusteredEnergy"]
@@ -51,9 +52,14 @@ class ClusteredEnergy:
     settings : SolverSettings
     J : (3n, p) rig Jacobian, optional
         For :meth:`rig_terms_from_parameters`.
+    gap_correction : bool
+        Subtract the cubature's second-order stiffness gap (:class:`CubatureGap`) in the
+        body's frame (``rest_shape="rest"`` with fewer clusters than tets; otherwise
+        ignored). Its rig term needs the rig's parameters (given ``u_r`` alone, only the
+        ``dK`` part is applied).
     """
 
-    def __init__(self, mesh, material, subspace, M, settings, J=None):
+    def __init__(self, mesh, material, subspace, M, settings, J=None, gap_correction=False):
         Y = subspace.Y
         self.q = Y.shape[1]
         self.n = mesh.n_vertices
@@ -81,6 +87,11 @@ class ClusteredEnergy:
         self._J_terms = None
         if J is not None:
             self._J_terms = self._parameter_operator(J)
+        self.gap = None
+        if gap_correction and self.rest_shape == "rest" and cub.K < mesh.n_tets:
+            self.gap = CubatureGap(mesh, Y, cub, J)
+        self.Q = np.eye(3)
+        self.g_gap = np.zeros((self.q, 3))
         self.lg_ready = _is_arap(material) and cub.c == 1.0
         if self.rest_shape == "rig":
             cub.moments()  # the per-cluster moments, once (not in the first frame)
@@ -114,8 +125,12 @@ class ClusteredEnergy:
         if self._J_terms is None:
             raise ValueError("rig parameters need the rig Jacobian at construction")
         mr, lin, sig = self._J_terms
-        return ((mr @ p).reshape(self.q, 3), (lin @ p).reshape(self.q, 3),
-                (sig @ p).reshape(self.K, 3, 3))
+        terms = ((mr @ p).reshape(self.q, 3), (lin @ p).reshape(self.q, 3),
+                 (sig @ p).reshape(self.K, 3, 3))
+        if self.gap is not None and self.gap.has_rig_term:
+            Q = body_rotation(terms[2])
+            terms = terms + (self.gap.rig_term(p, Q).reshape(self.q, 3),)
+        return terms
 
     # ------------------------------------------------------------------ state
 
@@ -135,8 +150,11 @@ class ClusteredEnergy:
 
     def begin_step(self, h: float, terms) -> np.ndarray:
         """Fix one step's rig terms; returns the warm start ``Z`` (velocity extrapolation)."""
-        mrx, lin, sigma0 = terms
+        mrx, lin, sigma0 = terms[:3]
         cub = self.cub
+        if self.gap is not None:
+            self.Q = body_rotation(sigma0)
+            self.g_gap = terms[3] if len(terms) > 3 else np.zeros((self.q, 3))
         self.mr = mrx - self.YtMX
         self.Zp = self.bu + h * self.bv - self.mr
         self.Zn = self.Z
@@ -164,7 +182,7 @@ class ClusteredEnergy:
             if h != self._h:
                 self._system = None
         self._h = h
-        if self._system is None:
+        if self._system is None or (self.gap is not None and self.K0r is not None):
             self._system = self._system_inverse(h)
         self.rhs0 = self.Zp + h * self.alpha * self.Zn - h * h * (self.lin - self.g)
         if self.K0r is not None:
@@ -174,9 +192,31 @@ class ClusteredEnergy:
     def _system_inverse(self, h):
         """Inverse of the local-global system matrix (q, q), or (3q, 3q) with beta."""
         A = (1.0 + h * self.alpha) * np.eye(self.q) + h * h * self.Lq
-        if self.K0r is not None:
+        if self.gap is not None:
+            # in the body's frame (kron(A, I) commutes with the rotation), or with the
+            # rest damping in the world frame, refactored each step
+            A = np.kron(A, np.eye(3))
+            if self.K0r is not None:
+                Rq = np.kron(np.eye(self.q), self.Q)
+                A = A + h * self.beta * self.K0r - h * h * (Rq @ self.gap.dK @ Rq.T)
+            else:
+                A = A - h * h * self.gap.dK
+        elif self.K0r is not None:
             A = np.kron(A, np.eye(3)) + h * self.beta * self.K0r
         return sla.cho_solve(sla.cho_factor(A), np.eye(len(A)))
+
+    # ------------------------------------------------------------------ the gap
+
+    def _gap_value(self, Z) -> float:
+        """The subtracted gap ``1/2 z'^T dK z' + z'^T g`` at ``Z`` (body frame)."""
+        zb = (Z @ self.Q).ravel()
+        return float(0.5 * zb @ (self.gap.dK @ zb) + zb @ self.g_gap.ravel())
+
+    def _gap_gradient(self, Z) -> np.ndarray:
+        """(q, 3) the gap's gradient in ``Z`` (world frame)."""
+        zb = (Z @ self.Q).ravel()
+        gb = (self.gap.dK @ zb).reshape(self.q, 3) + self.g_gap
+        return gb @ self.Q.T
 
     def end_step(self, Z: np.ndarray, h: float) -> None:
         bu = self.mr + Z
@@ -204,6 +244,8 @@ class ClusteredEnergy:
         Fbar = self.sigma(Z) / self.cub.s[:, None, None]
         E += h * h * (0.5 * np.sum(Z * (self.Lq @ Z)) + np.sum(Z * (self.lin - self.g))
                       + self.cub.remainder(Fbar))
+        if self.gap is not None:
+            E -= h * h * self._gap_value(Z)
         return float(E)
 
     def difference(self, Z, D, a: float) -> float:
@@ -221,6 +263,10 @@ class ClusteredEnergy:
         F0 = self.sigma(Z) / s
         dF = (aD.T @ self.Heff_flat).reshape(3, self.K, 3).transpose(1, 0, 2) / s
         dE += h * h * self.cub.remainder_difference(F0, dF)
+        if self.gap is not None:
+            zb, db = (Z @ self.Q).ravel(), (aD @ self.Q).ravel()
+            Kd = self.gap.dK @ db
+            dE -= h * h * (zb @ Kd + 0.5 * db @ Kd + db @ self.g_gap.ravel())
         return float(dE)
 
     def gradient(self, Z) -> np.ndarray:
@@ -233,6 +279,8 @@ class ClusteredEnergy:
         g += h * h * (self.Heff_flat @ Pf)
         if self.K0r is not None:
             g += h * self.beta * (self.K0r @ Z.ravel()).reshape(self.q, 3)
+        if self.gap is not None:
+            g -= h * h * self._gap_gradient(Z)
         return g
 
     def hessian(self, Z) -> np.ndarray:
@@ -247,6 +295,9 @@ class ClusteredEnergy:
         H += np.kron((1.0 + h * self.alpha) * np.eye(q) + h * h * self.D0, np.eye(3))
         if self.K0r is not None:
             H += h * self.beta * self.K0r
+        if self.gap is not None:
+            Rq = np.kron(np.eye(q), self.Q)
+            H -= h * h * (Rq @ self.gap.dK @ Rq.T)
         return 0.5 * (H + H.T)
 
     # ------------------------------------------------------------------ local-global
@@ -260,6 +311,11 @@ class ClusteredEnergy:
         else:
             R, self.quat = ritz_rotations(S, self.quat)
         rhs = self.rhs0 + (self._h ** 2) * (self.Heff_flat @ R.transpose(0, 2, 1).reshape(-1, 3))
+        if self.gap is not None and self.K0r is None:
+            rb = rhs @ self.Q + (self._h ** 2) * self.g_gap  # the body's frame
+            return (self._system @ rb.ravel()).reshape(self.q, 3) @ self.Q.T
+        if self.gap is not None:
+            rhs = rhs + (self._h ** 2) * (self.g_gap @ self.Q.T)
         if self._system.shape[0] == self.q:
             return self._system @ rhs
         return (self._system @ rhs.ravel()).reshape(self.q, 3)

@@ -66,6 +66,10 @@ class ReducedSettings:
     armijo : float
         Newton's sufficient-decrease constant (the line search gives up below
         ``SolverSettings.newton.min_step``, as in the full space).
+    gap_correction : bool
+        Cluster cubature: subtract its second-order stiffness gap against the exact
+        energy (:class:`~secondary.subspace.cubature_gap.CubatureGap`), measured once
+        when the solver is built; no cost per iteration beyond a ``3q x 3q`` product.
     """
 
     method: str = "local_global"
@@ -76,6 +80,7 @@ class ReducedSettings:
     exact_rotations: bool = False
     acceleration: int = 5
     armijo: float = 1e-4
+    gap_correction: bool = False
 
     def __post_init__(self):
         if self.method not in ("local_global", "newton"):
@@ -226,7 +231,8 @@ class ReducedSolver:
             raise SubspaceError("cluster cubature needs a skinning-eigenmode subspace: use "
                                 "cubature 'all_tets' with linear modes")
         if clusters:
-            self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J)
+            self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J,
+                                          gap_correction=reduced.gap_correction)
         else:
             self.energy = ProjectedEnergy(mesh, material, subspace, self.M, settings)
         if reduced.method == "local_global" and not self.energy.lg_ready:

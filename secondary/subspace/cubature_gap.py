@@ -1,0 +1,147 @@
+"""The cluster cubature's stiffness gap, measured once and taken out of the reduced step.
+
+With one cubature point per cluster the remainder ``r`` of the elastic energy is
+evaluated at the cluster's mean deformation gradient. To second order about the rest
+shape, with ``D = F - I`` and ``Hr = r''(I)`` (9 x 9; for ARAP minus the projection onto
+the skew part: the clusters' energy is a sum of ``-|F|_*``),
+
+    gap(u) = sum_c s_c 1/2 Dbar_c : Hr : Dbar_c - sum_e w_e 1/2 D_e : Hr : D_e,
+
+the cluster energy minus the exact one: for ARAP the within-cluster variance of the
+tets' infinitesimal rotations (Jensen: ``gap >= 0``, which is why a clustered step is too
+stiff, its motion too small and too fast). The gap is a quadratic form in ``u`` that
+vanishes on every field whose gradient is the same over each cluster (rigid motions,
+affine fields) and is exactly zero with one cluster per tet.
+
+The reduced step subtracts it, in the body's frame: the displacement ``Q^T (x_r + B z)
+- X`` with ``Q`` the rotation of the rig's mean deformation gradient, so that a rig that
+turns the whole body turns the correction with it. Its parts in the reduced coordinates:
+
+    gap = 1/2 z'^T dK z' + z'^T g(p, Q) + const,   z' = B^T-rotated z (``Z' = Z Q``),
+
+``dK`` (3q, 3q) PSD, and ``g`` linear in the rig's deformation gradients, precomputed
+per rig parameter when the rig has parameters (``T`` (3q, 3, 3, p)), else from the
+cluster sums the step already has (then only the part the clusters see, not the
+per-tet rig strain). Measured on the fish in ``docs/subspace.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["CubatureGap", "GAP_CHUNK"]
+
+#: tets per block when accumulating over all tets (memory: block x q x 81 floats)
+GAP_CHUNK = 512
+
+
+def _remainder_hessians(cub) -> np.ndarray:
+    """(K, 9, 9) ``r''(I)`` of every cluster's (normalised) material, row-major vec."""
+    I = np.broadcast_to(np.eye(3), (cub.K, 3, 3)).copy()
+    H = np.asarray(cub.material.hessian(I, project=False), dtype=float).reshape(cub.K, 9, 9)
+    return H - cub.c * np.eye(9)[None]
+
+
+class CubatureGap:
+    """The second-order gap between the cluster cubature and the exact energy.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+    Y : (n, q) float
+        The vertex basis (``B = kron(Y, I_3)``).
+    cub : ClusterCubature
+    J : (3n, p) sparse or dense, optional
+        The rig Jacobian, for the rig's strain term from its parameters.
+
+    Attributes
+    ----------
+    dK : (3q, 3q) float
+        Hessian of the gap in ``z`` (ordered as ``Z.ravel()``), PSD up to round-off.
+    T : (3q, 3, 3, p) float or None
+        ``g[(k, i)] = sum_{a, r, P} T[(k, i), a, r, P] Q[r, a] p_P - g0``.
+    g0 : (3q,) float
+        The same at the rest shape (so that ``g = 0`` at rest).
+    """
+
+    def __init__(self, mesh, Y: np.ndarray, cub, J=None):
+        q = Y.shape[1]
+        self.q = q
+        Hr = _remainder_hessians(cub)  # (K, 9, 9)
+        Hr4 = Hr.reshape(cub.K, 3, 3, 3, 3)  # c, i, j, a, b
+        labels, w = cub.labels, cub.omega
+        G = mesh.shape_gradients
+        T = mesh.T
+        dK = np.zeros((q, 3, q, 3))
+        P = None
+        if J is not None:
+            Jd = J.toarray() if sp.issparse(J) else np.asarray(J, dtype=float)
+            P = Jd.shape[1]
+            Jr = [np.ascontiguousarray(Jd[r::3]) for r in range(3)]  # (n, P)
+            Tex = np.zeros((q, 3, 3, 3, P))  # k, i, a, r, P
+        # exact part: sum_e w_e L_e^T Hr L_e, and its cross term with the rig
+        for s in range(0, mesh.n_tets, GAP_CHUNK):
+            e = slice(s, min(s + GAP_CHUNK, mesh.n_tets))
+            H = np.einsum("taq,taj->tqj", Y[T[e]], G[e])  # (tc, q, 3)
+            Hw = H * w[e, None, None]
+            HrE = Hr4[labels[e]]  # (tc, 3, 3, 3, 3) i j a b
+            # X1[t, k, i, a, b] = sum_j Hw[t, k, j] Hr[t, i, j, a, b]
+            X1 = np.einsum("tkj,tijab->tkiab", Hw, HrE, optimize=True)
+            # dK_exact[k, i, k', a] = sum_{t, b} X1[t, k, i, a, b] H[t, k', b]
+            dK -= np.einsum("tkiab,tlb->kila", X1, H, optimize=True)
+            if P is not None:
+                D = np.stack([np.einsum("tap,taj->tjp", Jr[r][T[e]], G[e]) for r in range(3)],
+                             axis=1)  # (tc, r, b, P)
+                Tex += np.einsum("tkiab,trbp->kiarp", X1, D, optimize=True)
+        # cluster part: sum_c (1/s_c) Lc^T Hr_c Lc (Hc = sum_e w_e H_e)
+        Hc = cub.Hc  # (K, q, 3)
+        Xc = np.einsum("ckj,cijab->ckiab", Hc / cub.s[:, None, None], Hr4, optimize=True)
+        dK += np.einsum("ckiab,clb->kila", Xc, Hc, optimize=True)
+        dK = dK.reshape(3 * q, 3 * q)
+        self.dK = 0.5 * (dK + dK.T)
+        self.T = None
+        self.g0 = np.zeros(3 * q)
+        if P is not None:
+            # cluster sums of the rig's deformation gradients: sum_e w_e D_e per cluster
+            Dc = np.stack([np.asarray((sp.csr_matrix(Jr[r]).T @ cub.Gc).todense()).T
+                           .reshape(cub.K, 3, P) for r in range(3)], axis=1)  # c, r, b, P
+            Tcl = np.einsum("ckiab,crbp->kiarp", Xc, Dc, optimize=True)
+            self.T = (Tcl - Tex).reshape(3 * q, 3, 3, P)
+            # the constant D = -I: -sum_e w_e L_e^T Hr vec(I) + cluster, i.e. T at F = I
+            self.g0 = self._rest_term(mesh, Y, cub, Hr4)
+        self._P = P
+
+    def _rest_term(self, mesh, Y, cub, Hr4) -> np.ndarray:
+        """(3q,) the gap's gradient term of ``F = I`` (cluster minus exact), so that the
+        rig term is zero at the rest shape."""
+        q = self.q
+        g = np.zeros((q, 3))
+        I = np.eye(3)
+        for s in range(0, mesh.n_tets, GAP_CHUNK):
+            e = slice(s, min(s + GAP_CHUNK, mesh.n_tets))
+            H = np.einsum("taq,taj->tqj", Y[mesh.T[e]], mesh.shape_gradients[e])
+            Hw = H * cub.omega[e, None, None]
+            HrI = np.einsum("tijab,ab->tij", Hr4[cub.labels[e]], I)
+            g -= np.einsum("tkj,tij->ki", Hw, HrI)
+        HrIc = np.einsum("cijab,ab->cij", Hr4, I)
+        g += np.einsum("ckj,cij->ki", cub.Hc, HrIc)  # s_c Fbar = Sigma = s_c I: Hc / s * s
+        return g.ravel()
+
+    @property
+    def has_rig_term(self) -> bool:
+        return self.T is not None
+
+    def rig_term(self, p: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """(3q,) the gap's linear term in the body's frame for rig parameters ``p``."""
+        Tp = self.T @ p  # (3q, 3, 3) [(k, i), a, r]
+        return np.einsum("kar,ra->k", Tp, Q) - self.g0
+
+
+def body_rotation(sigma0: np.ndarray) -> np.ndarray:
+    """(3, 3) the rotation of the summed cluster deformation gradients (K, 3, 3)."""
+    S = np.sum(sigma0, axis=0)
+    U, _, Vt = np.linalg.svd(S)
+    if np.linalg.det(U @ Vt) < 0:
+        U[:, -1] = -U[:, -1]
+    return U @ Vt
