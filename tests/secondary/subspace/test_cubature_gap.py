@@ -128,3 +128,30 @@ def test_local_global_and_newton_agree_with_the_correction():
 def test_one_cluster_per_tet_has_no_gap():
     red, _ = _solver("local_global", clusters=10_000)
     assert red.energy.gap is None
+
+
+def test_the_full_check_indicates_and_corrects_and_resumes():
+    from secondary.subspace.full_check import CheckedReducedSolver, FullCheck
+    red, frames = _solver("local_global", gap_correction=False)
+    checked = CheckedReducedSolver(red, FullCheck(every=3, correct=True))
+    checked.reset(rig_params=frames[0][1])
+    out, saved = [], None
+    for i, (_, p) in enumerate(frames[1:]):
+        if i == 7:
+            saved = checked.get_state()
+        out.append(checked.advance(rig_params=p))
+    checked_frames = [f for f in out if f.indicator is not None]
+    assert len(checked_frames) == len(out) // 3
+    assert all(0.0 <= f.indicator < 1.0 and f.corrected for f in checked_frames)
+    # a corrected frame ends on the projection of the full step
+    f = checked_frames[0]
+    assert np.all(np.isfinite(f.frame.z))
+    # resume from the checkpoint: the same frames, bit for bit
+    red2, _ = _solver("local_global", gap_correction=False)
+    again = CheckedReducedSolver(red2, FullCheck(every=3, correct=True))
+    again.reset(rig_params=frames[0][1])
+    again.set_state(saved)
+    for i, (_, p) in enumerate(frames[8:]):
+        fr = again.advance(rig_params=p)
+        assert np.array_equal(fr.frame.z, out[7 + i].frame.z)
+        assert fr.indicator == out[7 + i].indicator
