@@ -33,7 +33,6 @@ from secondary.tolerances import FLATTENED_VOLUME_FRACTION
 
 from .cubature import ClusterCubature
 from .cubature_gap import CubatureGap, body_rotation
-from .step_correction import StepCorrection
 from .rotations import closest_rotations, ritz_rotations
 
 __all__ = ["ClusteredEnergy"]
@@ -58,16 +57,9 @@ class ClusteredEnergy:
         body's frame (``rest_shape="rest"`` with fewer clusters than tets; otherwise
         ignored). Its rig term needs the rig's parameters (given ``u_r`` alone, only the
         ``dK`` part is applied).
-    step_correction : bool
-        Correct the Galerkin step's stiffness and rig loads to the full step's projected
-        response (:class:`StepCorrection`, built for ``time_step / frame_substeps``;
-        ``rest_shape="rest"``; needs ``Qc``).
-    Qc : (3n, k) float, optional
-        Orthonormal rows of the constraint (for ``step_correction``).
     """
 
-    def __init__(self, mesh, material, subspace, M, settings, J=None, gap_correction=False,
-                 step_correction=False, Qc=None):
+    def __init__(self, mesh, material, subspace, M, settings, J=None, gap_correction=False):
         Y = subspace.Y
         self.q = Y.shape[1]
         self.n = mesh.n_vertices
@@ -95,20 +87,11 @@ class ClusteredEnergy:
         self._J_terms = None
         if J is not None:
             self._J_terms = self._parameter_operator(J)
-        self.gap = self.step = None
+        self.gap = None
         if gap_correction and self.rest_shape == "rest" and cub.K < mesh.n_tets:
             self.gap = CubatureGap(mesh, Y, cub, J)
-        if step_correction and self.rest_shape == "rest":
-            if Qc is None:
-                raise ValueError("the step correction needs the constraint's rows Qc")
-            self.step_h = settings.time_step / settings.frame_substeps
-            self.step = StepCorrection(mesh, material, Y, M, Qc, self.step_h, J)
-        parts = [c.dK for c in (self.gap, self.step) if c is not None]
-        #: the subtracted stiffness (3q, 3q) in the body's frame, or None
-        self.dK = sum(parts) if parts else None
         self.Q = np.eye(3)
         self.g_gap = np.zeros((self.q, 3))
-        self._rm = None  # the step correction's rig inertia terms, frames n - 1 and n
         self.lg_ready = _is_arap(material) and cub.c == 1.0
         if self.rest_shape == "rig":
             cub.moments()  # the per-cluster moments, once (not in the first frame)
@@ -147,10 +130,6 @@ class ClusteredEnergy:
         if self.gap is not None and self.gap.has_rig_term:
             Q = body_rotation(terms[2])
             terms = terms + (self.gap.rig_term(p, Q).reshape(self.q, 3),)
-        elif self.step is not None:
-            terms = terms + (np.zeros((self.q, 3)),)
-        if self.step is not None and self.step.has_rig_terms:
-            terms = terms + (self.step.T_M @ p, self.step.T_K @ p)
         return terms
 
     # ------------------------------------------------------------------ state
@@ -162,39 +141,20 @@ class ClusteredEnergy:
         self.bu = np.zeros((self.q, 3)) if terms is None else terms[0] - self.YtMX
         self.bv = np.zeros((self.q, 3))
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (self.K, 1))
-        if self.step is not None:
-            rm = terms[4] if terms is not None and len(terms) > 4 else \
-                np.zeros((3 * self.q, 3, 3))
-            self._rm = np.stack([rm, rm])
 
     def state(self):
-        arrays = (self.Z, self.Z_prev, self.bu, self.bv, self.quat)
-        if self._rm is not None:
-            arrays = arrays + (self._rm,)
-        return tuple(a.copy() for a in arrays)
+        return tuple(a.copy() for a in (self.Z, self.Z_prev, self.bu, self.bv, self.quat))
 
     def restore(self, state):
-        self.Z, self.Z_prev, self.bu, self.bv, self.quat = (a.copy() for a in state[:5])
-        if self._rm is not None:
-            self._rm = state[5].copy()
+        self.Z, self.Z_prev, self.bu, self.bv, self.quat = (a.copy() for a in state)
 
     def begin_step(self, h: float, terms) -> np.ndarray:
         """Fix one step's rig terms; returns the warm start ``Z`` (velocity extrapolation)."""
         mrx, lin, sigma0 = terms[:3]
         cub = self.cub
-        if self.dK is not None:
+        if self.gap is not None:
             self.Q = body_rotation(sigma0)
             self.g_gap = terms[3] if len(terms) > 3 else np.zeros((self.q, 3))
-            if self.step is not None and len(terms) > 4:
-                st = self.step
-                if abs(h - st.h) > 1e-12 * st.h:
-                    raise ValueError(f"the step correction was built for a step of {st.h:g} "
-                                     f"s, this step is {h:g} s")
-                rm, rk = terms[4], terms[5]
-                c = st.rotate(2.0 * self._rm[1] - self._rm[0] - rm, self.Q) \
-                    - h * h * (st.rotate(rk, self.Q) - st.c0)
-                self.g_gap = self.g_gap + c.reshape(self.q, 3) / (h * h)
-                self._rm_next = rm
         self.mr = mrx - self.YtMX
         self.Zp = self.bu + h * self.bv - self.mr
         self.Zn = self.Z
@@ -222,7 +182,7 @@ class ClusteredEnergy:
             if h != self._h:
                 self._system = None
         self._h = h
-        if self._system is None or (self.dK is not None and self.K0r is not None):
+        if self._system is None or (self.gap is not None and self.K0r is not None):
             self._system = self._system_inverse(h)
         self.rhs0 = self.Zp + h * self.alpha * self.Zn - h * h * (self.lin - self.g)
         if self.K0r is not None:
@@ -232,15 +192,15 @@ class ClusteredEnergy:
     def _system_inverse(self, h):
         """Inverse of the local-global system matrix (q, q), or (3q, 3q) with beta."""
         A = (1.0 + h * self.alpha) * np.eye(self.q) + h * h * self.Lq
-        if self.dK is not None:
+        if self.gap is not None:
             # in the body's frame (kron(A, I) commutes with the rotation), or with the
             # rest damping in the world frame, refactored each step
             A = np.kron(A, np.eye(3))
             if self.K0r is not None:
                 Rq = np.kron(np.eye(self.q), self.Q)
-                A = A + h * self.beta * self.K0r - h * h * (Rq @ self.dK @ Rq.T)
+                A = A + h * self.beta * self.K0r - h * h * (Rq @ self.gap.dK @ Rq.T)
             else:
-                A = A - h * h * self.dK
+                A = A - h * h * self.gap.dK
         elif self.K0r is not None:
             A = np.kron(A, np.eye(3)) + h * self.beta * self.K0r
         return sla.cho_solve(sla.cho_factor(A), np.eye(len(A)))
@@ -250,18 +210,15 @@ class ClusteredEnergy:
     def _gap_value(self, Z) -> float:
         """The subtracted gap ``1/2 z'^T dK z' + z'^T g`` at ``Z`` (body frame)."""
         zb = (Z @ self.Q).ravel()
-        return float(0.5 * zb @ (self.dK @ zb) + zb @ self.g_gap.ravel())
+        return float(0.5 * zb @ (self.gap.dK @ zb) + zb @ self.g_gap.ravel())
 
     def _gap_gradient(self, Z) -> np.ndarray:
         """(q, 3) the gap's gradient in ``Z`` (world frame)."""
         zb = (Z @ self.Q).ravel()
-        gb = (self.dK @ zb).reshape(self.q, 3) + self.g_gap
+        gb = (self.gap.dK @ zb).reshape(self.q, 3) + self.g_gap
         return gb @ self.Q.T
 
     def end_step(self, Z: np.ndarray, h: float) -> None:
-        if self._rm is not None and getattr(self, "_rm_next", None) is not None:
-            self._rm = np.stack([self._rm[1], self._rm_next])
-            self._rm_next = None
         bu = self.mr + Z
         self.bv = (bu - self.bu) / h
         self.bu = bu
@@ -287,7 +244,7 @@ class ClusteredEnergy:
         Fbar = self.sigma(Z) / self.cub.s[:, None, None]
         E += h * h * (0.5 * np.sum(Z * (self.Lq @ Z)) + np.sum(Z * (self.lin - self.g))
                       + self.cub.remainder(Fbar))
-        if self.dK is not None:
+        if self.gap is not None:
             E -= h * h * self._gap_value(Z)
         return float(E)
 
@@ -306,9 +263,9 @@ class ClusteredEnergy:
         F0 = self.sigma(Z) / s
         dF = (aD.T @ self.Heff_flat).reshape(3, self.K, 3).transpose(1, 0, 2) / s
         dE += h * h * self.cub.remainder_difference(F0, dF)
-        if self.dK is not None:
+        if self.gap is not None:
             zb, db = (Z @ self.Q).ravel(), (aD @ self.Q).ravel()
-            Kd = self.dK @ db
+            Kd = self.gap.dK @ db
             dE -= h * h * (zb @ Kd + 0.5 * db @ Kd + db @ self.g_gap.ravel())
         return float(dE)
 
@@ -322,7 +279,7 @@ class ClusteredEnergy:
         g += h * h * (self.Heff_flat @ Pf)
         if self.K0r is not None:
             g += h * self.beta * (self.K0r @ Z.ravel()).reshape(self.q, 3)
-        if self.dK is not None:
+        if self.gap is not None:
             g -= h * h * self._gap_gradient(Z)
         return g
 
@@ -338,9 +295,9 @@ class ClusteredEnergy:
         H += np.kron((1.0 + h * self.alpha) * np.eye(q) + h * h * self.D0, np.eye(3))
         if self.K0r is not None:
             H += h * self.beta * self.K0r
-        if self.dK is not None:
+        if self.gap is not None:
             Rq = np.kron(np.eye(q), self.Q)
-            H -= h * h * (Rq @ self.dK @ Rq.T)
+            H -= h * h * (Rq @ self.gap.dK @ Rq.T)
         return 0.5 * (H + H.T)
 
     # ------------------------------------------------------------------ local-global
@@ -354,10 +311,10 @@ class ClusteredEnergy:
         else:
             R, self.quat = ritz_rotations(S, self.quat)
         rhs = self.rhs0 + (self._h ** 2) * (self.Heff_flat @ R.transpose(0, 2, 1).reshape(-1, 3))
-        if self.dK is not None and self.K0r is None:
+        if self.gap is not None and self.K0r is None:
             rb = rhs @ self.Q + (self._h ** 2) * self.g_gap  # the body's frame
             return (self._system @ rb.ravel()).reshape(self.q, 3) @ self.Q.T
-        if self.dK is not None:
+        if self.gap is not None:
             rhs = rhs + (self._h ** 2) * (self.g_gap @ self.Q.T)
         if self._system.shape[0] == self.q:
             return self._system @ rhs

@@ -81,7 +81,6 @@ class ReducedSettings:
     acceleration: int = 5
     armijo: float = 1e-4
     gap_correction: bool = False
-    step_correction: bool = False
 
     def __post_init__(self):
         if self.method not in ("local_global", "newton"):
@@ -233,9 +232,7 @@ class ReducedSolver:
                                 "cubature 'all_tets' with linear modes")
         if clusters:
             self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J,
-                                          gap_correction=reduced.gap_correction,
-                                          step_correction=reduced.step_correction,
-                                          Qc=self.constraint.Q)
+                                          gap_correction=reduced.gap_correction)
         else:
             self.energy = ProjectedEnergy(mesh, material, subspace, self.M, settings)
         if reduced.method == "local_global" and not self.energy.lg_ready:
