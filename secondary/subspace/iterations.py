@@ -34,7 +34,7 @@ def local_global(energy, Z, reduced, scale: float):
     for k in range(1, n + 1):
         G = energy.local_global(Z, exact_rotations=r.exact_rotations)
         F = G - Z
-        res = float(np.linalg.norm(F))
+        res = float(np.sqrt(np.vdot(F, F)))
         change = res / scale
         if r.iterations is None and change <= r.tolerance:
             return G, k, None, change
@@ -48,13 +48,32 @@ def local_global(energy, Z, reduced, scale: float):
                 G_hist.pop(0)
                 F_hist.pop(0)
         if m and len(F_hist) > 1:
-            dF = np.diff(np.array(F_hist), axis=0)  # (j, d)
-            dG = np.diff(np.array(G_hist), axis=0)
-            gamma, *_ = np.linalg.lstsq(dF.T, F.ravel(), rcond=None)
-            Z = (G.ravel() - gamma @ dG).reshape(Z.shape)
+            Fh, Gh = np.array(F_hist), np.array(G_hist)
+            dF, dG = Fh[1:] - Fh[:-1], Gh[1:] - Gh[:-1]  # (j, d)
+            Z = (G.ravel() - _anderson_weights(dF, F.ravel()) @ dG).reshape(Z.shape)
         else:
             Z = G
     return Z, n, None if r.iterations is not None else "max_iterations", change
+
+
+#: Anderson's normal equations are used while their matrix's condition number (estimated
+#: from its diagonal pivots) stays below this; least squares beyond it
+ANDERSON_CONDITION = 1e10
+
+
+def _anderson_weights(dF: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(j,) ``argmin_g |dF^T g - f|``: the normal equations (a j x j Cholesky, j <= 5,
+    several times cheaper than a least-squares solve), least squares when they are
+    ill-conditioned."""
+    A = dF @ dF.T
+    try:
+        c, low = sla.cho_factor(A, check_finite=False)
+        d = np.abs(np.diag(c))
+        if d.min() > 0 and (d.max() / d.min()) ** 2 < ANDERSON_CONDITION:
+            return sla.cho_solve((c, low), dF @ f, check_finite=False)
+    except np.linalg.LinAlgError:
+        pass
+    return np.linalg.lstsq(dF.T, f, rcond=None)[0]
 
 
 def newton(energy, z, reduced, scale: float, min_step: float):

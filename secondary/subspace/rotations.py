@@ -88,16 +88,16 @@ def ritz_rotations(S: np.ndarray, q: np.ndarray, steps: int = 1):
     N = horn_matrices(S)
     q = np.array(q, dtype=float)
     for _ in range(steps):
-        w = (N @ q[:, :, None])[:, :, 0]
-        rho = np.sum(q * w, axis=1)
+        w = np.einsum("kij,kj->ki", N, q)  # (einsum: a batched 4-vector product without
+        rho = np.einsum("ki,ki->k", q, w)  # the overhead of stacked matmul)
         r = w - rho[:, None] * q
-        beta = np.sqrt(np.sum(r * r, axis=1))
-        ok = beta > 1e-15 * (np.abs(rho) + np.sqrt(np.sum(w * w, axis=1)) + 1e-300)
+        beta = np.sqrt(np.einsum("ki,ki->k", r, r))
+        ok = beta > 1e-15 * (np.abs(rho) + np.sqrt(np.einsum("ki,ki->k", w, w)) + 1e-300)
         p = r / np.where(ok, beta, 1.0)[:, None]
-        gamma = np.sum(p * (N @ p[:, :, None])[:, :, 0], axis=1)
+        gamma = np.einsum("ki,kij,kj->k", p, N, p)
         theta = np.where(ok, 0.5 * np.arctan2(2.0 * beta, rho - gamma), 0.0)
         q = np.cos(theta)[:, None] * q + np.sin(theta)[:, None] * p
-        q /= np.sqrt(np.sum(q * q, axis=1))[:, None]
+        q /= np.sqrt(np.einsum("ki,ki->k", q, q))[:, None]
     return quaternion_rotations(q), q
 
 
