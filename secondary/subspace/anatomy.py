@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["projected_coordinates", "set_projected_state", "relative_error",
+__all__ = ["anatomy", "projected_coordinates", "set_projected_state", "relative_error",
            "amplitude_ratio", "best_lag", "one_step_render", "LAG_WINDOW"]
 
 #: shifts tried by :func:`best_lag`, in frames either way
@@ -106,3 +106,47 @@ def one_step_render(solver, rig_args: list, z_ref: np.ndarray, render) -> np.nda
         fr = solver.advance(**rig_args[f])
         out.append(render(fr.z))
     return np.array(out, dtype=float)
+
+
+def anatomy(solver, rig_args: list, u_ref: np.ndarray, render, reduced_render=None,
+            E=None) -> dict:
+    """The anatomy columns of a reduced solver against a reference.
+
+    Parameters
+    ----------
+    solver : ReducedSolver
+        With cluster cubature (it is reset and stepped; its state afterwards is the one
+        of the one-step pass).
+    rig_args : list of dict
+        Per frame, the keyword arguments of ``solver.advance`` (``rig_params`` or ``u_r``).
+    u_ref : (F, n, 3) float
+        The reference's secondary displacement of the sim vertices.
+    render : callable
+        ``render(z)`` -> (r, 3), the reduced coordinates on the output vertices.
+    reduced_render : (F, r, 3) float, optional
+        The reduced solve's own output over the shot (for amplitude and lag); None: run
+        it here.
+    E : (r, n) sparse, optional
+        The reference onto the output vertices (None: the sim vertices).
+
+    Returns
+    -------
+    dict with ``floor``, ``one_step``, ``amplitude_ratio``, ``lag_frames`` and
+    ``err_aligned`` (see the module docstring).
+    """
+    F = len(rig_args)
+    ref = np.array([u if E is None else E @ u for u in np.asarray(u_ref)], dtype=float)
+    ref = ref.reshape(F, -1, 3)
+    z_ref = np.array([projected_coordinates(solver, u) for u in np.asarray(u_ref)])
+    floor = relative_error(np.array([render(z) for z in z_ref], dtype=float), ref)
+    if reduced_render is None:
+        first = {("u_r0" if k == "u_r" else k): v for k, v in rig_args[0].items()}
+        solver.reset(**first)
+        reduced_render = np.array([render(solver.advance(**a).z) for a in rig_args],
+                                  dtype=float)
+    one = one_step_render(solver, rig_args, z_ref, render)
+    lag, aligned = best_lag(reduced_render, ref)
+    return {"floor": floor,
+            "one_step": relative_error(one[2:], ref[2:]) if F > 2 else 0.0,
+            "amplitude_ratio": amplitude_ratio(reduced_render, ref),
+            "lag_frames": int(lag), "err_aligned": aligned}
