@@ -97,6 +97,9 @@ class CubatureGap:
         # cluster part: sum_c (1/s_c) Lc^T Hr_c Lc (Hc = sum_e w_e H_e)
         Hc = cub.Hc  # (K, q, 3)
         Xc = np.einsum("ckj,cijab->ckiab", Hc / cub.s[:, None, None], Hr4, optimize=True)
+        self._Xc = Xc
+        self._build = (mesh, Y, cub, Hr4)
+        self._W = None
         dK += np.einsum("ckiab,clb->kila", Xc, Hc, optimize=True)
         dK = dK.reshape(3 * q, 3 * q)
         self.dK = 0.5 * (dK + dK.T)
@@ -108,8 +111,8 @@ class CubatureGap:
                            .reshape(cub.K, 3, P) for r in range(3)], axis=1)  # c, r, b, P
             Tcl = np.einsum("ckiab,crbp->kiarp", Xc, Dc, optimize=True)
             self.T = (Tcl - Tex).reshape(3 * q, 3, 3, P)
-            # the constant D = -I: -sum_e w_e L_e^T Hr vec(I) + cluster, i.e. T at F = I
-            self.g0 = self._rest_term(mesh, Y, cub, Hr4)
+        # the constant D = -I: -sum_e w_e L_e^T Hr vec(I) + cluster, i.e. T at F = I
+        self.g0 = self._rest_term(mesh, Y, cub, Hr4)
         self._P = P
 
     def _rest_term(self, mesh, Y, cub, Hr4) -> np.ndarray:
@@ -136,6 +139,41 @@ class CubatureGap:
         """(3q,) the gap's linear term in the body's frame for rig parameters ``p``."""
         Tp = self.T @ p  # (3q, 3, 3) [(k, i), a, r]
         return np.einsum("kar,ra->k", Tp, Q) - self.g0
+
+
+    def rig_term_from_positions(self, x: np.ndarray, sigma0: np.ndarray,
+                                Q: np.ndarray) -> np.ndarray:
+        """(3q,) :meth:`rig_term` from the rig's positions ``x`` (n, 3) and their cluster
+        sums ``sigma0`` (K, 3, 3), for a rig given as displacements: ``O(n q)`` a frame
+        through a ``(3q, 3n)`` operator built at the first call."""
+        if self._W is None:
+            self._W = self._position_operator()
+        y = np.asarray(x, dtype=float) @ Q  # Q^T x per vertex
+        exact = self._W @ y.ravel()
+        cluster = np.einsum("ckiab,cab->ki", self._Xc, np.einsum("ra,crb->cab", Q, sigma0),
+                            optimize=True).ravel()
+        return cluster - exact - self.g0
+
+    def _position_operator(self) -> np.ndarray:
+        """(3q, 3n) the exact part of the rig term on body-frame positions:
+        ``sum_e w_e L_e^T Hr vec(F_e(y))``."""
+        mesh, Y, cub, Hr4 = self._build
+        q, n = self.q, mesh.n_vertices
+        W = np.zeros((3 * q, n, 3))
+        for s in range(0, mesh.n_tets, GAP_CHUNK):
+            e = slice(s, min(s + GAP_CHUNK, mesh.n_tets))
+            G = mesh.shape_gradients[e]
+            H = np.einsum("taq,taj->tqj", Y[mesh.T[e]], G)
+            X1 = np.einsum("tkj,tijab->tkiab", H * cub.omega[e, None, None],
+                           Hr4[cub.labels[e]], optimize=True)
+            C = np.einsum("tkiab,tvb->tvkia", X1, G, optimize=True)  # (tc, 4, q, 3, 3)
+            tc = C.shape[0]
+            C = C.reshape(tc * 4, 3 * q, 3)
+            rows = mesh.T[e].ravel()
+            S = sp.csr_matrix((np.ones(tc * 4), (rows, np.arange(tc * 4))), shape=(n, tc * 4))
+            for a in range(3):
+                W[:, :, a] += (S @ C[:, :, a]).T
+        return W.reshape(3 * q, 3 * n)
 
 
 def body_rotation(sigma0: np.ndarray) -> np.ndarray:

@@ -55,8 +55,8 @@ class ClusteredEnergy:
     gap_correction : bool
         Subtract the cubature's second-order stiffness gap (:class:`CubatureGap`) in the
         body's frame (``rest_shape="rest"`` with fewer clusters than tets; otherwise
-        ignored). Its rig term needs the rig's parameters (given ``u_r`` alone, only the
-        ``dK`` part is applied).
+        ignored). Its rig term costs ``O(p q)`` a frame from the rig's parameters, ``O(n q)``
+        from the rig's displacement.
     """
 
     def __init__(self, mesh, material, subspace, M, settings, J=None, gap_correction=False):
@@ -104,7 +104,12 @@ class ClusteredEnergy:
         """The rig's terms (B^T M x_r (q, 3), l (q, 3), Sigma0 (K, 3, 3)) for ``u_r`` (3n,)."""
         x = self.X + np.asarray(u_r, dtype=float).reshape(self.n, 3)
         ML = self._rig_op @ x
-        return ML[:self.q], ML[self.q:], self.cub.sigma(x)
+        terms = (ML[:self.q], ML[self.q:], self.cub.sigma(x))
+        if self.gap is not None:
+            Q = body_rotation(terms[2])
+            terms = terms + (self.gap.rig_term_from_positions(x, terms[2], Q)
+                             .reshape(self.q, 3),)
+        return terms
 
     def _parameter_operator(self, J):
         J = sp.csr_matrix(J)
@@ -127,7 +132,9 @@ class ClusteredEnergy:
         mr, lin, sig = self._J_terms
         terms = ((mr @ p).reshape(self.q, 3), (lin @ p).reshape(self.q, 3),
                  (sig @ p).reshape(self.K, 3, 3))
-        if self.gap is not None and self.gap.has_rig_term:
+        if self.gap is not None:
+            if not self.gap.has_rig_term:
+                raise ValueError("the cubature gap was built without the rig Jacobian")
             Q = body_rotation(terms[2])
             terms = terms + (self.gap.rig_term(p, Q).reshape(self.q, 3),)
         return terms

@@ -67,8 +67,8 @@ class ReducedSettings:
         Newton's sufficient-decrease constant (the line search gives up below
         ``SolverSettings.newton.min_step``, as in the full space).
     gap_correction : bool
-        Cluster cubature: subtract its second-order stiffness gap against the exact
-        energy (:class:`~secondary.subspace.cubature_gap.CubatureGap`), measured once
+        Cluster cubature (default on): subtract its second-order stiffness gap against the
+        exact energy (:class:`~secondary.subspace.cubature_gap.CubatureGap`), measured once
         when the solver is built; no cost per iteration beyond a ``3q x 3q`` product.
     """
 
@@ -80,7 +80,7 @@ class ReducedSettings:
     exact_rotations: bool = False
     acceleration: int = 5
     armijo: float = 1e-4
-    gap_correction: bool = False
+    gap_correction: bool = True
 
     def __post_init__(self):
         if self.method not in ("local_global", "newton"):
@@ -459,6 +459,9 @@ class ReducedSolver:
         """What the report should say about this solver."""
         if self.reduced.cubature == "clusters":
             energy = "exact quadratic part over all tets, remainder at one point per cluster"
+            if self.energy.gap is not None:
+                energy += ("; the clusters' second-order stiffness gap against the exact "
+                           "energy subtracted in the body's frame")
             if self.settings.stiffness_damping > 0:
                 energy += ("; stiffness damping with the rest stiffness (not turned with "
                            "each cluster as the full space turns each tet's)")

@@ -155,3 +155,15 @@ def test_the_full_check_indicates_and_corrects_and_resumes():
         fr = again.advance(rig_params=p)
         assert np.array_equal(fr.frame.z, out[7 + i].frame.z)
         assert fr.indicator == out[7 + i].indicator
+
+
+def test_the_rig_term_from_positions_is_the_one_from_parameters():
+    mesh, J, sub, cub, gap = _setup(ARAP(k=4e4))
+    A = _handles(0.3, 0.2)
+    p = A.reshape(-1)
+    x = (J @ p).reshape(-1, 3)
+    sigma0 = cub.sigma(x)
+    Q = body_rotation(sigma0)
+    a = gap.rig_term(p, Q)
+    b = gap.rig_term_from_positions(x, sigma0, Q)
+    assert np.allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(a).max())
