@@ -126,6 +126,14 @@ class ReducedFrame:
     failure : str or None
         Why a substep did not converge (the first): ``"max_iterations"`` or
         ``"line_search"`` (Newton could not lower the energy: its last iterate is kept).
+    indicator : float or None
+        On a frame checked in the full space (:class:`~secondary.subspace.full_check.
+        CheckedReducedSolver`): the reduced frame's distance from the full step from the
+        same state, relative (M norm); None on other frames.
+    corrected : bool
+        The check moved the state to the full step's projection.
+    full_seconds : float
+        Time of the check's full step (included in ``seconds``).
     """
 
     z: np.ndarray
@@ -136,19 +144,26 @@ class ReducedFrame:
     flattened: int
     seconds: float
     failure: str | None = None
+    indicator: float | None = None
+    corrected: bool = False
+    full_seconds: float = 0.0
 
 
 class ReducedStepResult(StepResult):
     """A :class:`secondary.StepResult` of a reduced frame, plus its reduced solve.
 
     ``inverted`` (a pass over every tet, the one O(t) part of a result) is counted when
-    first read. Extra attributes: ``z`` (d,) and ``change`` (the last iteration's change
-    of ``u_c`` over the body's size).
+    first read. Extra attributes: ``z`` (d,), ``change`` (the last iteration's change
+    of ``u_c`` over the body's size), ``indicator`` and ``corrected`` (of a full-space
+    check, :class:`ReducedFrame`).
     """
 
-    def __init__(self, *, z, change, inverted_count, **fields):
+    def __init__(self, *, z, change, inverted_count, indicator=None, corrected=False,
+                 **fields):
         self.z = z
         self.change = change
+        self.indicator = indicator
+        self.corrected = corrected
         self._count = inverted_count
         super().__init__(inverted=None, **fields)
 
@@ -390,7 +405,8 @@ class ReducedSolver:
             substeps=self.substeps, constraint_residual=residual,
             secondary_displacement=disp, max_energy_change=frame.max_energy_change,
             seconds=time.perf_counter() - t0, factorizations=0, flattened=frame.flattened,
-            warnings=warnings, interventions=interventions)
+            warnings=warnings, interventions=interventions, indicator=frame.indicator,
+            corrected=frame.corrected)
 
     # ------------------------------------------------------------------ checkpoints
 

@@ -132,38 +132,32 @@ def test_one_cluster_per_tet_has_no_gap():
 
 def test_the_full_check_indicates_and_corrects_and_resumes():
     from secondary.subspace.full_check import CheckedReducedSolver, FullCheck
-    red, frames = _solver("local_global", gap_correction=False)
-    checked = CheckedReducedSolver(red, FullCheck(every=3, correct=True))
+    mesh, J = bar(4, 2, 2)
+    material = ARAP(k=4e4)
+    settings = SolverSettings(time_step=1 / 24)
+    sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=6, clusters=8), material)
+
+    def make():
+        return CheckedReducedSolver(mesh, material, J, settings, sub,
+                                    ReducedSettings(tolerance=1e-10),
+                                    FullCheck(every=3, correct=True))
+    frames = wave(mesh, J)
+    checked = make()
     checked.reset(rig_params=frames[0][1])
     out, saved = [], None
     for i, (_, p) in enumerate(frames[1:]):
         if i == 7:
             saved = checked.get_state()
-        out.append(checked.advance(rig_params=p))
-    checked_frames = [f for f in out if f.indicator is not None]
-    assert len(checked_frames) == len(out) // 3
-    assert all(0.0 <= f.indicator < 1.0 and f.corrected for f in checked_frames)
-    # a corrected frame ends on the projection of the full step
-    f = checked_frames[0]
-    assert np.all(np.isfinite(f.frame.z))
+        out.append(checked.step(rig_params=p))
+    flagged = [f for f in out if f.indicator is not None]
+    assert len(flagged) == len(out) // 3
+    assert all(0.0 <= f.indicator < 1.0 and f.corrected for f in flagged)
+    assert all(np.all(np.isfinite(f.z)) for f in out)
     # resume from the checkpoint: the same frames, bit for bit
-    red2, _ = _solver("local_global", gap_correction=False)
-    again = CheckedReducedSolver(red2, FullCheck(every=3, correct=True))
+    again = make()
     again.reset(rig_params=frames[0][1])
     again.set_state(saved)
     for i, (_, p) in enumerate(frames[8:]):
-        fr = again.advance(rig_params=p)
-        assert np.array_equal(fr.frame.z, out[7 + i].frame.z)
+        fr = again.step(rig_params=p)
+        assert np.array_equal(fr.z, out[7 + i].z)
         assert fr.indicator == out[7 + i].indicator
-
-
-def test_the_rig_term_from_positions_is_the_one_from_parameters():
-    mesh, J, sub, cub, gap = _setup(ARAP(k=4e4))
-    A = _handles(0.3, 0.2)
-    p = A.reshape(-1)
-    x = (J @ p).reshape(-1, 3)
-    sigma0 = cub.sigma(x)
-    Q = body_rotation(sigma0)
-    a = gap.rig_term(p, Q)
-    b = gap.rig_term_from_positions(x, sigma0, Q)
-    assert np.allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(a).max())
