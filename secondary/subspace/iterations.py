@@ -62,15 +62,15 @@ ANDERSON_CONDITION = 1e10
 
 
 def _anderson_weights(dF: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """(j,) ``argmin_g |dF^T g - f|``: the normal equations (a j x j Cholesky, j <= 5,
-    several times cheaper than a least-squares solve), least squares when they are
-    ill-conditioned."""
+    """(j,) ``argmin_g |dF^T g - f|``: the normal equations (j <= 6 unknowns, several
+    times cheaper than a least-squares solve), least squares when they are
+    ill-conditioned (numpy's small-matrix routines: scipy's wrappers cost more than the
+    arithmetic here)."""
     A = dF @ dF.T
     try:
-        c, low = sla.cho_factor(A, check_finite=False)
-        d = np.abs(np.diag(c))
+        d = np.diagonal(np.linalg.cholesky(A))
         if d.min() > 0 and (d.max() / d.min()) ** 2 < ANDERSON_CONDITION:
-            return sla.cho_solve((c, low), dF @ f, check_finite=False)
+            return np.linalg.solve(A, dF @ f)
     except np.linalg.LinAlgError:
         pass
     return np.linalg.lstsq(dF.T, f, rcond=None)[0]
