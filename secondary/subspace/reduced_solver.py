@@ -38,7 +38,13 @@ from .iterations import local_global, newton
 from .projected_energy import ProjectedEnergy
 from .reduced_energy import ClusteredEnergy
 
-__all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult"]
+__all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult",
+           "RIG_FIT_TOLERANCE"]
+
+#: a rig displacement is taken as ``J p - X`` (the cheap route of the rig's terms) when
+#: the least-squares ``p`` reproduces the rig's positions to this fraction (as
+#: ``secondary bench`` decides which rigs have parameters)
+RIG_FIT_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -186,7 +192,8 @@ class ReducedSolver:
     space); :meth:`advance` is the same frame without any full-space vector (a
     :class:`ReducedFrame` with ``z``; map it with :class:`RenderMap`). Given ``p`` with
     ``u_r = J p - X`` (an LBS rig with affine handles), a frame costs ``O(p (d + K))`` for
-    the rig's terms; given ``u_r`` alone, ``O(n d)``.
+    the rig's terms; given ``u_r`` alone, its parameters are fitted (``O(nnz J)``) and used
+    when they reproduce it (:data:`RIG_FIT_TOLERANCE`), else ``O(n d)``.
 
     With stiffness damping (``settings.stiffness_damping``, e.g. from a damping ratio)
     the cluster cubature damps with the rest reduced stiffness ``B^T K0 B``, not turned
@@ -253,6 +260,7 @@ class ReducedSolver:
         if reduced.method == "local_global" and not self.energy.lg_ready:
             raise ValueError("local-global steps need the ARAP material and cluster cubature: "
                              "use method 'newton'")
+        self._fit = None  # pinv(J^T J), for rig parameters from a rig displacement
         self.size = mesh.diameter
         self._scale = np.sqrt(masses.sum()) * self.size  # |dz| -> rms change / size
         basis = subspace.Y if subspace.kron else subspace.B
@@ -283,7 +291,28 @@ class ReducedSolver:
             if isinstance(self.energy, ClusteredEnergy):
                 return self.energy.rig_terms_from_parameters(p)
             u_r = self.J @ p - self._X
-        return self.energy.rig_terms(self._check(u_r))
+        u_r = self._check(u_r)
+        if isinstance(self.energy, ClusteredEnergy):
+            p = self._parameters_of(u_r)
+            if p is not None:  # the rig's shape is J p: the O(p (q + K)) route
+                return self.energy.rig_terms_from_parameters(p)
+        return self.energy.rig_terms(u_r)
+
+    def _parameters_of(self, u_r: np.ndarray):
+        """(p,) the rig parameters with ``J p = X + u_r`` (least squares through the
+        normal equations, ``O(nnz J)``), or None when that leaves more than
+        :data:`RIG_FIT_TOLERANCE` of the positions (a point cache outside the rig's span:
+        then the rig's terms come from ``u_r`` through an ``O(n q)`` operator)."""
+        if self._fit is None:
+            JtJ = np.asarray((self.J.T @ self.J).todense())
+            w, V = np.linalg.eigh(JtJ)
+            keep = w > 1e-12 * max(w.max(), np.finfo(float).tiny)
+            self._fit = (V[:, keep] / w[keep]) @ V[:, keep].T  # pinv(J^T J)
+        x = self._X + u_r
+        p = self._fit @ (self.J.T @ x)
+        if np.linalg.norm(self.J @ p - x) <= RIG_FIT_TOLERANCE * np.linalg.norm(x):
+            return p
+        return None
 
     def _check(self, u_r) -> np.ndarray:
         return check_rig_displacement(u_r, self.mesh.n_dofs)
