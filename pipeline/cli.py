@@ -13,11 +13,11 @@ import logging
 import sys
 from pathlib import Path
 
-from .config import TET_MODELS
+from .config.shot import TET_MODELS
 from .errors import CheckFailed, SecondaryError
 from .progress import FrameProgress as Progress
-from .refscene import REFERENCE_SCENES
-from .signals import EXIT_TERMINATED, Terminated, sigterm_raises
+from .reference.scene import REFERENCE_SCENES
+from .output.signals import EXIT_TERMINATED, Terminated, sigterm_raises
 
 __all__ = ["main"]
 
@@ -68,13 +68,13 @@ def _positive(text: str) -> int:
 
 
 def cmd_run(args) -> int:
-    from .config import load_shot
-    from .run import run_shot
+    from .config.shot import load_shot
+    from .shot.run import run_shot
 
     shot = load_shot(args.shot).with_overrides(frames=args.frames, output=args.out,
                                                checkpoint_every=args.checkpoint_every)
     if args.skip_up_to_date:
-        from .provenance import up_to_date
+        from .output.provenance import up_to_date
 
         current = up_to_date(shot)
         if current:
@@ -99,7 +99,7 @@ def cmd_check(args) -> int:
         if failed:
             raise CheckFailed(f"{failed} shot(s) of {args.shot} fail their check")
         return 0
-    from .check import check_shot
+    from .shot.check import check_shot
 
     for line in check_shot(args.shot):
         print(line)
@@ -122,7 +122,7 @@ def cmd_batch(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .demo_shot import run_demo
+    from .demo.shot import run_demo
     from .preview import MissingExtra, preview_demo
 
     report = run_demo(Path(args.out), progress_factory=None if args.quiet else Progress)
@@ -141,7 +141,7 @@ def cmd_demo(args) -> int:
 
 def _write_json(path, data) -> None:
     from .errors import InputError
-    from .report import write_json_atomic
+    from .files.atomic import write_json_atomic
 
     try:
         write_json_atomic(path, data)
@@ -154,7 +154,7 @@ def cmd_compare(args) -> int:
     from .errors import InputError
 
     if args.report:
-        from .compare_report import compare_reports
+        from .compare.reports import compare_reports
 
         for name in ("tol", "prim", "plot"):
             if getattr(args, name) is not None:
@@ -169,7 +169,7 @@ def cmd_compare(args) -> int:
             raise CheckFailed(f"the reports differ: {'; '.join(res.failures[:3])}"
                               + (" ..." if len(res.failures) > 3 else ""))
         return 0
-    from .compare import compare_caches
+    from .compare.caches import compare_caches
 
     result = compare_caches(args.a, args.b, prims=args.prim)
     for line in result.lines():
@@ -178,7 +178,7 @@ def cmd_compare(args) -> int:
         _write_json(args.json, result.as_dict(args.tol))
     if args.plot:
         from . import usd
-        from .compare_plot import plot_deviation
+        from .compare.plot import plot_deviation
 
         mpu = usd.stage_info(args.a).meters_per_unit
         print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
@@ -263,7 +263,7 @@ def _iteration_list(text: str) -> tuple:
 def cmd_bench(args) -> int:
     import functools
 
-    from .bench import BenchSettings, run_bench
+    from .bench.run import BenchSettings, run_bench
 
     settings = BenchSettings(
         frames=args.frames, models=tuple(args.model) if args.model else (None,),
@@ -276,14 +276,8 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="secondary",
-        description="Physics-based secondary motion (Complementary Dynamics) for rig "
-                    "animation caches.")
-    p.add_argument("-v", "--verbose", action="store_true", help="log solver details")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _add_run(sub) -> None:
+    """The ``run`` command's arguments."""
     r = sub.add_parser("run", help="simulate one shot and write its augmented cache and report")
     r.add_argument("shot", help="shot config (YAML)")
     r.add_argument("--frames", type=_frames, help="frame range FIRST:LAST (default: the config's)")
@@ -299,11 +293,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
+
+def _add_check(sub) -> None:
+    """The ``check`` command's arguments."""
     c = sub.add_parser("check", help="validate a shot config (or every shot of a batch "
                                      "file) and its inputs without simulating")
     c.add_argument("shot", help="shot config or batch file (YAML)")
     c.set_defaults(func=cmd_check)
 
+
+def _add_batch(sub) -> None:
+    """The ``batch`` command's arguments."""
     from .batch.backend import BACKENDS, DEFAULT_RETRIES
 
     bt = sub.add_parser("batch", help="run many shots as independent jobs, on local worker "
@@ -330,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="no progress: only retries, failures and the summary")
     bt.set_defaults(func=cmd_batch)
 
+
+def _add_demo(sub) -> None:
+    """The ``demo`` command's arguments."""
     d = sub.add_parser("demo", help="build the bundled demo shot and run it")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -338,6 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "motion; needs the preview extra)")
     d.set_defaults(func=cmd_demo)
 
+
+def _add_compare(sub) -> None:
+    """The ``compare`` command's arguments."""
     m = sub.add_parser("compare", help="per-frame deviation between two caches, or two "
                                        "reports of a shot (--report)")
     m.add_argument("a", help="the first cache (or report, with --report)")
@@ -356,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                   ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)
 
+
+def _add_preview(sub) -> None:
+    """The ``preview`` command's arguments."""
     v = sub.add_parser("preview", help="headless render of a cache: PNG frames, MP4 or GIF",
                        description="Render a cache's meshes (UsdSkel skinned, augmented "
                                    "layers composed) lit, from a camera framed on the whole "
@@ -387,6 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_preview)
 
+
+def _add_bench(sub) -> None:
+    """The ``bench`` command's arguments."""
     from secondary.subspace import SUBSPACE_TYPES
 
     b = sub.add_parser("bench", help="speed against error, in the full space and in reduced "
@@ -432,6 +444,22 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench/results",
                    help="folder for the JSON, the plot and the reference cache")
     b.set_defaults(func=cmd_bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="secondary",
+        description="Physics-based secondary motion (Complementary Dynamics) for rig "
+                    "animation caches.")
+    p.add_argument("-v", "--verbose", action="store_true", help="log solver details")
+    sub = p.add_subparsers(dest="command", required=True)
+    _add_run(sub)
+    _add_check(sub)
+    _add_batch(sub)
+    _add_demo(sub)
+    _add_compare(sub)
+    _add_preview(sub)
+    _add_bench(sub)
     return p
 
 
