@@ -269,7 +269,9 @@ def cmd_bench(args) -> int:
         frames=args.frames, models=tuple(args.model) if args.model else (None,),
         types=args.subspace_type, modes=args.modes, clusters=args.clusters,
         constraints=args.constraint, methods=args.method or (None,),
-        iterations=args.iterations, tolerances=args.tolerances,
+        iterations=args.iterations, corrections=tuple(args.correction),
+        checks=tuple(args.check_every) or (0,), anatomy=not args.no_anatomy,
+        tolerances=args.tolerances,
         reference_tolerance=args.reference_tolerance, repeats=args.repeats)
     run_bench(scenes=args.scene, shots=[args.shot] if args.shot else (), settings=settings,
               out=Path(args.out), echo=functools.partial(print, flush=True))
@@ -434,6 +436,12 @@ def _add_bench(sub) -> None:
     b.add_argument("--iterations", type=_iteration_list, default="tolerance", metavar="LIST",
                    help="reduced iterations per frame: fixed counts and/or 'tolerance' "
                         "(until a change of 1e-6 of the body's size; default)")
+    b.add_argument("--correction", type=_list_of(str, "corrections", ("gap", "none")),
+                   default="gap", metavar="LIST", help="cubature corrections of skinning "
+                   "eigenmodes: gap (the default), none, or both")
+    b.add_argument("--check-every", type=_list_of(int, "whole numbers"), default="none",
+                   metavar="LIST", help="also corrected by a full-space step every N frames")
+    b.add_argument("--no-anatomy", action="store_true", help="skip the anatomy columns")
     b.add_argument("--tolerances", type=_list_of(float, "numbers"), default="1e-2,1e-3,1e-4,1e-6",
                    metavar="LIST", help="Newton tolerances of the full-space table, besides "
                                         "the shot's own (none: only the shot's)")

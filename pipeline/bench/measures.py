@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["render_error", "frame_times", "EARLY_FRAMES", "ERROR_DEFINITION"]
+__all__ = ["render_error", "frame_times", "relative_error_shifted", "EARLY_FRAMES",
+           "ERROR_DEFINITION"]
 
 #: frames of the early-window error (the issue quotes errors after 10 frames)
 EARLY_FRAMES = 10
@@ -61,3 +62,13 @@ def frame_times(solve_ms, total_ms) -> dict:
             "ms_solve_p90": float(np.percentile(solve_ms, 90)),
             "ms_with_map_median": float(np.median(total_ms)),
             "ms_with_map_p90": float(np.percentile(total_ms, 90))}
+
+
+def relative_error_shifted(reference: np.ndarray, shift: int = 1) -> float:
+    """The error of the reference (F, r, 3) against itself ``shift`` frames later: what
+    a motion right in every way but one frame late reads (a scale for the errors)."""
+    ref = np.asarray(reference, dtype=float)
+    if len(ref) <= shift:
+        return 0.0
+    d = ref[shift:] - ref[:-shift]
+    return _relative(float(np.sum(d * d)), float(np.sum(ref[:-shift] ** 2)))

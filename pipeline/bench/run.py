@@ -37,8 +37,9 @@ from .measures import ERROR_DEFINITION
 from .full import (FULL_HEADER, TOLERANCES, full_line, reference_row, reference_solve,
                          tolerance_rows)
 from .plot import MISSING_MATPLOTLIB, plot_cases
-from .subspace import (CONSTRAINTS, METHODS, configurations, failure_row,
-                             run_configuration, subspace_header, subspace_line)
+from .measures import relative_error_shifted
+from .subspace import (CONSTRAINTS, CORRECTIONS, METHODS, configurations, failure_row,
+                       run_configuration, subspace_header, subspace_line)
 from ..errors import InputError
 from ..files.atomic import write_json_atomic
 from ..output.versions import versions
@@ -72,6 +73,13 @@ class BenchSettings:
         shot's, else local-global for ARAP and Newton otherwise). Linear modes: Newton.
     iterations : tuple of int or None
         Reduced iterations per frame: a fixed count, or None (to the tolerance).
+    corrections : tuple of str
+        Cubature corrections of skinning eigenmodes: ``gap`` (the default), ``none``.
+    checks : tuple of int
+        Full-space checks of skinning eigenmodes that correct the state every N frames
+        (0: none).
+    anatomy : bool
+        The anatomy columns of each subspace row (floor, one step, amplitude, lag).
     tolerances : tuple of float
         Newton tolerances of the full-space table (besides the shot's own).
     reference_tolerance : float
@@ -88,6 +96,9 @@ class BenchSettings:
     constraints: tuple = ("basis",)
     methods: tuple = (None,)
     iterations: tuple = (None,)
+    corrections: tuple = ("gap",)
+    checks: tuple = (0,)
+    anatomy: bool = True
     tolerances: tuple = TOLERANCES
     reference_tolerance: float = 1e-9
     repeats: int = 3
@@ -107,6 +118,12 @@ class BenchSettings:
                 raise InputError(f"{name}: {bad[0] if bad else 'none'!r} is not one of "
                                  f"{', '.join(str(a) for a in allowed)}",
                                  key=f"--{name[:-1]}")
+        bad = [c for c in self.corrections if c not in CORRECTIONS]
+        if bad or not self.corrections:
+            raise InputError(f"corrections: {bad[0] if bad else 'none'!r} is not one of "
+                             f"{', '.join(CORRECTIONS)}", key="--correction")
+        if not self.checks or any(int(c) < 0 for c in self.checks):
+            raise InputError("checks must be whole numbers of at least 0", key="--check-every")
         if not self.iterations or any(i is not None and int(i) < 1 for i in self.iterations):
             raise InputError("iterations must be whole numbers of at least 1 or None (to "
                              "the tolerance)", key="--iterations")
@@ -146,8 +163,11 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
     ref_render = np.stack([ch.embedding @ u for u in ref["u_c"]])
     data["reference"] = {"tolerance": settings.reference_tolerance, "cached": ref["cached"],
                          "file": ref["path"],
-                         "unconverged_frames": int(np.sum(~ref["converged"]))}
+                         "unconverged_frames": int(np.sum(~ref["converged"])),
+                         "err_one_frame_later": relative_error_shifted(ref_render, 1)}
     if echo:
+        echo(f"  the reference against itself one frame later: err "
+             f"{data['reference']['err_one_frame_later']:.3f} (a scale for the errors below)")
         echo(FULL_HEADER)
     rows = [reference_row(case, ref, settings.reference_tolerance)]
     if echo:
@@ -160,7 +180,8 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
     else:
         configs = configurations(settings.types, settings.modes, settings.clusters,
                                  ch.mesh.n_tets, case.shot_subspace, settings.constraints,
-                                 settings.methods, settings.iterations)
+                                 settings.methods, settings.iterations,
+                                 settings.corrections, settings.checks)
         width = max([12] + [len(c.name) for c in configs])
         if echo and configs:
             echo(subspace_header(width))
@@ -168,7 +189,8 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
             for cfg in configs:
                 try:
                     row = run_configuration(case, cfg, ref_render, settings.repeats,
-                                            Path(work))
+                                            Path(work),
+                                            ref["u_c"] if settings.anatomy else None)
                 except (ValueError, SimulationError) as err:
                     failed.append(failure_row(cfg, err))
                     if echo:

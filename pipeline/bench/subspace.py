@@ -33,6 +33,8 @@ from secondary.materials import ARAP
 from secondary.solver import SimulationError
 from secondary.subspace import (ReducedSettings, ReducedSolver, RenderMap, SubspaceSpec,
                                 build_subspace, load_subspace, save_subspace)
+from secondary.subspace.anatomy import anatomy
+from secondary.subspace.full_check import CheckedReducedSolver, FullCheck
 
 from .cases import BenchCase
 from .measures import frame_times, render_error
@@ -52,14 +54,21 @@ CONSTRAINTS = ("basis", "weights")
 #: the reduced solves a configuration may name (None: picked by the material)
 METHODS = ("local_global", "newton")
 
+#: the cubature corrections of skinning eigenmodes (:class:`secondary.subspace.ReducedSettings`
+#: ``gap_correction``): ``gap`` (the default) or ``none``
+CORRECTIONS = ("gap", "none")
+
 
 @dataclass(frozen=True)
 class Configuration:
     """A subspace to measure: ``type``, ``modes`` and (skinning eigenmodes) ``clusters``,
     ``constraint`` (one of :data:`CONSTRAINTS`) and ``method`` (one of :data:`METHODS`;
     None: by the material); ``iterations`` a fixed count per frame (None: to the
-    tolerance). The name is ``eig 16x100`` or ``lin 64``, followed by what was asked of
-    it beyond the defaults (``eig 16x100 weights newton 5it``)."""
+    tolerance); ``correction`` one of :data:`CORRECTIONS`; ``check`` a full-space step
+    from the reduced state every this many frames, which then corrects it (0: none;
+    :class:`secondary.subspace.full_check.CheckedReducedSolver`). The name is
+    ``eig 16x100`` or ``lin 64``, followed by what was asked of it beyond the defaults
+    (``eig 16x100 weights newton 5it``, ``eig 16x100 nogap``, ``eig 16x100 check5``)."""
 
     type: str
     modes: int
@@ -67,6 +76,8 @@ class Configuration:
     constraint: str = "basis"
     method: str | None = None
     iterations: int | None = None
+    correction: str = "gap"
+    check: int = 0
 
     @property
     def name(self) -> str:
@@ -78,6 +89,10 @@ class Configuration:
             words.append(self.method.replace("_", "-"))
         if self.iterations is not None:
             words.append(f"{self.iterations}it")
+        if self.type == "skinning_eigenmodes" and self.correction != "gap":
+            words.append("nogap")
+        if self.check:
+            words.append(f"check{self.check}")
         return " ".join(words)
 
     def spec(self) -> SubspaceSpec:
@@ -86,18 +101,20 @@ class Configuration:
 
 
 def configurations(types, modes, clusters, n_tets: int, shot_subspace=None,
-                   constraints=("basis",), methods=(None,), iterations=(None,)) -> list:
+                   constraints=("basis",), methods=(None,), iterations=(None,),
+                   corrections=("gap",), checks=(0,)) -> list:
     """Every configuration of the sweep: skinning eigenmodes at each modes x clusters x
-    constraints x methods x iterations (clusters capped at one per tet, duplicates
-    dropped), linear modes at each modes x iterations (always Newton, the constraint on
-    the basis), and the shot's own subspace if it is not among them."""
+    constraints x methods x iterations x corrections x checks (clusters capped at one per
+    tet, duplicates dropped), linear modes at each modes x iterations (always Newton, the
+    constraint on the basis), and the shot's own subspace if it is not among them."""
     out = []
     for kind in types:
         for m in modes:
             if kind == "skinning_eigenmodes":
-                out += [Configuration(kind, int(m), int(min(k, n_tets)), c, meth, it)
+                out += [Configuration(kind, int(m), int(min(k, n_tets)), c, meth, it, cor,
+                                      int(chk))
                         for k in clusters for c in constraints for meth in methods
-                        for it in iterations]
+                        for it in iterations for cor in corrections for chk in checks]
             else:
                 out += [Configuration(kind, int(m), iterations=it) for it in iterations]
     own = shot_subspace
@@ -124,7 +141,7 @@ def reduced_settings(case: BenchCase, cfg: Configuration) -> ReducedSettings:
     if cfg.iterations is not None:
         policy["iterations"] = cfg.iterations
     return ReducedSettings(method=method, cubature="clusters" if eig else "all_tets",
-                           **policy)
+                           gap_correction=eig and cfg.correction == "gap", **policy)
 
 
 def _build(case: BenchCase, cfg: Configuration, rs: ReducedSettings, file: Path | None):
@@ -134,19 +151,24 @@ def _build(case: BenchCase, cfg: Configuration, rs: ReducedSettings, file: Path 
         sub = build_subspace(ch.mesh, ch.J, ch.settings, cfg.spec(), ch.material)
     else:
         sub = load_subspace(file, cfg.name, ch.mesh)
-    solver = ReducedSolver(ch.mesh, ch.material, ch.J, ch.settings, sub, rs)
+    if cfg.check and sub.kron:
+        solver = CheckedReducedSolver(ch.mesh, ch.material, ch.J, ch.settings, sub, rs,
+                                      FullCheck(every=cfg.check, correct=True))
+    else:
+        solver = ReducedSolver(ch.mesh, ch.material, ch.J, ch.settings, sub, rs)
     render = RenderMap(sub, ch.embedding, np.float32)
     return sub, solver, render, time.perf_counter() - t0
 
 
 def _run(case: BenchCase, solver: ReducedSolver, render: RenderMap) -> tuple:
     """One pass over the frames: solve ms (F,), with-map ms (F,), render (F, r, 3),
-    iterations (F,), converged frames, largest constraint residual."""
+    iterations (F,), converged frames, largest constraint residual, the full-space
+    check's indicators (checked frames) and seconds."""
     ch = case.character
     F = case.n_frames
     P = case.rig_params
     solve_ms, total_ms = np.empty(F), np.empty(F)
-    frames, its, converged, residual = [], [], 0, 0.0
+    frames, its, converged, residual, checks, full_s = [], [], 0, 0.0, [], 0.0
     if P is not None:
         solver.reset(rig_params=P[0])
     else:
@@ -163,12 +185,26 @@ def _run(case: BenchCase, solver: ReducedSolver, render: RenderMap) -> tuple:
         its.append(fr.iterations)
         converged += bool(fr.converged)
         residual = max(residual, solver.constraint_residual(fr.z))
-    return solve_ms, total_ms, np.array(frames, dtype=float), its, converged, residual
+        if fr.indicator is not None:
+            checks.append(fr.indicator)
+            full_s += fr.full_seconds
+    return (solve_ms, total_ms, np.array(frames, dtype=float), its, converged, residual,
+            checks, full_s)
+
+
+def _rig_args(case: BenchCase) -> list:
+    P = case.rig_params
+    if P is not None:
+        return [{"rig_params": P[i]} for i in range(case.n_frames)]
+    return [{"u_r": case.character.rig_displacement(i)} for i in range(case.n_frames)]
 
 
 def run_configuration(case: BenchCase, cfg: Configuration, ref_render: np.ndarray,
-                      repeats: int, workdir: Path) -> dict:
-    """The row of one configuration (see the module docstring).
+                      repeats: int, workdir: Path, ref_u_c: np.ndarray | None = None) -> dict:
+    """The row of one configuration (see the module docstring); with the reference's
+    sim-vertex ``ref_u_c`` (F, n, 3), also the anatomy of its error
+    (:func:`secondary.subspace.anatomy.anatomy`: ``floor``, ``one_step``,
+    ``amplitude_ratio``, ``lag_frames``, ``err_aligned``) for cluster cubature.
 
     Raises
     ------
@@ -184,14 +220,14 @@ def run_configuration(case: BenchCase, cfg: Configuration, ref_render: np.ndarra
     build_s, load_s = [], []
     solve_best = total_best = None
     out = its = None
-    converged, residual, runs = 0, 0.0, 0
+    converged, residual, runs, checks, full_s = 0, 0.0, 0, [], 0.0
     for _ in range(max(1, repeats)):
         sub, solver, render, seconds = _build(case, cfg, rs, None)
         build_s.append(seconds)
         save_subspace(sub, file, key=cfg.name)
         *_, seconds = _build(case, cfg, rs, file)
         load_s.append(seconds)
-        solve_ms, total_ms, out, its, converged, r = _run(case, solver, render)
+        solve_ms, total_ms, out, its, converged, r, checks, full_s = _run(case, solver, render)
         residual = max(residual, r)
         runs += 1
         solve_best = solve_ms if solve_best is None else np.minimum(solve_best, solve_ms)
@@ -199,6 +235,16 @@ def run_configuration(case: BenchCase, cfg: Configuration, ref_render: np.ndarra
         if np.median(solve_ms) > SLOW_MS:
             break
     file.unlink(missing_ok=True)
+    parts = {}
+    if ref_u_c is not None and sub.kron and not cfg.check:
+        plain = ReducedSolver(ch.mesh, ch.material, ch.J, ch.settings, sub, rs)
+        render64 = RenderMap(sub, ch.embedding, np.float64)
+        parts = anatomy(plain, _rig_args(case), ref_u_c, render64, reduced_render=out,
+                        E=ch.embedding)
+    if cfg.check:
+        parts["checked_frames"] = len(checks)
+        parts["check_indicator_max"] = float(max(checks)) if checks else None
+        parts["check_full_s_per_frame"] = full_s / max(case.n_frames, 1)
     return {"config": cfg.name, "type": cfg.type, "modes": cfg.modes,
             "constraint": cfg.constraint if cfg.type == "skinning_eigenmodes" else None,
             "clusters": sub.n_clusters if sub.kron else None,
@@ -210,11 +256,11 @@ def run_configuration(case: BenchCase, cfg: Configuration, ref_render: np.ndarra
             "converged_frames": int(converged), "frames": case.n_frames,
             **render_error(out, ref_render, ch.render_size),
             "max_constraint_residual": float(residual),
-            "render_map_bytes": int(render.nbytes)}
+            "render_map_bytes": int(render.nbytes), **parts}
 
 
 SUBSPACE_HEADER = ("  subspace     coords     K   pre s  cached s  solve ms med/p90   "
-                   "+map ms med/p90   its      err   err10  maxdev")
+                   "+map ms med/p90   its      err   err10  maxdev   floor  1step    amp  lag")
 
 
 def subspace_header(width: int = 12) -> str:
@@ -230,7 +276,14 @@ def subspace_line(r: dict, width: int = 12) -> str:
             f"{r['ms_solve_median']:7.2f} / {r['ms_solve_p90']:6.2f}  "
             f"{r['ms_with_map_median']:7.2f} / {r['ms_with_map_p90']:6.2f} "
             f"{r['iterations_mean']:5.1f} {r['err']:8.3f} {r['err_first_10_frames']:7.3f} "
-            f"{r['max_deviation_over_size']:7.4f}")
+            f"{r['max_deviation_over_size']:7.4f}" + _anatomy_cells(r))
+
+
+def _anatomy_cells(r: dict) -> str:
+    if "floor" not in r:
+        return ""
+    return (f" {r['floor']:7.3f} {r['one_step']:6.3f} {r['amplitude_ratio']:6.3f} "
+            f"{r['lag_frames']:4d}")
 
 
 def failure_row(cfg: Configuration, err: Exception) -> dict:

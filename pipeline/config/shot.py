@@ -86,6 +86,12 @@ class SubspaceConfig:
     the output). ``error``: instead of ``modes`` and ``clusters``, the smallest
     configuration whose error against the full solve stays under this fraction on the
     first ``calibration_frames`` frames (:func:`pipeline.physics.subspace.choose_by_error`).
+    ``cubature_correction``: ``gap`` subtracts the clusters' second-order stiffness gap
+    against the exact energy (:mod:`secondary.subspace.cubature_gap`), ``none`` does not.
+    ``check_every``: a full-space step from the reduced state every this many frames (0:
+    never), its distance from the reduced frame the report's ``subspace_indicator``;
+    ``check_correct``: then move the reduced state to it (:mod:`secondary.subspace.
+    full_check`).
     """
 
     type: str = "skinning_eigenmodes"
@@ -98,11 +104,16 @@ class SubspaceConfig:
     cache: Path | None = None
     error: float | None = None
     calibration_frames: int = 48
+    cubature_correction: str = "gap"
+    check_every: int = 0
+    check_correct: bool = False
 
     KEYS = ("type", "modes", "clusters", "method", "iterations", "tolerance",
-            "max_iterations", "cache", "error", "calibration_frames")
+            "max_iterations", "cache", "error", "calibration_frames", "cubature_correction",
+            "check_every", "check_correct")
     TYPES = ("skinning_eigenmodes", "linear_modes")
     METHODS = ("local_global", "newton")
+    CORRECTIONS = ("gap", "none")
 
     @classmethod
     def read(cls, r: _Reader) -> "SubspaceConfig":
@@ -116,6 +127,15 @@ class SubspaceConfig:
             raise r.error("method", "linear_modes are solved by Newton (local_global needs "
                                     "skinning eigenmodes with clusters)")
         error = r.number("error", None, positive=True)
+        correction = r.string("cubature_correction", "gap", cls.CORRECTIONS)
+        check_every = r.integer("check_every", 0, minimum=0)
+        check_correct = r.boolean("check_correct", False)
+        if kind == "linear_modes" and check_every:
+            raise r.error("check_every", "the full-space check runs with skinning_eigenmodes "
+                                         "(cluster cubature) only")
+        if check_correct and not check_every:
+            raise r.error("check_correct", "a correction needs the check: set check_every "
+                                           "(frames between full-space steps)")
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
@@ -128,7 +148,9 @@ class SubspaceConfig:
                    tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", 200, minimum=1),
                    cache=r.path_value("cache"), error=error,
-                   calibration_frames=r.integer("calibration_frames", 48, minimum=2))
+                   calibration_frames=r.integer("calibration_frames", 48, minimum=2),
+                   cubature_correction=correction, check_every=check_every,
+                   check_correct=check_correct)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ class CharacterReport:
         self.flattened = []
         self.interventions = []   # per frame: what the solver did to get it through
         self.reduced_change = []  # per frame, in a subspace: the last iteration's change
+        self.subspace_indicator = []  # per frame, in a checked subspace: the check or None
         self.frame_numbers = []   # the time code of each frame (for the warnings)
         self.warnings = []        # about the setup, said before the frames' warnings
         self.frame_warnings = []  # "frame 12: ..."
@@ -48,6 +49,8 @@ class CharacterReport:
         self.interventions.append([str(k) for k in getattr(result, "interventions", ())])
         change = getattr(result, "change", None)
         self.reduced_change.append(None if change is None else float(change))
+        indicator = getattr(result, "indicator", None)
+        self.subspace_indicator.append(None if indicator is None else float(indicator))
         self.frame_numbers.append(float(frame))
         self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
 
@@ -64,6 +67,7 @@ class CharacterReport:
         self.flattened.append(0)
         self.interventions.append([])
         self.reduced_change.append(None)
+        self.subspace_indicator.append(None)
         self.frame_numbers.append(float(frame))
 
     def frame_records(self) -> dict:
@@ -109,6 +113,13 @@ class CharacterReport:
              "interventions": self.interventions}
         if any(c is not None for c in self.reduced_change):  # the character ran in a subspace
             d["reduced_change"] = self.reduced_change
+        if any(c is not None for c in self.subspace_indicator):  # checked in the full space
+            d["subspace_indicator"] = self.subspace_indicator
+            worst = max(range(len(self.subspace_indicator)),
+                        key=lambda i: -1.0 if self.subspace_indicator[i] is None
+                        else self.subspace_indicator[i])
+            d["subspace_indicator_worst"] = {"frame": self.frame_numbers[worst],
+                                             "indicator": self.subspace_indicator[worst]}
         d.update(self.info)
         return d
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from secondary.subspace import ReducedSettings, ReducedSolver, SubspaceSpec, build_subspace
+from secondary.subspace.full_check import CheckedReducedSolver, FullCheck
 from secondary.subspace.storage import FORMAT, SubspaceCacheError, load_subspace, save_subspace
 
 from ..config.shot import SubspaceConfig
@@ -88,7 +89,18 @@ def _reduced_settings(cfg: SubspaceConfig, material) -> ReducedSettings:
         method = "local_global" if clusters and type(material).__name__ == "ARAP" else "newton"
     return ReducedSettings(method=method, cubature="clusters" if clusters else "all_tets",
                            iterations=cfg.iterations, tolerance=cfg.tolerance,
-                           max_iterations=cfg.max_iterations)
+                           max_iterations=cfg.max_iterations,
+                           gap_correction=getattr(cfg, "cubature_correction", "gap") == "gap")
+
+
+def _solver(mesh, material, J, settings, sub, cfg: SubspaceConfig):
+    """The reduced solver of ``cfg``: with its full-space check when ``check_every``."""
+    rs = _reduced_settings(cfg, material)
+    every = getattr(cfg, "check_every", 0)
+    if every and sub.kron:
+        return CheckedReducedSolver(mesh, material, J, settings, sub, rs,
+                                    FullCheck(every=every, correct=cfg.check_correct))
+    return ReducedSolver(mesh, material, J, settings, sub, rs)
 
 
 def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
@@ -118,8 +130,7 @@ def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceCon
     try:
         if sub is None:
             sub = build_subspace(mesh, J, settings, spec, material)
-        solver = ReducedSolver(mesh, material, J, settings, sub,
-                               _reduced_settings(cfg, material))
+        solver = _solver(mesh, material, J, settings, sub, cfg)
     except ValueError as err:
         raise InputError(f"the subspace cannot be built: {err}", key=f"{prim}: subspace") \
             from None

@@ -233,6 +233,15 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     except Terminated:
         _log_terminated(ch, t, checkpoint)
         raise
+    budget = getattr(ch.subspace, "error", None) if ch.subspace is not None else None
+    flagged = [(t, v) for t, v in zip(rep.frame_numbers, rep.subspace_indicator)
+               if v is not None and budget is not None and v > budget]
+    if flagged:
+        t, v = max(flagged, key=lambda tv: tv[1])
+        rep.warnings.append(
+            f"the full-space check puts {len(flagged)} frame(s) outside the subspace's error "
+            f"budget {budget:g} (worst: frame {t:g}, {v:.3g} of the motion in one frame; "
+            "per frame: 'subspace_indicator'): more modes or clusters, or check_correct")
     note = stiffness_warning(rep.secondary_displacement, ch.info.get("material", {}),
                              ch.render_size, ch.settings.time_step)
     if note:

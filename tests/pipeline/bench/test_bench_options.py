@@ -87,3 +87,22 @@ def test_a_sphere_run_with_both_constraints_and_fixed_iterations(tmp_path):
         assert r["max_constraint_residual"] < 1e-8
     # the two constraints are two different subspaces
     assert rows["eig 4x10 newton"]["err"] != rows["eig 4x10 weights newton"]["err"]
+
+
+def test_the_anatomy_columns_and_the_correction_rows(tmp_path):
+    from pipeline.bench.run import BenchSettings, run_bench
+    res = run_bench(scenes=["sphere"], settings=BenchSettings(
+        frames=8, types=("skinning_eigenmodes",), modes=(4,), clusters=(20,),
+        corrections=("gap", "none"), checks=(0, 4), tolerances=(), repeats=1),
+        out=tmp_path / "bench", echo=None)
+    case = res["sphere"]["cases"][0]
+    assert case["reference"]["err_one_frame_later"] > 0
+    rows = {r["config"]: r for r in case["rows"] if r.get("type") == "skinning_eigenmodes"}
+    assert {"eig 4x20", "eig 4x20 nogap", "eig 4x20 check4", "eig 4x20 nogap check4"} <= set(rows)
+    plain = rows["eig 4x20"]
+    for key in ("floor", "one_step", "amplitude_ratio", "lag_frames", "err_aligned"):
+        assert key in plain
+    assert 0 <= plain["floor"] <= plain["err"] + 1e-12
+    assert rows["eig 4x20 check4"]["checked_frames"] == 2
+    assert rows["eig 4x20"]["solve"]["gap_correction"] is True
+    assert rows["eig 4x20 nogap"]["solve"]["gap_correction"] is False

@@ -181,3 +181,33 @@ def test_an_error_budget_picks_the_smallest_configuration_that_meets_it(tmp_path
 def test_error_and_modes_are_exclusive(tmp_path):
     with pytest.raises(InputError, match="either 'error' or 'modes'"):
         load_shot(_sphere_shot(tmp_path, error=0.1))
+
+
+def test_the_full_space_check_indicates_corrects_and_warns_over_budget(tmp_path):
+    shot = load_shot(_sphere_shot(tmp_path, name="checked", check_every=3, check_correct=True))
+    c = _character(run_shot(shot))
+    ind = c["subspace_indicator"]
+    assert len(ind) == 10 and [i for i, v in enumerate(ind) if v is not None] == [2, 5, 8]
+    assert all(0.0 <= v < 1.0 for v in ind if v is not None)
+    assert c["subspace_indicator_worst"]["indicator"] == max(v for v in ind if v is not None)
+    assert c["subspace"]["full_check"] == {"every": 3, "correct": True, "threshold": None}
+    assert c["subspace"]["solve"]["gap_correction"] is True
+    plain = _character(run_shot(load_shot(_sphere_shot(tmp_path, name="plain"))))
+    assert "subspace_indicator" not in plain
+    assert c["secondary_displacement"] != plain["secondary_displacement"]  # it corrects
+
+
+def test_the_cubature_correction_can_be_turned_off(tmp_path):
+    on = _character(run_shot(load_shot(_sphere_shot(tmp_path, name="on"))))
+    off = _character(run_shot(load_shot(_sphere_shot(tmp_path, name="off",
+                                                     cubature_correction="none"))))
+    assert off["subspace"]["solve"]["gap_correction"] is False
+    assert "stiffness gap" in on["subspace"]["energy"]
+    assert "stiffness gap" not in off["subspace"]["energy"]
+    assert off["subspace"]["key"] == on["subspace"]["key"]  # the cache does not hold it
+    assert off["secondary_displacement"] != on["secondary_displacement"]
+
+
+def test_a_correction_without_the_check_is_refused(tmp_path):
+    with pytest.raises(InputError, match="check_every"):
+        load_shot(_sphere_shot(tmp_path, name="bad", check_correct=True))
