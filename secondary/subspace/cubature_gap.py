@@ -30,16 +30,24 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .cubature import _cluster_material
+
 __all__ = ["CubatureGap", "GAP_CHUNK"]
 
 #: tets per block when accumulating over all tets (memory: block x q x 81 floats)
 GAP_CHUNK = 512
 
 
-def _remainder_hessians(cub) -> np.ndarray:
-    """(K, 9, 9) ``r''(I)`` of every cluster's (normalised) material, row-major vec."""
-    I = np.broadcast_to(np.eye(3), (cub.K, 3, 3)).copy()
-    H = np.asarray(cub.material.hessian(I, project=False), dtype=float).reshape(cub.K, 9, 9)
+def _remainder_hessians(cub, material=None, vol=None) -> np.ndarray:
+    """(K, 9, 9) ``r''(I)`` of every cluster's (normalised) material, row-major vec; with
+    the tets' own ``material`` and volumes ``vol``, (t, 9, 9) of every tet's."""
+    if material is None:
+        m, n = cub.material, cub.K
+    else:
+        n = len(cub.labels)
+        m = _cluster_material(material, cub.scale, vol * cub.scale, np.arange(n), n)
+    I = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    H = np.asarray(m.hessian(I, project=False), dtype=float).reshape(n, 9, 9)
     return H - cub.c * np.eye(9)[None]
 
 
@@ -54,6 +62,9 @@ class CubatureGap:
     cub : ClusterCubature
     J : (3n, p) sparse or dense, optional
         The rig Jacobian, for the rig's strain term from its parameters.
+    material : Material, optional
+        The tets' own material, when its parameters' ratios vary over the mesh (the
+        clusters then carry averaged ones): the exact part takes every tet's ``r''(I)``.
 
     Attributes
     ----------
@@ -65,11 +76,16 @@ class CubatureGap:
         The same at the rest shape (so that ``g = 0`` at rest).
     """
 
-    def __init__(self, mesh, Y: np.ndarray, cub, J=None):
+    def __init__(self, mesh, Y: np.ndarray, cub, J=None, material=None):
         q = Y.shape[1]
         self.q = q
         Hr = _remainder_hessians(cub)  # (K, 9, 9)
         Hr4 = Hr.reshape(cub.K, 3, 3, 3, 3)  # c, i, j, a, b
+        uniform = bool(np.all(Hr == Hr[:1]))
+        # the exact energy's r''(I) per tet: the clusters' when they share one, else each
+        # tet's own (a material whose parameter ratios vary over the mesh)
+        HrT = None if uniform or material is None else \
+            _remainder_hessians(cub, material, mesh.volumes).reshape(-1, 3, 3, 3, 3)
         labels, w = cub.labels, cub.omega
         G = mesh.shape_gradients
         T = mesh.T
@@ -80,25 +96,47 @@ class CubatureGap:
             P = Jd.shape[1]
             Jr = [np.ascontiguousarray(Jd[r::3]) for r in range(3)]  # (n, P)
             Tex = np.zeros((q, 3, 3, 3, P))  # k, i, a, r, P
-        # exact part: sum_e w_e L_e^T Hr L_e, and its cross term with the rig
-        for s in range(0, mesh.n_tets, GAP_CHUNK):
-            e = slice(s, min(s + GAP_CHUNK, mesh.n_tets))
+        # exact part: sum_e w_e L_e^T Hr L_e, and its cross term with the rig, as Hr
+        # contracted with the moments sum_e w_e H_e (x) H_e and sum_e w_e H_e (x) D_e of
+        # each group of tets sharing one Hr (all of them for a uniform material): matrix
+        # products over the tets, then small contractions
+        if uniform:
+            groups = [(slice(s, min(s + GAP_CHUNK, mesh.n_tets)), 0)
+                      for s in range(0, mesh.n_tets, GAP_CHUNK)]
+        else:
+            groups = [(slice(s, min(s + GAP_CHUNK // 8, mesh.n_tets)), None)
+                      for s in range(0, mesh.n_tets, GAP_CHUNK // 8)]
+        Me = np.zeros((q, 3, q, 3))
+        Ce = np.zeros((q, 3, 3, 3, P)) if P is not None else None
+        for e, c in groups:
             H = np.einsum("taq,taj->tqj", Y[T[e]], G[e])  # (tc, q, 3)
-            Hw = H * w[e, None, None]
-            HrE = Hr4[labels[e]]  # (tc, 3, 3, 3, 3) i j a b
-            # X1[t, k, i, a, b] = sum_j Hw[t, k, j] Hr[t, i, j, a, b]
-            X1 = np.einsum("tkj,tijab->tkiab", Hw, HrE, optimize=True)
-            # dK_exact[k, i, k', a] = sum_{t, b} X1[t, k, i, a, b] H[t, k', b]
-            dK -= np.einsum("tkiab,tlb->kila", X1, H, optimize=True)
+            tc = H.shape[0]
+            if tc == 0:
+                continue
+            Hw = (H * w[e, None, None]).reshape(tc, -1)
             if P is not None:
                 D = np.stack([np.einsum("tap,taj->tjp", Jr[r][T[e]], G[e]) for r in range(3)],
                              axis=1)  # (tc, r, b, P)
-                Tex += np.einsum("tkiab,trbp->kiarp", X1, D, optimize=True)
+            if uniform:
+                Me += (Hw.T @ H.reshape(tc, -1)).reshape(q, 3, q, 3)  # k, j, l, b
+                if P is not None:
+                    Ce += (Hw.T @ D.reshape(tc, -1)).reshape(q, 3, 3, 3, P)  # k, j, r, b, P
+            else:  # one Hr per tet: the contraction tet by tet
+                He = HrT[e] if HrT is not None else Hr4[labels[e]]
+                X1 = np.einsum("tkj,tijab->tkiab", Hw.reshape(tc, q, 3), He, optimize=True)
+                dK -= np.einsum("tkiab,tlb->kila", X1, H, optimize=True)
+                if P is not None:
+                    Tex += np.einsum("tkiab,trbp->kiarp", X1, D, optimize=True)
+        if uniform:
+            dK -= np.einsum("ijab,kjlb->kila", Hr4[0], Me, optimize=True)
+            if P is not None:
+                Tex += np.einsum("ijab,kjrbp->kiarp", Hr4[0], Ce, optimize=True)
         # cluster part: sum_c (1/s_c) Lc^T Hr_c Lc (Hc = sum_e w_e H_e)
         Hc = cub.Hc  # (K, q, 3)
         Xc = np.einsum("ckj,cijab->ckiab", Hc / cub.s[:, None, None], Hr4, optimize=True)
         self._Xc = Xc
         self._build = (mesh, Y, cub, Hr4)
+        self._HrT = HrT
         self._W = None
         dK += np.einsum("ckiab,clb->kila", Xc, Hc, optimize=True)
         dK = dK.reshape(3 * q, 3 * q)
@@ -125,7 +163,8 @@ class CubatureGap:
             e = slice(s, min(s + GAP_CHUNK, mesh.n_tets))
             H = np.einsum("taq,taj->tqj", Y[mesh.T[e]], mesh.shape_gradients[e])
             Hw = H * cub.omega[e, None, None]
-            HrI = np.einsum("tijab,ab->tij", Hr4[cub.labels[e]], I)
+            He = self._HrT[e] if self._HrT is not None else Hr4[cub.labels[e]]
+            HrI = np.einsum("tijab,ab->tij", He, I)
             g -= np.einsum("tkj,tij->ki", Hw, HrI)
         HrIc = np.einsum("cijab,ab->cij", Hr4, I)
         g += np.einsum("ckj,cij->ki", cub.Hc, HrIc)  # s_c Fbar = Sigma = s_c I: Hc / s * s
@@ -165,7 +204,8 @@ class CubatureGap:
             G = mesh.shape_gradients[e]
             H = np.einsum("taq,taj->tqj", Y[mesh.T[e]], G)
             X1 = np.einsum("tkj,tijab->tkiab", H * cub.omega[e, None, None],
-                           Hr4[cub.labels[e]], optimize=True)
+                           self._HrT[e] if self._HrT is not None else Hr4[cub.labels[e]],
+                           optimize=True)
             C = np.einsum("tkiab,tvb->tvkia", X1, G, optimize=True)  # (tc, 4, q, 3, 3)
             tc = C.shape[0]
             C = C.reshape(tc * 4, 3 * q, 3)

@@ -89,7 +89,7 @@ class ClusteredEnergy:
             self._J_terms = self._parameter_operator(J)
         self.gap = None
         if gap_correction and self.rest_shape == "rest" and cub.K < mesh.n_tets:
-            self.gap = CubatureGap(mesh, Y, cub, J)
+            self.gap = CubatureGap(mesh, Y, cub, J, material)
         self.Q = np.eye(3)
         self.g_gap = np.zeros((self.q, 3))
         self.lg_ready = _is_arap(material) and cub.c == 1.0

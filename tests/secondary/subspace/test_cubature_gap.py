@@ -24,7 +24,7 @@ def _setup(material, clusters=5):
     settings = SolverSettings(time_step=1 / 24)
     sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=6, clusters=clusters), material)
     cub = ClusterCubature(mesh, sub.Y, sub.labels, material)
-    return mesh, J, sub, cub, CubatureGap(mesh, sub.Y, cub, J)
+    return mesh, J, sub, cub, CubatureGap(mesh, sub.Y, cub, J, material)
 
 
 def _gap_energy(mesh, cub, material):
@@ -43,9 +43,12 @@ def _handles(angle, lift):
                      affine(rotation([1, 0, 0], angle), [0, lift, 0.3 * lift])])
 
 
-@pytest.mark.parametrize("material", [ARAP(k=4e4), StableNeoHookean(mu=2e4, lam=4e4)],
-                         ids=["arap", "neohookean"])
+@pytest.mark.parametrize("material", ["arap", "neohookean", "graded"])
 def test_the_gap_is_the_second_order_difference_of_the_two_energies(rng, material):
+    n_tets = bar(6, 2, 2)[0].n_tets
+    material = {"arap": ARAP(k=4e4), "neohookean": StableNeoHookean(mu=2e4, lam=4e4),
+                # a ratio lam / mu that varies: one Hr per cluster
+                "graded": StableNeoHookean(mu=2e4, lam=np.linspace(2e4, 8e4, n_tets))}[material]
     mesh, J, sub, cub, gap = _setup(material)
     value = _gap_energy(mesh, cub, material)
     Z = rng.normal(size=(sub.Y.shape[1], 3))
