@@ -40,6 +40,7 @@ from .constraint import KKTSolver, OrthonormalConstraint
 from .body import MASS_TYPES, make_body
 from .incremental_potential import IncrementalPotential
 from .integrators import INTEGRATORS, step_form
+from .kernels import active_kernels, set_threads
 from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
@@ -86,11 +87,16 @@ class SolverSettings:
     max_time_step : float or None
         Seconds: take at least ``ceil(time_step / max_time_step)`` substeps a frame, so
         that the damping of backward Euler does not depend on the frame rate. None: no
-        bound. Retries still double up to ``max_substeps`` (none past it).
+        bound. Retries still double up to ``max_substeps`` (none past it); a bound that
+        asks for more than ``max_substeps`` substeps is refused (ValueError).
     rig_cut : float or None
         A rig displacement that changes by more than this many body sizes (bounding-box
         diagonals at rest) within one frame, at any sim vertex, is a jump: the secondary
         motion restarts (``"rig_cut"``). None: never.
+    threads : int
+        Threads of the compiled element loops (default 1, like the BLAS). Results are
+        bit-identical for every count (each element is computed alone, sums are taken
+        in element order afterwards); no effect on the numpy kernels.
     newton : NewtonSettings
     linear_solver : str
         ``"auto"``, ``"cholmod"`` or ``"superlu"``.
@@ -130,6 +136,7 @@ class SolverSettings:
     integrator: str = "backward_euler"
     max_time_step: float | None = None
     rig_cut: float | None = DEFAULT_RIG_CUT
+    threads: int = 1
 
     def __post_init__(self):
         if not self.time_step > 0:
@@ -141,9 +148,14 @@ class SolverSettings:
             raise ValueError(f"max_time_step must be positive, got {self.max_time_step}")
         if self.rig_cut is not None and not self.rig_cut > 0:
             raise ValueError(f"rig_cut must be positive (or None), got {self.rig_cut}")
+        if not (isinstance(self.threads, (int, np.integer)) and self.threads >= 1):
+            raise ValueError(f"threads must be a whole number >= 1, got {self.threads!r}")
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
+        if self.max_time_step is not None and self._bound_ratio > self.max_substeps:
+            raise ValueError(f"max_time_step {self.max_time_step:g} s asks for more than "
+                             f"max_substeps ({self.max_substeps}) substeps a frame")
         if self.mass not in MASS_TYPES:
             raise ValueError(f"mass must be 'lumped' or 'consistent', got {self.mass!r}")
         if self.mass_damping < 0 or self.stiffness_damping < 0:
@@ -152,18 +164,22 @@ class SolverSettings:
             raise ValueError("density must be positive")
 
     @property
+    def _bound_ratio(self) -> float:
+        # a ratio that is a whole number up to round-off stays that number
+        return float(self.time_step) / self.max_time_step * (1.0 - 1e-12)
+
+    @property
     def frame_substeps(self) -> int:
-        """Substeps of a frame's first attempt: ``substeps``, or more where
-        ``max_time_step`` asks for them."""
+        """Substeps of a frame's first attempt: ``substeps``, or more (at most
+        ``max_substeps``) where ``max_time_step`` asks for them."""
         if self.max_time_step is None:
             return self.substeps
-        # a ratio that is a whole number up to round-off stays that number
-        n = int(np.ceil(self.time_step / self.max_time_step * (1.0 - 1e-12)))
-        return max(self.substeps, n)
+        return max(self.substeps, int(np.ceil(self._bound_ratio)))
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}
         d["newton"] = dict(vars(self.newton))
+        d["kernels"] = active_kernels()  # numba or numpy: they agree to round-off
         if self.gravity is not None:
             d["gravity"] = [float(g) for g in self.gravity]
         if np.ndim(self.density):
@@ -388,6 +404,7 @@ class Solver:
             When the frame is not finite or blows up even at ``max_substeps``.
         """
         t0 = time.perf_counter()
+        set_threads(self.settings.threads)
         u_r = self._check(rig_displacement_of(self.J, self.mesh.X, u_r, rig_params))
         cut = self.settings.rig_cut
         if cut is not None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..files.atomic import write_json_atomic
+from ..errors import InputError
+from ..files.atomic import os_error_text, write_json_atomic
 from .versions import versions
 
 __all__ = ["report_path", "CharacterReport", "assemble_report", "write_report",
@@ -87,8 +88,8 @@ class CharacterReport:
         out = []
         for name, counts, what in (
                 ("inverted_elements", self.inverted_elements,
-                 "end with inverted elements (det F <= 0 from the shape strain is measured "
-                 "from: the rest shape, or the rig's with rest_shape rig)"),
+                 "end with inverted elements (det F <= 0, F measured from the rest shape, "
+                 "or from the rig's shape with rest_shape: rig)"),
                 ("flattened_elements", self.flattened,
                  "have elements that the rig flattens, which carry no elastic energy")):
             frames = [c for c in counts if c]
@@ -160,7 +161,11 @@ def write_report(shot, data: dict, pair=None) -> dict:
     """
     if pair is not None:
         return pair.stage_report(data)
-    write_json_atomic(report_path(shot.output), data)
+    try:
+        write_json_atomic(report_path(shot.output), data)
+    except OSError as exc:
+        raise InputError(f"cannot write the report ({os_error_text(exc)})",
+                         path=report_path(shot.output)) from None
     return data
 
 

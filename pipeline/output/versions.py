@@ -8,7 +8,7 @@ __all__ = ["versions", "tool_version", "VERSIONED_PACKAGES"]
 
 #: the distributions whose versions every report and bench result records
 VERSIONED_PACKAGES = ("secondary", "numpy", "scipy", "usd-core", "trimesh", "pyyaml",
-                      "scikit-sparse")
+                      "scikit-sparse", "numba")
 
 
 def versions() -> dict:

@@ -32,7 +32,8 @@ from ..files.atomic import atomic_file, write_text_atomic
 from ..files.digest import value_digest
 from ..output.versions import tool_version
 
-__all__ = ["CACHE_ENV", "cache_dir", "subspace_key", "make_reduced_solver", "ReducedSetup"]
+__all__ = ["CACHE_ENV", "cache_dir", "subspace_key", "make_reduced_solver", "ReducedSetup",
+           "subspace_problems"]
 
 log = logging.getLogger(__name__)
 
@@ -103,12 +104,44 @@ def _solver(mesh, material, J, settings, sub, cfg: SubspaceConfig):
     return ReducedSolver(mesh, material, J, settings, sub, rs)
 
 
+def subspace_problems(mesh, material, settings, cfg: SubspaceConfig) -> list:
+    """Every setting of a character that a subspace cannot run with, found before
+    anything is built: a list of ``(key, message)`` (the character's key), empty when
+    none. What only building the subspace can tell (fewer modes than asked for on this
+    mesh and rig) is said by :func:`make_reduced_solver`."""
+    out = []
+    tet = getattr(mesh, "element_kind", "tet") == "tet"
+    if not tet:
+        out.append(("sim_mesh", "a subspace needs a tet sim mesh (mass_spring surfaces run "
+                                "in the full space): remove 'subspace'"))
+    if getattr(settings, "initial_velocity", "rest") == "rig":
+        out.append(("initial_velocity", "the reduced solve starts at rest: use 'preroll' "
+                                        "instead of initial_velocity 'rig' with a subspace"))
+    if settings.integrator != "backward_euler":
+        out.append(("integrator", f"the reduced solve integrates with backward Euler only, "
+                                  f"not {settings.integrator!r}: leave 'integrator' out (or "
+                                  "remove 'subspace')"))
+    if tet and cfg.method == "local_global" and type(material).__name__ != "ARAP":
+        out.append(("subspace.method", "local_global steps need the arap material model: "
+                                       "use method 'newton' (or leave it out)"))
+    if tet and cfg.error is None:
+        # upper bounds of the reduced space: a scalar weight per sim vertex for
+        # skinning eigenmodes, three displacements per vertex for linear modes
+        most = mesh.n_vertices * (1 if cfg.type == "skinning_eigenmodes" else 3)
+        if cfg.modes > most:
+            out.append(("subspace.modes", f"{cfg.modes} modes asked for, but this sim mesh "
+                                          f"of {mesh.n_vertices} vertices has fewer than "
+                                          f"{most + 1}: ask for fewer, or a finer sim_mesh"))
+    return out
+
+
 def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
-                        folder: Path | None) -> ReducedSetup:
+                        folder: Path | None, save: bool = True) -> ReducedSetup:
     """Load the character's subspace from the cache (or build and cache it) and return
     its :class:`ReducedSolver` with what the report says of it.
 
-    ``folder`` None keeps the subspace in memory only.
+    ``folder`` None keeps the subspace in memory only; ``save`` False reads the cache
+    but never writes it (``secondary check``, which writes nothing).
 
     Raises
     ------
@@ -134,7 +167,9 @@ def make_reduced_solver(prim: str, mesh, material, J, settings, cfg: SubspaceCon
     except ValueError as err:
         raise InputError(f"the subspace cannot be built: {err}", key=f"{prim}: subspace") \
             from None
-    if path is not None and status != "loaded":
+    if path is not None and status != "loaded" and not save:
+        status += "; not cached"
+    elif path is not None and status != "loaded":
         try:
             with atomic_file(path, "wb") as f:
                 save_subspace(sub, f, key)
@@ -178,7 +213,8 @@ def _run(solver, rig_displacement, frames: int):
 
 
 def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
-                    rig_displacement, n_frames: int, embedding, folder: Path | None):
+                    rig_displacement, n_frames: int, embedding, folder: Path | None,
+                    save: bool = True):
     """The smallest configuration whose error against the full solve stays within
     ``cfg.error`` on the first ``cfg.calibration_frames`` frames.
 
@@ -186,8 +222,8 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
     ``sqrt(sum_f |u_c,f - u_c,f^ref|^2 / sum_f |u_c,f^ref|^2)``. The choice is cached in
     the subspace folder (keyed by everything the calibration depends on, including the
     rig's motion over the window), so later runs of the shot reuse it without
-    calibrating. Where no candidate meets the budget the most accurate is taken and the
-    returned note says so.
+    calibrating (``save`` False: reused but never written). Where no candidate meets
+    the budget the most accurate is taken and the returned note says so.
 
     Returns
     -------
@@ -225,7 +261,7 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
     for modes, clusters in CANDIDATES:
         trial = replace(cfg, modes=modes, error=None,
                         clusters=clusters if cfg.type == "skinning_eigenmodes" else None)
-        setup = make_reduced_solver(prim, mesh, material, J, settings, trial, folder)
+        setup = make_reduced_solver(prim, mesh, material, J, settings, trial, folder, save)
         err = _render_error(embedding, _run(setup.solver, rig_displacement, frames), ref)
         tried.append({"modes": modes, "clusters": trial.clusters, "error": round(err, 6)})
         if best is None or err < best[1]:
@@ -239,7 +275,7 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
             "met": err <= cfg.error,
             "note": "the error is measured on the calibration window; over a whole shot it "
                     "can be larger"}
-    if path is not None:
+    if path is not None and save:
         try:
             write_text_atomic(path, json.dumps({"key": key, "modes": chosen.modes,
                                                 "clusters": chosen.clusters, "info": info}))

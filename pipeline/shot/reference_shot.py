@@ -28,7 +28,7 @@ from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from .simulate import SimCharacter, simulate, solver_settings
 from ..simmesh import embed
-from ..physics.stiffness import material_range_error
+from ..physics.stiffness import effective_range_error, material_range_error
 
 __all__ = ["run_reference_shot", "reference_character", "ignored_keys", "IGNORED_KEYS"]
 
@@ -95,7 +95,7 @@ def reference_character(shot: ShotConfig, scene=None):
         first, last = int(shot.frames[0]), int(shot.frames[1])
         if first != shot.frames[0] or last != shot.frames[1] or first < 0 or last >= n_frames:
             raise InputError(f"frames must be whole numbers within [0, {n_frames - 1}] for "
-                             f"this scene, got {list(shot.frames)}", shot.path, "frames")
+                             f"this scene, got {list(shot.frames)}", *shot.frames_origin())
     frames = np.arange(first, last + 1, dtype=float)
     try:
         mesh = TetMesh(scene.X, scene.T)
@@ -122,7 +122,9 @@ def reference_character(shot: ShotConfig, scene=None):
         render = scene.X
         faces = mesh.surface_faces
     size = float(np.linalg.norm(render.max(axis=0) - render.min(axis=0)))
-    bad = material_range_error(vars(material_cfg), size, scene.dt)
+    bad = material_range_error(vars(material_cfg), size, scene.dt) or \
+        effective_range_error(vars(material_cfg), resolved.effective, size, scene.dt,
+                              "the dials")
     if bad is not None:
         raise InputError(bad[1] + " (a reference scene's lengths are normalised: its "
                          "largest coordinate is 1)", shot.path, bad[0])
@@ -133,6 +135,7 @@ def reference_character(shot: ShotConfig, scene=None):
         prim=f"/{usd.valid_prim_name(scene.name)}", mesh=mesh, warnings=warnings, material=material, J=scene.J,
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
+        config_path=shot.path,
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},
               "material": material_cfg.report | {"arap_modulus": "lambda"}

@@ -42,7 +42,7 @@ from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from ..physics.paint import read_paint_maps
 from .simulate import SimCharacter, simulate, solver_settings
-from ..physics.stiffness import material_range_error
+from ..physics.stiffness import effective_range_error, material_range_error
 from ..simmesh import (DisplacementTransfer, WeightTransfer, embed, tet_mesh_from_file,
                       tetrahedralize, voxel_tet_mesh)
 
@@ -136,7 +136,7 @@ def usd_characters(shot: ShotConfig, stage=None):
         all_frames = chars[0].frames
         if shot.frames[0] < all_frames[0] or shot.frames[1] > all_frames[-1]:
             raise InputError(f"frames {list(shot.frames)} reach outside the stage's range "
-                             f"[{all_frames[0]:g}, {all_frames[-1]:g}]", shot.path, "frames")
+                             f"[{all_frames[0]:g}, {all_frames[-1]:g}]", *shot.frames_origin())
     if not chars:
         raise InputError("no skinned meshes found: name the meshes to simulate under "
                          "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
@@ -149,7 +149,7 @@ def usd_characters(shot: ShotConfig, stage=None):
             sel = np.flatnonzero((ch.frames >= shot.frames[0]) & (ch.frames <= shot.frames[1]))
             if len(sel) == 0:
                 raise InputError(f"no time code of the stage lies in frames {list(shot.frames)}",
-                                 shot.path, "frames")
+                                 *shot.frames_origin())
         if not cfg.enabled:
             out.append((cfg, ch, None, sel))
             continue
@@ -225,6 +225,9 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     resolved = character_material(material_cfg, cfg.regions, paint, mesh=mesh, J=J,
                                   settings=settings, time_step=dt, prim=ch.prim,
                                   config_path=shot.path)
+    bad = effective_range_error(vars(material_cfg), resolved.effective, size, dt)
+    if bad is not None:
+        raise InputError(bad[1], shot.path, f"{ch.prim}: {bad[0]}")
     if resolved.stiffness_damping is not None:
         settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
                            mass_damping=resolved.mass_damping)
@@ -246,7 +249,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
               "render_points": int(ch.n_points)} | info_extra,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
-        finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+        finer_mesh=_finer_mesh_hint(cfg) if not surface else None, config_path=shot.path)
 
 
 def _check_character(cfg: CharacterConfig, shot: ShotConfig, ch, rig: str) -> None:

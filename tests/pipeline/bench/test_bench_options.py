@@ -106,3 +106,12 @@ def test_the_anatomy_columns_and_the_correction_rows(tmp_path):
     assert rows["eig 4x20 check4"]["checked_frames"] == 2
     assert rows["eig 4x20"]["solve"]["gap_correction"] is True
     assert rows["eig 4x20 nogap"]["solve"]["gap_correction"] is False
+
+
+from tests.conftest import assert_refused  # noqa: E402
+
+
+@pytest.mark.parametrize("flag", ["--reference-tolerance", "--tolerances"])
+def test_bench_refuses_nan_and_infinite_newton_tolerances(capsys, tmp_path, flag):
+    assert_refused(capsys, ["bench", "--scene", "sphere", "--frames", "1", flag, "inf",
+                            "--out", tmp_path / "b"], names=[flag], absent=[tmp_path / "b"])
