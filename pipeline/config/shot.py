@@ -135,39 +135,21 @@ class SubspaceConfig:
                                                 "tets"))
         method = value(r.string, "method", None, cls.METHODS)
         if kind == "linear_modes" and method == "local_global":
-<<<<<<< HEAD
-            raise r.error("method", "linear_modes are solved by Newton (local_global needs "
-                                    "skinning eigenmodes with clusters)")
-        error = r.number("error", None, positive=True)
-        correction = r.string("cubature_correction", "gap", cls.CORRECTIONS)
-        check_every = r.integer("check_every", 0, minimum=0)
-        check_correct = r.boolean("check_correct", False)
-        if kind == "linear_modes" and check_every:
-            raise r.error("check_every", "the full-space check runs with skinning_eigenmodes "
-                                         "(cluster cubature) only")
-        if check_correct and not check_every:
-            raise r.error("check_correct", "a correction needs the check: set check_every "
-                                           "(frames between full-space steps)")
-        if error is not None:
-            for name in ("modes", "clusters"):
-                if r.get(name) is not None:
-                    raise r.error(name, "'error' picks the modes and clusters itself: give "
-                                        "either 'error' or 'modes'/'clusters'")
-        return cls(type=kind, modes=r.integer("modes", 16, minimum=1),
-                   clusters=r.integer("clusters", 100, minimum=1)
-                   if kind == "skinning_eigenmodes" else None,
-                   method=method, iterations=r.integer("iterations", None, minimum=1),
-                   tolerance=r.number("tolerance", 1e-6, positive=True),
-                   max_iterations=r.integer("max_iterations", 200, minimum=1),
-                   cache=r.path_value("cache"), error=error,
-                   calibration_frames=r.integer("calibration_frames", 48, minimum=2),
-                   cubature_correction=correction, check_every=check_every,
-                   check_correct=check_correct)
-=======
             problems.append(r.error("method", "linear_modes are solved by Newton "
                                               "(local_global needs skinning eigenmodes with "
                                               "clusters)"))
         error = value(r.number, "error", None, positive=True)
+        correction = value(r.string, "cubature_correction", "gap", cls.CORRECTIONS)
+        check_every = value(r.integer, "check_every", 0, minimum=0)
+        check_correct = value(r.boolean, "check_correct", False)
+        if kind == "linear_modes" and check_every:
+            problems.append(r.error("check_every", "the full-space check runs with "
+                                                   "skinning_eigenmodes (cluster cubature) "
+                                                   "only"))
+        if check_correct and not check_every:
+            problems.append(r.error("check_correct", "a correction needs the check: set "
+                                                     "check_every (frames between "
+                                                     "full-space steps)"))
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
@@ -182,13 +164,14 @@ class SubspaceConfig:
             tolerance=value(r.number, "tolerance", 1e-6, positive=True),
             max_iterations=value(r.integer, "max_iterations", 200, minimum=1),
             cache=value(r.path_value, "cache"), error=error,
-            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2))
+            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2),
+            cubature_correction=correction, check_every=check_every,
+            check_correct=check_correct)
         if len(problems) == 1:
             raise problems[0]
         if problems:
             raise problems_error([(e.key, e.message) for e in problems], r.path)
         return cls(**out)
->>>>>>> main
 
 
 @dataclass(frozen=True)
