@@ -31,7 +31,7 @@ that in any solve): a large, smooth, converged motion is kept.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -45,7 +45,7 @@ from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .newton import NewtonSettings, newton
-from .stepping import rig_displacement_of
+from .stepping import StepResult, rig_displacement_of
 from .tolerances import BLOW_UP_LIMIT, DEFAULT_RIG_CUT, ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
@@ -185,58 +185,6 @@ class SolverSettings:
         if np.ndim(self.density):
             d["density"] = "per-element"
         return d
-
-
-@dataclass
-class StepResult:
-    """What one frame did.
-
-    Attributes
-    ----------
-    u_c : (N,) float
-        Secondary displacement of the sim vertices at the end of the frame (m).
-    iterations : int
-        Newton iterations, summed over substeps (and over retried attempts).
-    converged : bool
-    substeps : int
-        Substeps the accepted attempt used.
-    constraint_residual : float
-        ``|C u_c| / (|C| |u_c|)``, 0 where ``u_c`` is 0.
-    secondary_displacement : float
-        ``max_i |u_c,i|`` over the body's bounding-box diagonal.
-    inverted : int
-        Elements with ``det F <= 0`` at the end of the frame.
-    max_energy_change : float
-        The largest energy change of an accepted Newton step (<= 0).
-    factorizations : int
-        Hessians factorised (Newton iterations that reused one are cheaper).
-    flattened : int
-        Elements the rig flattens, which carry no elastic energy in the frame (with
-        ``rest_shape="rig"``: there is no shape to measure their strain from).
-    seconds : float
-        Wall time of the frame.
-    warnings : list of str
-    interventions : list of str
-        What the solver did to get the frame through, in order: ``"rig_cut"`` (the
-        secondary motion restarted), ``"substeps"`` (retried with more),
-        ``"unconverged"`` (the last iterate kept), or the name given to
-        :meth:`Solver.reset` (``intervention=``) since the frame before. Each also has a
-        warning.
-    """
-
-    u_c: np.ndarray
-    iterations: int
-    converged: bool
-    substeps: int
-    constraint_residual: float
-    secondary_displacement: float
-    inverted: int
-    max_energy_change: float
-    seconds: float
-    factorizations: int = 0
-    flattened: int = 0
-    warnings: list = field(default_factory=list)
-    interventions: list = field(default_factory=list)
 
 
 class Solver:

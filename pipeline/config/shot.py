@@ -86,12 +86,7 @@ class SubspaceConfig:
     the output). ``error``: instead of ``modes`` and ``clusters``, the smallest
     configuration whose error against the full solve stays under this fraction on the
     first ``calibration_frames`` frames (:func:`pipeline.physics.subspace.choose_by_error`).
-    ``cubature_correction``: ``gap`` subtracts the clusters' second-order stiffness gap
-    against the exact energy (:mod:`secondary.subspace.cubature_gap`), ``none`` does not.
-    ``check_every``: a full-space step from the reduced state every this many frames (0:
-    never), its distance from the reduced frame the report's ``subspace_indicator``;
-    ``check_correct``: then move the reduced state to it (:mod:`secondary.subspace.
-    full_check`).
+    ``cubature_correction``, ``check_every``, ``check_correct``: docs/config.md.
     """
 
     type: str = "skinning_eigenmodes"
@@ -143,13 +138,9 @@ class SubspaceConfig:
         check_every = value(r.integer, "check_every", 0, minimum=0)
         check_correct = value(r.boolean, "check_correct", False)
         if kind == "linear_modes" and check_every:
-            problems.append(r.error("check_every", "the full-space check runs with "
-                                                   "skinning_eigenmodes (cluster cubature) "
-                                                   "only"))
+            problems.append(r.error("check_every", "the check needs skinning_eigenmodes"))
         if check_correct and not check_every:
-            problems.append(r.error("check_correct", "a correction needs the check: set "
-                                                     "check_every (frames between "
-                                                     "full-space steps)"))
+            problems.append(r.error("check_correct", "a correction needs check_every"))
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
