@@ -86,6 +86,7 @@ class SubspaceConfig:
     the output). ``error``: instead of ``modes`` and ``clusters``, the smallest
     configuration whose error against the full solve stays under this fraction on the
     first ``calibration_frames`` frames (:func:`pipeline.physics.subspace.choose_by_error`).
+    ``cubature_correction``, ``check_every``, ``check_correct``: docs/config.md.
     """
 
     type: str = "skinning_eigenmodes"
@@ -98,11 +99,16 @@ class SubspaceConfig:
     cache: Path | None = None
     error: float | None = None
     calibration_frames: int = 48
+    cubature_correction: str = "gap"
+    check_every: int = 0
+    check_correct: bool = False
 
     KEYS = ("type", "modes", "clusters", "method", "iterations", "tolerance",
-            "max_iterations", "cache", "error", "calibration_frames")
+            "max_iterations", "cache", "error", "calibration_frames", "cubature_correction",
+            "check_every", "check_correct")
     TYPES = ("skinning_eigenmodes", "linear_modes")
     METHODS = ("local_global", "newton")
+    CORRECTIONS = ("gap", "none")
 
     @classmethod
     def read(cls, r: _Reader) -> "SubspaceConfig":
@@ -128,6 +134,13 @@ class SubspaceConfig:
                                               "(local_global needs skinning eigenmodes with "
                                               "clusters)"))
         error = value(r.number, "error", None, positive=True)
+        correction = value(r.string, "cubature_correction", "gap", cls.CORRECTIONS)
+        check_every = value(r.integer, "check_every", 0, minimum=0)
+        check_correct = value(r.boolean, "check_correct", False)
+        if kind == "linear_modes" and check_every:
+            problems.append(r.error("check_every", "the check needs skinning_eigenmodes"))
+        if check_correct and not check_every:
+            problems.append(r.error("check_correct", "a correction needs check_every"))
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
@@ -142,7 +155,9 @@ class SubspaceConfig:
             tolerance=value(r.number, "tolerance", 1e-6, positive=True),
             max_iterations=value(r.integer, "max_iterations", 200, minimum=1),
             cache=value(r.path_value, "cache"), error=error,
-            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2))
+            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2),
+            cubature_correction=correction, check_every=check_every,
+            check_correct=check_correct)
         if len(problems) == 1:
             raise problems[0]
         if problems:

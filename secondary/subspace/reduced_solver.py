@@ -30,15 +30,22 @@ from ..constraint import OrthonormalConstraint
 from ..elastic import inverted_elements
 from ..interventions import describe_failure
 from ..leaking import leaking_weights
-from ..solver import SimulationError, StepResult, check_rig_displacement
+from ..solver import SimulationError, check_rig_displacement
 from ..tolerances import ZERO_DISPLACEMENT
 
 from .basis import Subspace, SubspaceError, constraint_image, constraint_matrix
 from .iterations import local_global, newton
 from .projected_energy import ProjectedEnergy
 from .reduced_energy import ClusteredEnergy
+from .reduced_frame import ReducedFrame, ReducedStepResult
 
-__all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult"]
+__all__ = ["ReducedSolver", "ReducedSettings", "ReducedFrame", "ReducedStepResult",
+           "RIG_FIT_TOLERANCE"]
+
+#: a rig displacement is taken as ``J p - X`` (the cheap route of the rig's terms) when
+#: the least-squares ``p`` reproduces the rig's positions to this fraction (as
+#: ``secondary bench`` decides which rigs have parameters)
+RIG_FIT_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,10 @@ class ReducedSettings:
     armijo : float
         Newton's sufficient-decrease constant (the line search gives up below
         ``SolverSettings.newton.min_step``, as in the full space).
+    gap_correction : bool
+        Cluster cubature (default on): subtract its second-order stiffness gap against the
+        exact energy (:class:`~secondary.subspace.cubature_gap.CubatureGap`), measured once
+        when the solver is built; no cost per iteration beyond a ``3q x 3q`` product.
     """
 
     method: str = "local_global"
@@ -76,6 +87,7 @@ class ReducedSettings:
     exact_rotations: bool = False
     acceleration: int = 5
     armijo: float = 1e-4
+    gap_correction: bool = True
 
     def __post_init__(self):
         if self.method not in ("local_global", "newton"):
@@ -99,65 +111,6 @@ class ReducedSettings:
         return {k: getattr(self, k) for k in self.__dataclass_fields__} | {"policy": self.policy}
 
 
-@dataclass
-class ReducedFrame:
-    """What one frame's reduced solve did (the cheap result of :meth:`ReducedSolver.advance`).
-
-    Attributes
-    ----------
-    z : (d,) float
-        Reduced coordinates of ``u_c`` at the end of the frame.
-    iterations : int
-        Local-global or Newton iterations, summed over substeps.
-    converged : bool
-        Every substep reached the tolerance (with a fixed count: no line search failed).
-    change : float
-        The last iteration's change of ``u_c``, relative to the body's size.
-    max_energy_change : float
-        Newton: the largest energy change of an accepted step (<= 0); 0 otherwise.
-    flattened : int
-        Clusters (or tets) the rig flattens, with ``rest_shape="rig"``.
-    seconds : float
-    failure : str or None
-        Why a substep did not converge (the first): ``"max_iterations"`` or
-        ``"line_search"`` (Newton could not lower the energy: its last iterate is kept).
-    """
-
-    z: np.ndarray
-    iterations: int
-    converged: bool
-    change: float
-    max_energy_change: float
-    flattened: int
-    seconds: float
-    failure: str | None = None
-
-
-class ReducedStepResult(StepResult):
-    """A :class:`secondary.StepResult` of a reduced frame, plus its reduced solve.
-
-    ``inverted`` (a pass over every tet, the one O(t) part of a result) is counted when
-    first read. Extra attributes: ``z`` (d,) and ``change`` (the last iteration's change
-    of ``u_c`` over the body's size).
-    """
-
-    def __init__(self, *, z, change, inverted_count, **fields):
-        self.z = z
-        self.change = change
-        self._count = inverted_count
-        super().__init__(inverted=None, **fields)
-
-    @property
-    def inverted(self) -> int:
-        if self._inverted is None:
-            self._inverted = int(self._count())
-        return self._inverted
-
-    @inverted.setter
-    def inverted(self, value):
-        self._inverted = value
-
-
 class ReducedSolver:
     """Complementary dynamics of a tet mesh in a reduced subspace.
 
@@ -166,7 +119,8 @@ class ReducedSolver:
     space); :meth:`advance` is the same frame without any full-space vector (a
     :class:`ReducedFrame` with ``z``; map it with :class:`RenderMap`). Given ``p`` with
     ``u_r = J p - X`` (an LBS rig with affine handles), a frame costs ``O(p (d + K))`` for
-    the rig's terms; given ``u_r`` alone, ``O(n d)``.
+    the rig's terms; given ``u_r`` alone, its parameters are fitted (``O(nnz J)``) and used
+    when they reproduce it (:data:`RIG_FIT_TOLERANCE`), else ``O(n d)``.
 
     With stiffness damping (``settings.stiffness_damping``, e.g. from a damping ratio)
     the cluster cubature damps with the rest reduced stiffness ``B^T K0 B``, not turned
@@ -226,12 +180,14 @@ class ReducedSolver:
             raise SubspaceError("cluster cubature needs a skinning-eigenmode subspace: use "
                                 "cubature 'all_tets' with linear modes")
         if clusters:
-            self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J)
+            self.energy = ClusteredEnergy(mesh, material, subspace, self.M, settings, self.J,
+                                          gap_correction=reduced.gap_correction)
         else:
             self.energy = ProjectedEnergy(mesh, material, subspace, self.M, settings)
         if reduced.method == "local_global" and not self.energy.lg_ready:
             raise ValueError("local-global steps need the ARAP material and cluster cubature: "
                              "use method 'newton'")
+        self._fit = None  # pinv(J^T J), for rig parameters from a rig displacement
         self.size = mesh.diameter
         self._scale = np.sqrt(masses.sum()) * self.size  # |dz| -> rms change / size
         basis = subspace.Y if subspace.kron else subspace.B
@@ -262,7 +218,28 @@ class ReducedSolver:
             if isinstance(self.energy, ClusteredEnergy):
                 return self.energy.rig_terms_from_parameters(p)
             u_r = self.J @ p - self._X
-        return self.energy.rig_terms(self._check(u_r))
+        u_r = self._check(u_r)
+        if isinstance(self.energy, ClusteredEnergy):
+            p = self._parameters_of(u_r)
+            if p is not None:  # the rig's shape is J p: the O(p (q + K)) route
+                return self.energy.rig_terms_from_parameters(p)
+        return self.energy.rig_terms(u_r)
+
+    def _parameters_of(self, u_r: np.ndarray):
+        """(p,) the rig parameters with ``J p = X + u_r`` (least squares through the
+        normal equations, ``O(nnz J)``), or None when that leaves more than
+        :data:`RIG_FIT_TOLERANCE` of the positions (a point cache outside the rig's span:
+        then the rig's terms come from ``u_r`` through an ``O(n q)`` operator)."""
+        if self._fit is None:
+            JtJ = np.asarray((self.J.T @ self.J).todense())
+            w, V = np.linalg.eigh(JtJ)
+            keep = w > 1e-12 * max(w.max(), np.finfo(float).tiny)
+            self._fit = (V[:, keep] / w[keep]) @ V[:, keep].T  # pinv(J^T J)
+        x = self._X + u_r
+        p = self._fit @ (self.J.T @ x)
+        if np.linalg.norm(self.J @ p - x) <= RIG_FIT_TOLERANCE * np.linalg.norm(x):
+            return p
+        return None
 
     def _check(self, u_r) -> np.ndarray:
         return check_rig_displacement(u_r, self.mesh.n_dofs)
@@ -384,7 +361,8 @@ class ReducedSolver:
             substeps=self.substeps, constraint_residual=residual,
             secondary_displacement=disp, max_energy_change=frame.max_energy_change,
             seconds=time.perf_counter() - t0, factorizations=0, flattened=frame.flattened,
-            warnings=warnings, interventions=interventions)
+            warnings=warnings, interventions=interventions, indicator=frame.indicator,
+            corrected=frame.corrected)
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -453,6 +431,9 @@ class ReducedSolver:
         """What the report should say about this solver."""
         if self.reduced.cubature == "clusters":
             energy = "exact quadratic part over all tets, remainder at one point per cluster"
+            if self.energy.gap is not None:
+                energy += ("; the clusters' second-order stiffness gap against the exact "
+                           "energy subtracted in the body's frame")
             if self.settings.stiffness_damping > 0:
                 energy += ("; stiffness damping with the rest stiffness (not turned with "
                            "each cluster as the full space turns each tet's)")
