@@ -113,6 +113,24 @@ def _summary(a) -> dict | float:
     return {"min": float(a.min()), "max": float(a.max()), "mean": float(a.mean())}
 
 
+def _jiggle_scale(jiggle: float, omega2: float, config_path, key: str) -> float:
+    """The stiffness scale that makes the first mode ring at ``jiggle`` Hz, or an
+    :class:`InputError` naming ``key`` when that scale is no float (a jiggle so far off
+    that the modulus would overflow, or be zero)."""
+    log_scale = 2.0 * math.log10(2.0 * math.pi * jiggle) - math.log10(omega2)
+    if -300.0 < log_scale < 300.0:
+        try:
+            return (2.0 * math.pi * jiggle) ** 2 / omega2  # the bits shots have always had
+        except OverflowError:
+            pass
+    hz = math.sqrt(omega2) / (2.0 * math.pi)
+    which = "too stiff" if log_scale > 0 else "too soft"
+    raise InputError(f"jiggle {jiggle:g} Hz is {which} for the body: it would need "
+                     f"1e{log_scale:+.0f} times a modulus of 1 Pa (which rings at {hz:.3g} "
+                     "Hz), beyond what a float holds; an animator's jiggle is a few Hz",
+                     config_path, key)
+
+
 def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None, J=None,
                        settings=None, time_step: float | None = None, prim: str = "",
                        config_path=None, arap_modulus: str = "2mu") -> CharacterMaterial:
@@ -147,7 +165,12 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
             raise InputError(f"the character's material gives {have}, so its regions give "
                              f"{have} too (relative to it), not {want}", config_path, rkey)
         inside = labels == i
-        E[inside] = (rm.jiggle / cfg.jiggle) ** 2 if jiggle else rm.youngs_modulus
+        try:
+            E[inside] = (rm.jiggle / cfg.jiggle) ** 2 if jiggle else rm.youngs_modulus
+        except OverflowError:
+            raise InputError(f"jiggle {rm.jiggle:g} Hz against the body's {cfg.jiggle:g} Hz "
+                             "is a stiffness ratio beyond what a float holds",
+                             config_path, f"{rkey}.jiggle") from None
         if rm.poisson_ratio is not None:
             nu[inside] = rm.poisson_ratio
     if paint_stiffness is not None:
@@ -161,7 +184,7 @@ def character_material(cfg: MaterialConfig, regions=(), paint=None, *, mesh=None
             mode = first_constrained_mode(mesh, unit, J, settings)
         except ValueError as err:
             raise InputError(str(err), config_path, f"{key}.jiggle") from None
-        scale = (2.0 * math.pi * cfg.jiggle) ** 2 / mode.omega2
+        scale = _jiggle_scale(cfg.jiggle, mode.omega2, config_path, f"{key}.jiggle")
         E = E * scale
         out.material = scale_stiffness(unit, scale)
         if mode.free_modes:

@@ -189,3 +189,25 @@ def test_a_surface_takes_no_inherited_dial_or_region():
     assert body.material.jiggle == 2.5 and body.regions
     assert cape.material.jiggle is None and cape.material.damping_ratio is None
     assert cape.regions == ()
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+@pytest.mark.parametrize("jiggle,region,word", [(1e-300, None, "too soft"),
+                                                (1e200, None, "too stiff"),
+                                                (1.0, 1e200, "regions[0].material.jiggle")])
+def test_a_jiggle_beyond_any_float_modulus_exits_2(tmp_path, capsys, command, jiggle,
+                                                    region, word):
+    """Second probe of issue 16: ``jiggle: 1e-300`` gave a ValueError traceback and
+    ``jiggle: 1e200`` (or a region's) an OverflowError, exit 1; they exit 2 naming the
+    key."""
+    stage = tmp_path / "box.usda"
+    write_skel_asset(stage, box_asset())
+    character = {"prim": BOX_PRIM, "sim_mesh": {"resolution": 6},
+                 "material": {"jiggle": jiggle}}
+    if region is not None:
+        character["regions"] = [{"joints": ["tip"], "material": {"jiggle": region}}]
+    shot = write_shot(tmp_path / "s.yaml", input=stage, output=tmp_path / "out" / "o.usdc",
+                      characters=[character])
+    argv = [command, shot] + (["-q"] if command == "run" else [])
+    assert_refused(capsys, argv, names=[str(shot), BOX_PRIM, "jiggle", word],
+                   inputs=[stage], absent=[tmp_path / "out"])
