@@ -213,6 +213,14 @@ def _regions(cfg, values, prim, transfer, mesh, sim_weights, joint_names,
                 raise InputError(f"the mesh has no primvar 'primvars:{region.primvar}' that "
                                  f"{key} names: paint the region ids, or fix the name",
                                  stage_path, f"{prim}: {key}.primvar")
+            ids = np.asarray(ids, dtype=float)
+            off = np.abs(ids - np.rint(ids)) > 1e-6
+            if off.any():
+                raise InputError(f"primvars:{region.primvar} holds region ids, which are "
+                                 f"whole numbers, but {int(off.sum())} point(s) have "
+                                 f"values such as {ids[off][0]:g} (rounding would put them "
+                                 "in a region nobody painted): paint whole ids",
+                                 stage_path, f"{prim}: {key}.primvar")
             inside = (np.rint(ids) == region.value).astype(float)
             share = carry_to_sim(inside, transfer)
             what = {"primvar": f"primvars:{region.primvar}", "value": region.value,

@@ -49,3 +49,23 @@ def test_a_point_cache_with_a_stiffness_map_and_an_id_region_checks_and_runs(tmp
     E = ch["material_effective"]["youngs_modulus"]
     assert E["min"] < 0.99e5 and E["max"] > 1.01e5   # the region and the map both act
     assert all(ch["converged"]) and max(ch["secondary_displacement"]) > 0
+
+
+def test_region_ids_that_are_not_whole_numbers_exit_2(tmp_path, capsys):
+    """Second probe of issue 16: a float id primvar of 0.5 was rounded to region 0
+    without a word; ids must be whole numbers (a float primvar of whole ids still works)."""
+    from tests.conftest import assert_refused
+
+    cache = _painted_point_cache(tmp_path)
+    stage = Usd.Stage.Open(str(cache))
+    api = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/Blob"))
+    n = len(stage.GetPrimAtPath("/World/Blob").GetAttribute("points").Get(1))
+    api.CreatePrimvar("partf", Sdf.ValueTypeNames.FloatArray,
+                      UsdGeom.Tokens.vertex).Set([0.5] * n)
+    stage.GetRootLayer().Save()
+    shot = _shot(tmp_path, cache)
+    shot.write_text(shot.read_text().replace("part", "partf"))
+    for command in (["check", shot], ["run", shot, "-q"]):
+        assert_refused(capsys, command, names=[str(cache), "/World/Blob", "regions[0]",
+                                               "primvars:partf", "whole"],
+                       inputs=[cache], absent=[tmp_path / "out.usdc"])
