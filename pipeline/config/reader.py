@@ -80,14 +80,16 @@ class Reader:
             raise self.error(name, f"must lie {within}, got {v:g}")
         return v
 
-    def integer(self, name, default=None, minimum=None):
+    def integer(self, name, default=None, minimum=None, maximum=None, why=""):
         v = self.data.get(name, default)
         if v is None:
             return None
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.error(name, f"expected a whole number, got {echo(v)}")
         if minimum is not None and v < minimum:
-            raise self.error(name, f"must be at least {minimum}, got {v}")
+            raise self.error(name, f"must be at least {minimum}, got {echo(v)}")
+        if maximum is not None and v > maximum:
+            raise self.error(name, f"must be at most {maximum}{why}, got {echo(v)}")
         return v
 
     def boolean(self, name, default):

@@ -35,6 +35,12 @@ from .yamlload import echo, load_yaml, measure
 #: the paint maps read when the config names none (docs/config.md "Paint maps")
 STIFFNESS_PRIMVAR = "secondary:stiffness"
 MASK_PRIMVAR = "secondary:mask"
+#: the most substeps a frame may take (``substeps``, ``max_substeps``): more would keep
+#: one frame running for hours while the run looks alive
+MAX_SUBSTEPS = 10_000
+SUBSTEPS_WHY = " substeps a frame (more would keep one frame running for hours)"
+#: the longest ``preroll``, in frames
+MAX_PREROLL = 10_000
 
 __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
@@ -241,8 +247,10 @@ class CharacterConfig:
                 raise r.error("handles", "expected a list of handles")
             handles = tuple(HandleConfig.read(_Reader(h, r.path, f"{r.key('handles')}[{i}]"))
                             for i, h in enumerate(hs))
-        substeps = r.integer("substeps", base.substeps, minimum=1)
-        max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps)
+        substeps = r.integer("substeps", base.substeps, minimum=1, maximum=MAX_SUBSTEPS,
+                             why=SUBSTEPS_WHY)
+        max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps,
+                            maximum=MAX_SUBSTEPS, why=SUBSTEPS_WHY)
         leaking = r.get("momentum_leaking", base.momentum_leaking)
         if leaking is not None and not isinstance(leaking, bool):
             raise r.error("momentum_leaking", f"expected true or false, got {echo(leaking)}")
@@ -288,7 +296,8 @@ class CharacterConfig:
             else base.subspace,
             integrator=r.string("integrator", base.integrator, cls.INTEGRATORS),
             max_time_step=max_time_step,
-            preroll=r.integer("preroll", base.preroll, minimum=0),
+            preroll=r.integer("preroll", base.preroll, minimum=0, maximum=MAX_PREROLL,
+                              why=" frames (about a second of frames settles a body)"),
             initial_velocity=r.string("initial_velocity", base.initial_velocity,
                                       cls.INITIAL_VELOCITIES),
             rig_cut=rig_cut,

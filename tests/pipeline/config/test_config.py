@@ -61,6 +61,13 @@ characters:
     ("input: a.usd\noutput: o.usdc\ndefaults: {substeps: 0}\n", "defaults.substeps", "at least 1"),
     ("input: a.usd\noutput: o.usdc\ndefaults: {handles: [{radius: 1}]}\n",
      "defaults.handles[0]", "position"),
+    # second probe of issue 16: these were accepted, and the run never left frame 1
+    ("input: a.usd\noutput: o.usdc\ndefaults: {substeps: 100000000000000000000}\n",
+     "defaults.substeps", "at most 10000"),
+    ("input: a.usd\noutput: o.usdc\ndefaults: {max_time_step: 1.0e-300, max_substeps: "
+     "100000000000000000000000}\n", "defaults.max_substeps", "at most 10000"),
+    ("input: a.usd\noutput: o.usdc\ncharacters: [{prim: /A, preroll: 1000000000000}]\n",
+     "characters[0].preroll", "at most 10000"),
 ])
 def test_bad_configs_name_the_file_and_key(tmp_path, text, key, hint):
     p = _write(tmp_path, text)
