@@ -37,7 +37,8 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
     an unsupported extension, the input itself or any layer the input stage opens
     (sublayers, references, payloads, value clips: overwriting one would destroy part of
     the input), an existing folder, named pipe, device or socket at the output's or its
-    report's path (only a regular file is replaced), or a folder that cannot be made. ``stage``: the input stage when it is already open."""
+    report's path (only a regular file is replaced), anything but a regular file at the
+    path of its lock (``<output>.lock``), or a folder that cannot be made. ``stage``: the input stage when it is already open."""
     from pipeline.output.report import report_path
 
     out = Path(out_path)
@@ -65,6 +66,12 @@ def check_output_path(out_path, input_path=None, stage=None) -> None:
         if kind is not None:
             raise InputError(f"{what} would replace {p}, which is {kind}, not a regular "
                              "file: choose another output path (or remove it)", path=out)
+    from pipeline.output.lock import lock_path
+
+    lock = lock_path(out)
+    if os.path.lexists(lock) and _special_kind(lock) is not None or lock.is_dir():
+        raise InputError(f"{lock} is in the way of the output's lock file (it is not a "
+                         "regular file): remove it", path=out)
     parent = out.resolve().parent
     while not parent.exists():
         parent = parent.parent

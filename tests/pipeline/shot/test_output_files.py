@@ -72,6 +72,23 @@ def test_a_named_pipe_at_the_output_is_refused_and_kept(tmp_path, cache, capsys,
     assert sorted(p.name for p in out.parent.iterdir()) == [fifo.name]
 
 
+@pytest.mark.parametrize("kind", ["folder", "named pipe"])
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_anything_but_a_file_at_the_lock_path_is_refused_by_check_as_by_run(
+        tmp_path, cache, capsys, command, kind, no_simulation):
+    """Second probe of issue 16: a folder at ``<output>.lock`` stopped ``run`` (exit 2)
+    while ``check`` said ok, against "check refuses what run refuses"."""
+    shot = _shot(tmp_path, cache)
+    out = tmp_path / "out" / "o.usdc"
+    out.parent.mkdir()
+    lock = out.parent / "o.usdc.lock"
+    lock.mkdir() if kind == "folder" else os.mkfifo(lock)
+    assert main([command, str(shot)] + (["-q"] if command == "run" else [])) == 2
+    err = capsys.readouterr().err
+    assert str(lock) in err and "lock" in err and "Traceback" not in err
+    assert sorted(p.name for p in out.parent.iterdir()) == [lock.name]
+
+
 def _device(path: Path) -> None:
     try:
         os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, 3))  # what /dev/null is
