@@ -145,6 +145,8 @@ def _write_json(path, data) -> None:
 
     try:
         write_json_atomic(path, data)
+    except InputError:  # a pipe or folder in its place: it says so itself
+        raise
     except OSError as exc:
         raise InputError(f"cannot write the JSON file ({exc.strerror or exc})", path) from None
     print(f"wrote {path}")

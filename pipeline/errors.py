@@ -4,6 +4,7 @@
 exception              exit code  meaning
 =====================  =========  ==============================================
 ``InputError``         2          bad input or config: names the file, key or prim
+``NotAFile``           2          a folder, pipe or device where a file is written
 ``MissingUsd``         2          USD's Python bindings (pxr) cannot be imported
 ``NumericalError``     3          a numerical failure that could not be recovered
 ``CheckFailed``        1          a comparison or check that failed
@@ -12,7 +13,7 @@ exception              exit code  meaning
 
 from __future__ import annotations
 
-__all__ = ["SecondaryError", "InputError", "MissingUsd", "NumericalError", "CheckFailed",
+__all__ = ["SecondaryError", "InputError", "NotAFile", "MissingUsd", "NumericalError", "CheckFailed",
            "problems_error"]
 
 
@@ -63,6 +64,13 @@ def problems_error(problems, path=None, key: str | None = None) -> InputError:
 USD_INSTALL_HINT = ("install secondary[usd] (pip install 'secondary[usd]': the usd-core "
                     "wheel), or run inside a DCC's Python, which brings its own pxr "
                     "(Houdini's hython, Maya's mayapy)")
+
+
+class NotAFile(InputError, OSError):
+    """A folder, named pipe, device or socket where a file is to be written: only a
+    regular file is replaced. An :class:`InputError` (exit code 2) and an ``OSError``, so
+    that a write that may fail without failing the run (a subspace cache) still only
+    warns."""
 
 
 class MissingUsd(SecondaryError, ImportError):

@@ -18,6 +18,7 @@ from pathlib import Path
 from pipeline.output.signals import Terminated
 
 from pipeline.errors import InputError
+from pipeline.files.atomic import not_a_regular_file
 
 from .backend import BACKENDS, DEFAULT_RETRIES, default_workers
 from .config import BatchConfig, load_batch, load_batch_shot
@@ -162,6 +163,18 @@ def run_batch(path, backend: str = "local", scheduler: str | None = None,
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     batch = load_batch(path)
     log_dir = Path(log_dir).resolve() if log_dir else log_dir_of(batch)
+    out = Path(summary).resolve() if summary else summary_path(batch.path)
+    for folder, what in ((log_dir, "the log folder (--log-dir)"),
+                         (out.parent, "the summary's folder (--summary)")):
+        near = folder  # a file in the way stops the batch before it runs, not after
+        while not near.exists() and near != near.parent:
+            near = near.parent
+        if not near.is_dir():
+            raise InputError(f"cannot make {what}: {near} is a file", path=folder)
+    kind = not_a_regular_file(out)
+    if kind is not None:  # refused before any shot runs, not after they all did
+        raise InputError(f"the summary would replace {kind}: only a regular file is "
+                         "replaced; give --summary another path (or remove it)", path=out)
     jobs, decided = plan_batch(batch, force, log_dir)
     n_run = sum(1 for j in jobs if j["kind"] == "shot")
     runner = make_backend(backend, workers=workers, scheduler=scheduler, retries=retries,
@@ -183,7 +196,6 @@ def run_batch(path, backend: str = "local", scheduler: str | None = None,
             "scheduler": scheduler, "started": started,
             "wall_s": round(time.perf_counter() - t0, 3), "counts": counts(entries),
             "log_dir": str(log_dir), "interrupted": interrupted, "shots": entries}
-    out = Path(summary).resolve() if summary else summary_path(batch.path)
     write_summary(out, data)
     labels = {str(p): batch.label(p) for p in batch.shots}
     return BatchOutcome(summary=data, path=out, table=summary_table(entries, labels),

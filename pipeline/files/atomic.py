@@ -36,6 +36,7 @@ import os
 import re
 import secrets
 import socket
+import stat
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -115,10 +116,37 @@ def write_staged(tmp, data: bytes) -> None:
     os.close(fd)
 
 
+def not_a_regular_file(path) -> str | None:
+    """What ``path`` is when it exists and is not a regular file (after symbolic links):
+    ``"a folder"``, ``"a named pipe (FIFO)"``, a device or a socket; else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None  # absent (or a dangling link): nothing to replace
+    if stat.S_ISREG(mode):
+        return None
+    for test, kind in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+                       (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
 def staged_path(target) -> Path:
     """A temporary path for ``target`` (its folder made): the caller writes it,
-    :func:`sync` s it and later :func:`publish` es it, or removes it."""
+    :func:`sync` s it and later :func:`publish` es it, or removes it.
+
+    Only a regular file is ever replaced: a folder, named pipe, device or socket at
+    ``target`` is a :class:`pipeline.errors.NotAFile` (an InputError) naming it, before
+    anything is written (a rename would put a regular file in its place)."""
     target = Path(target)
+    kind = not_a_regular_file(target)
+    if kind is not None:
+        from ..errors import NotAFile
+
+        raise NotAFile(f"{kind} is in its place, not a regular file: only a regular file "
+                         "is replaced; choose another path (or remove it)", path=target)
     target.parent.mkdir(parents=True, exist_ok=True)
     return temporary_name(target)
 

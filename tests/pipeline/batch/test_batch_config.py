@@ -129,3 +129,34 @@ def test_jobs_are_ordered_longest_first(tmp_path):
     assert decided == {}
     assert [j["label"] for j in jobs] == ["fine.yaml", "long.yaml", "mid.yaml", "short.yaml"]
     assert [j["log"] for j in jobs][0] == str(tmp_path / "logs" / "fine.log")
+
+
+@pytest.mark.parametrize("case", ["summary pipe", "summary folder", "log dir file",
+                                  "summary under a file"])
+def test_a_summary_or_log_path_that_cannot_be_written_stops_the_batch_first(
+        tmp_path, capsys, case):
+    """Second probe of issue 16: a named pipe at ``--summary`` was replaced (after the
+    batch ran), a file at ``--log-dir`` gave a FileExistsError traceback: both exit 2
+    before any shot runs."""
+    import os
+
+    from tests.conftest import assert_refused
+
+    cache = demo_cache(tmp_path)
+    write_yaml(tmp_path / "a.yaml", shot_data(cache, "out/a.usdc"))
+    batch = write_yaml(tmp_path / "night.yaml", {"shots": ["a.yaml"]})
+    blocker = tmp_path / "blocker"
+    argv = ["batch", batch, "-q"]
+    if case == "summary pipe":
+        os.mkfifo(blocker)
+        argv += ["--summary", blocker]
+    elif case == "summary folder":
+        blocker.mkdir()
+        argv += ["--summary", blocker]
+    else:
+        blocker.write_text("x")
+        argv += ["--log-dir", blocker] if case == "log dir file" else \
+            ["--summary", blocker / "s.json"]
+    assert_refused(capsys, argv, names=[str(blocker)], inputs=[cache],
+                   absent=[tmp_path / "out", tmp_path / "night.logs",
+                           tmp_path / "night.summary.json"])

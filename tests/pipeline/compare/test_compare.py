@@ -266,3 +266,19 @@ def test_the_library_refuses_nan_bounds_too():
     with pytest.raises(InputError, match="finite"):
         compare_reports("a.json", "b.json", ratio=float("nan"))
 
+
+
+@pytest.mark.parametrize("option", ["--json", "--plot"])
+def test_a_named_pipe_at_the_json_or_plot_path_is_refused(tmp_path, capsys, option):
+    """Second probe of issue 16: the pipe was replaced by a regular file, exit 0."""
+    import os
+
+    from tests.conftest import assert_refused
+    from tests.pipeline.batch.helpers import demo_cache
+
+    cache = demo_cache(tmp_path)
+    fifo = tmp_path / ("c.json" if option == "--json" else "c.png")
+    os.mkfifo(fifo)
+    assert_refused(capsys, ["compare", cache, cache, option, fifo],
+                   names=[str(fifo), "named pipe"], inputs=[cache])
+    assert fifo.is_fifo()

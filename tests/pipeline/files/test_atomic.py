@@ -62,3 +62,20 @@ def test_stale_temporaries_are_only_those_of_gone_writers_on_this_host(tmp_path)
     for p in (gone, live, remote, other_target):
         p.write_bytes(b"")
     assert atomic.stale_temporaries(target) == [gone]
+
+
+@pytest.mark.parametrize("kind", ["named pipe", "folder"])
+def test_only_a_regular_file_is_replaced(tmp_path, kind):
+    """Second probe of issue 16: ``compare --json``/``--plot`` and ``batch --summary``
+    put a regular file in place of a named pipe (exit 0); every atomic write refuses
+    what is not a regular file, before writing, and leaves it as it was."""
+    from pipeline.errors import InputError
+
+    target = tmp_path / "t.json"
+    os.mkfifo(target) if kind == "named pipe" else target.mkdir()
+    for write in (lambda: atomic.write_json_atomic(target, {"a": 1}),
+                  lambda: atomic.write_text_atomic(target, "x")):
+        with pytest.raises(InputError, match=kind):
+            write()
+    assert (target.is_fifo() if kind == "named pipe" else target.is_dir())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.json"]

@@ -192,13 +192,15 @@ sys.exit(main(["run", sys.argv[1], "-q"]))
 
 @pytest.mark.skipif(not hasattr(signal, "SIGXFSZ"), reason="needs RLIMIT_FSIZE")
 def test_a_cache_that_cannot_be_written_gives_one_short_line(tmp_path, cache):
-    shot = _shot(tmp_path, cache)
+    # outside_range: rig, so that the layer holds every frame of the stage and is big
+    # enough (a layer of the shot's 3 frames is smaller than the room the run needs)
+    shot = _shot(tmp_path, cache, outside_range="rig")
     out = tmp_path / "out" / "o.usdc"
     assert main(["run", str(shot), "-q"]) == 0
     before = (out.read_bytes(), report_path(out).read_bytes())
     limit = out.stat().st_size // 3
     assert limit > 100_000  # room for everything else the run writes (the lock, logs)
-    write_yaml(shot, shot_data(cache, "out/o.usdc", frames=(1, 4)))
+    write_yaml(shot, shot_data(cache, "out/o.usdc", frames=(1, 4), outside_range="rig"))
     res = subprocess.run([sys.executable, "-c", _LIMITED_RUN, str(shot), str(limit)],
                          env=os.environ | {"PYTHONPATH": str(REPO)}, capture_output=True,
                          text=True, timeout=600)
