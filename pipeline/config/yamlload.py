@@ -150,8 +150,8 @@ def load_yaml(path, what: str = "config"):
     try:
         size = path.stat().st_size
         if size > MAX_BYTES:
-            raise InputError(f"the {what} is {size / 2**20:.0f} MiB, larger than the "
-                             f"{MAX_BYTES >> 20} MiB a {what} may be", path)
+            raise InputError(f"the {what} is {size / 2**20:.1f} MiB ({size:,} bytes), larger "
+                             f"than the {MAX_BYTES >> 20} MiB a {what} may be", path)
         if not path.is_file() and path.exists():
             raise InputError(f"the {what} is not a file", path)
         text = path.read_text(encoding="utf-8")

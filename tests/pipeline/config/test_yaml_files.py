@@ -95,3 +95,12 @@ def test_a_duplicate_key_is_refused_by_check_and_batch(tmp_path, capsys):
     for argv in (["check", shot], ["run", shot, "-q"], ["check", batch],
                  ["batch", batch, "-q"]):
         assert_refused(capsys, argv, names=[str(argv[1]), "given twice", "lines"])
+
+
+def test_a_file_just_over_the_limit_says_by_how_much(tmp_path, capsys, monkeypatch):
+    """Second probe of issue 16: a 16.2 MiB file read "is 16 MiB, larger than the 16 MiB
+    a shot config may be"."""
+    monkeypatch.setattr(yamlload, "MAX_BYTES", 2 ** 20)
+    path = _write(tmp_path, "big", b"name: x\n" + b"#" * (2 ** 20) + b"\n")
+    msg = assert_refused(capsys, ["check", path], names=[str(path)])
+    assert "1.0 MiB (1,048,585 bytes), larger than the 1 MiB" in msg
