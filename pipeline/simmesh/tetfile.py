@@ -74,7 +74,11 @@ def tet_mesh_from_file(path) -> tuple[np.ndarray, np.ndarray]:
         known = ", ".join(f"{e} ({d})" for e, (_, d) in TET_MESH_FORMATS.items())
         raise InputError(f"unknown tet mesh extension {p.suffix!r}: use one of {known}", path=p)
     if not p.is_file():
-        raise InputError("tet mesh file not found", path=p)
+        from pipeline.files.atomic import not_a_regular_file
+
+        kind = not_a_regular_file(p)
+        raise InputError("tet mesh file not found" if kind is None else
+                         f"the tet mesh file is {kind}, not a regular file", path=p)
     fmt, desc = TET_MESH_FORMATS[ext]
     if fmt is None:
         mesh = read_medit(p)

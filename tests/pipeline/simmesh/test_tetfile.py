@@ -243,3 +243,16 @@ def test_only_linear_tets_are_read(tmp_path):
     meshio.write(p, meshio.Mesh(CUBE_X, [("triangle", CUBE_T[:, :3])]))
     with pytest.raises(InputError, match="no tetrahedra.*it has triangle"):
         tet_mesh_from_file(p)
+
+
+def test_a_folder_or_pipe_named_as_the_tet_mesh_is_said_to_be_one(tmp_path):
+    """Second probe of issue 16: a folder or a named pipe at a sim_mesh path was "tet
+    mesh file not found"."""
+    import os
+
+    (tmp_path / "d.mesh").mkdir()
+    os.mkfifo(tmp_path / "p.mesh")
+    for name, kind in (("d.mesh", "a folder"), ("p.mesh", "a named pipe")):
+        with pytest.raises(InputError, match=kind) as err:
+            tet_mesh_from_file(tmp_path / name)
+        assert name in str(err.value)
