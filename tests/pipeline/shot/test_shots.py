@@ -179,8 +179,10 @@ def test_usd_shot_end_to_end(tmp_path, rel):
     frames, defaults = USD_SHOTS[rel]
     digest = sha256(src)
     out = tmp_path / "out" / (src.stem + "_secondary.usdc")
+    # outside_range: rig, so that the frames outside the shot carry the rig's motion,
+    # checked below (the default layer holds the shot's frames only: test_layer_range.py)
     rep = run(write_shot(tmp_path / "shot.yaml", input=src, output=out, frames=frames,
-                         defaults=defaults))
+                         defaults=defaults, outside_range="rig"))
     assert sha256(src) == digest, "the input file was modified"
 
     in_stage = Usd.Stage.Open(str(src))
