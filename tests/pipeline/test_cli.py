@@ -171,7 +171,9 @@ def test_run_honours_frames_and_out(tmp_path, capsys):
     src = rigged_simple()
     digest = sha256(src)
     config_out = tmp_path / "config_out" / "from_config.usdc"
-    shot = write_shot(tmp_path / "shot.yaml", input=src, output=config_out, frames=[1, 50])
+    # outside_range: rig: the frames outside --frames keep the rig's motion, checked below
+    shot = write_shot(tmp_path / "shot.yaml", input=src, output=config_out, frames=[1, 50],
+                      outside_range="rig")
     out = tmp_path / "cli_out" / "custom.usda"
     assert main(["run", str(shot), "--frames", "5:9", "--out", str(out), "-q"]) == 0
     captured = capsys.readouterr()
