@@ -196,14 +196,15 @@ def test_run_honours_frames_and_out(tmp_path, capsys):
     stage = Usd.Stage.Open(str(out))
     prim = c["prim"]
     samples = UsdGeom.Mesh(stage.GetPrimAtPath(prim)).GetPointsAttr().GetTimeSamples()
-    # the layer holds the frames --frames simulated (outside_range: shot), with motion
-    assert list(samples) == [5.0, 6.0, 7.0, 8.0, 9.0]
+    assert {5.0, 6.0, 7.0, 8.0, 9.0} <= set(samples)
+    # only frames 5..9 carry secondary motion: the others are the primary motion
     (ch,), _ = usd.read_characters(src, prims=[prim])
-    inside = (ch.frames >= 5) & (ch.frames <= 9)
-    local = usd.read_points(out, prim, ch.frames[inside])
-    primary = usd.world_to_local(ch.primary_points[inside], ch.mesh_to_world[inside])
+    local = usd.read_points(out, prim, ch.frames)
+    primary = usd.world_to_local(ch.primary_points, ch.mesh_to_world)
     dev = np.abs(local - primary).max(axis=(1, 2)) / ch.extent_diagonal
-    assert dev[1:].min() > 1e-6
+    inside = (ch.frames >= 5) & (ch.frames <= 9)
+    assert (dev[~inside] < 1e-6).all()
+    assert dev[inside][1:].min() > 1e-6
 
 
 def test_run_frames_on_a_reference_scene(tmp_path, capsys):

@@ -219,19 +219,20 @@ def test_usd_shot_end_to_end(tmp_path, rel):
         assert prim in before
         assert prim not in targets, f"{prim} is still skinned by UsdSkel in the output"
         assert not UsdSkel.BindingAPI(stage.GetPrimAtPath(prim)).GetInheritedSkeleton()
-        # the layer holds the shot (outside_range: shot): samples at its frames only
-        assert points_samples(stage, prim) == [float(f) for f in sim_frames]
+        assert set(sim_frames) <= set(points_samples(stage, prim))
         # the written points are the primary motion plus the secondary motion the
         # report states, and nothing else
         ch = chars[prim]
-        in_range = (ch.frames >= frames[0]) & (ch.frames <= frames[1])
-        local = usd.read_points(out, prim, ch.frames[in_range])
+        local = usd.read_points(out, prim, ch.frames)
         assert np.isfinite(local).all()
-        world = to_world(local, ch.mesh_to_world[in_range])
-        d = np.linalg.norm(world - ch.primary_points[in_range], axis=2).max(axis=1) \
-            / ch.extent_diagonal
+        world = to_world(local, ch.mesh_to_world)
+        d = np.linalg.norm(world - ch.primary_points, axis=2).max(axis=1) / ch.extent_diagonal
+        in_range = (ch.frames >= frames[0]) & (ch.frames <= frames[1])
         rep_c = next(c for c in rep["characters"] if c["prim"] == prim)
-        np.testing.assert_allclose(d, rep_c["secondary_displacement"], rtol=1e-3, atol=1e-5)
+        np.testing.assert_allclose(d[in_range], rep_c["secondary_displacement"],
+                                   rtol=1e-3, atol=1e-5)
+        # outside the simulated range the points keep the primary motion
+        assert (d[~in_range] < 1e-5).all()
 
 
 def test_meshes_beside_curves_and_rigid_gprims_note_the_skipped_prims(tmp_path):
