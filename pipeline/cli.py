@@ -1,9 +1,7 @@
 """The ``secondary`` command line.
 
-Exit codes: 0 success, 1 a comparison or check that failed (or a batch with a failed
-shot), 2 bad input or config (the message names the file and the key or prim), 3 a
-numerical failure that could not be recovered, 130 interrupted (Ctrl-C), 143 stopped by
-SIGTERM (a checkpoint is kept: the same command resumes).
+Exit codes (every one with its meaning: docs/cli.md): 0 success, 1 a failed comparison
+or check, 2 bad input, 3 an unrecoverable numerical failure, 130 Ctrl-C, 143 SIGTERM.
 """
 
 from __future__ import annotations

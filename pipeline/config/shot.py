@@ -1,16 +1,6 @@
 """Shot and batch configs: YAML (``yaml.safe_load`` only) into frozen, validated dataclasses.
 
-A shot config (every key, its type, default and unit: ``docs/config.md``)::
-
-    input: ../caches/sh020_anim.usd        # a USD cache, or a reference scene's .json
-    output: out/sh020_secondary.usdc
-    frames: [1, 48]                        # optional: default the stage's range
-    characters:                            # optional: default every skinned mesh
-      - prim: /Root/Body
-        material: {model: arap, youngs_modulus: 1.0e5, poisson_ratio: 0.4, density: 1000}
-        subspace: {type: skinning_eigenmodes, modes: 16, clusters: 100}   # optional: absent means full space
-
-Relative paths resolve against the YAML file. Unknown keys are errors that name the file
+Every key of a shot config, its type, default and unit: ``docs/config.md``. Relative paths resolve against the YAML file. Unknown keys are errors that name the file
 and the key and suggest the nearest valid one. Defaults model only what a scene needs:
 no gravity, no damping, one substep, the full space.
 """
