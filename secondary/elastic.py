@@ -225,6 +225,16 @@ def inverted_elements(mesh: TetMesh, x: np.ndarray, x_ref: np.ndarray | None = N
     counted. The count of :attr:`secondary.StepResult.inverted`, the same as
     :meth:`ElasticEnergy.inverted` after ``set_reference(x_ref)``, without building the
     energy."""
+    if active_kernels() == "numba":
+        from .kernels.orientation import inverted_mask
+
+        X = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
+        if x_ref is None:
+            ref, floor = mesh.X, np.zeros(mesh.n_tets)
+        else:
+            ref = np.ascontiguousarray(np.asarray(x_ref, dtype=float).reshape(-1, 3))
+            floor = FLATTENED_VOLUME_FRACTION * 6.0 * mesh.volumes
+        return np.flatnonzero(inverted_mask(X, mesh.T, np.ascontiguousarray(ref), floor))
     G, flat = reference_gradients(mesh, x_ref)
     return _inverted(_deformation_gradients(mesh, x, G), flat)
 

@@ -95,7 +95,8 @@ def reference_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=Non
     if echo:
         echo(f"{case.label}: the full-space reference ({len(ch.frames)} frames, Newton "
              f"tolerance {tolerance:g}, a new factorisation every iteration); cached in {path}")
-    u_c, rep, _ = simulate(ch)
+    done = simulate(ch)
+    u_c, rep = done.u_c, done.report
     d = rep.as_dict()
     out = {"u_c": u_c, "ms": np.array(d["ms_per_frame"], dtype=float),
            "iterations": np.array(d["newton_iterations"]),
@@ -150,7 +151,8 @@ def tolerance_rows(case: BenchCase, ref: dict, ref_render: np.ndarray, tolerance
         c = replace(ch, settings=replace(ch.settings,
                                          newton=replace(ch.settings.newton, tolerance=tol)))
         t0 = time.perf_counter()
-        u_c, rep, solver = simulate(c)
+        done = simulate(c)
+        u_c, rep, solver = done.u_c, done.report, done.solver
         wall = time.perf_counter() - t0
         d = rep.as_dict()
         render, map_ms = _map_ms(ch.embedding, u_c)

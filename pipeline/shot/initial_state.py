@@ -96,7 +96,8 @@ def describe(settings) -> str:
 
 
 def start(solver, settings, rig_displacement, index: int, n_frames: int,
-          intervention: str | None = None, note: str | None = None) -> None:
+          intervention: str | None = None, note: str | None = None,
+          rig_parameters=None) -> None:
     """(Re)start ``solver`` for frame ``index`` of a character's frames.
 
     Parameters
@@ -111,6 +112,9 @@ def start(solver, settings, rig_displacement, index: int, n_frames: int,
         The frame to start at, and how many frames there are.
     intervention, note : str, optional
         The intervention's name and warning, reported with the frame (a restart).
+    rig_parameters : callable, optional
+        ``rig_parameters(i) -> (p,)`` with ``X + rig_displacement(i) = J p``: a start at
+        rest is then given the parameters (a reduced solver's cheap route).
 
     Raises
     ------
@@ -120,6 +124,9 @@ def start(solver, settings, rig_displacement, index: int, n_frames: int,
     preroll = getattr(settings, "preroll", 0)
     mode = getattr(settings, "initial_velocity", "rest")
     dt = settings.time_step
+    if preroll == 0 and mode == "rest" and rig_parameters is not None:
+        solver.reset(rig_params=rig_parameters(index), intervention=intervention, note=note)
+        return
     u0 = rig_displacement(index)
     if preroll == 0 and mode == "rest":
         solver.reset(u0, intervention=intervention, note=note)

@@ -15,6 +15,7 @@ import logging
 from dataclasses import replace
 
 import numpy as np
+import scipy.sparse as sp
 
 from secondary.tetmesh import TetMesh
 
@@ -116,8 +117,6 @@ def reference_character(shot: ShotConfig, scene=None):
         render = scene.render_vertices
         faces = scene.render_faces
     else:  # no render surface: write the tet mesh's boundary
-        import scipy.sparse as sp
-
         E = sp.identity(mesh.n_vertices, format="csr")
         render = scene.X
         faces = mesh.surface_faces
@@ -134,6 +133,7 @@ def reference_character(shot: ShotConfig, scene=None):
     ch = SimCharacter(
         prim=f"/{usd.valid_prim_name(scene.name)}", mesh=mesh, warnings=warnings, material=material, J=scene.J,
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
+        rig_parameters=lambda i: scene.rig_params(first + i),
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
         config_path=shot.path,
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
@@ -157,18 +157,27 @@ def run_reference_shot(shot: ShotConfig, progress_factory=None, run: ShotRun | N
     if enabled:
         solver_info = ch.settings.as_dict()
         progress = progress_factory(ch.prim) if progress_factory else None
-        u_c, rep, solver = simulate(ch, progress, run.checkpoint)
-        solver_info["linear_solver_backend"] = solver.backend
+        done = simulate(ch, progress, run.checkpoint)
+        rep = done.report
+        solver_info["linear_solver_backend"] = done.solver.backend
     else:  # the rig's motion alone, as a USD shot's character with enabled: false
-        u_c = np.zeros((len(ch.frames), n, 3))
+        done = None
         rep = CharacterReport(ch.prim, enabled=False)
         rep.warnings.extend(ch.warnings)
         for t in ch.frames:
             rep.add_idle(t)
     points = np.empty((len(ch.frames), ch.embedding.shape[0], 3))
-    for i in range(len(ch.frames)):
-        x = scene.X + ch.rig_displacement(i).reshape(n, 3) + u_c[i]
-        points[i] = scene.to_original_units(ch.embedding @ x)
+    if done is not None and done.u_c is None:  # the fast path: render displacements
+        # the rig's render positions from p: kron(E, I_3) J, composed once
+        EJ = (sp.kron(ch.embedding, sp.identity(3), format="csr") @ ch.J).tocsr()
+        for i in range(len(ch.frames)):
+            x = (EJ @ ch.rig_parameters(i)).reshape(-1, 3) + done.render[i]
+            points[i] = scene.to_original_units(x)
+    else:
+        u_c = np.zeros((len(ch.frames), n, 3)) if done is None else done.u_c
+        for i in range(len(ch.frames)):
+            x = scene.X + ch.rig_displacement(i).reshape(n, 3) + u_c[i]
+            points[i] = scene.to_original_units(ch.embedding @ x)
     fps = _fps(scene.dt)
     usd.write_mesh_cache(
         shot.output, f"{ch.prim}/render", points, faces, ch.frames,

@@ -29,11 +29,12 @@ from ..errors import InputError, NumericalError, problems_error
 from ..output.report import CharacterReport
 from ..output.signals import Terminated
 from . import initial_state as startup
+from .fast_path import simulate_fast, uses_fast_path
 from .initial_state import ShotSolverSettings
 from ..physics.constraint_rows import dropped_rows_warning
 from ..physics.stiffness import stiffness_warning
 
-__all__ = ["SimCharacter", "solver_settings", "make_solver", "setup_warnings",
+__all__ = ["SimCharacter", "Simulated", "solver_settings", "make_solver", "setup_warnings",
            "simulate", "STANDARD_GRAVITY"]
 
 log = logging.getLogger(__name__)
@@ -99,6 +100,38 @@ class SimCharacter:
     finer_mesh: str | None = None
     #: the shot config the character comes from (named in errors; None in memory)
     config_path: object = None
+    #: ``rig_parameters(i) -> (p,)`` with ``X + rig_displacement(i) = J p`` (UsdSkel
+    #: skinning transforms, a reference scene's handles); None for a point cache. A
+    #: subspace's fast path steps from them (:mod:`pipeline.shot.fast_path`).
+    rig_parameters: Callable[[int], np.ndarray] | None = None
+
+
+@dataclass
+class Simulated:
+    """A character's simulated frames (:func:`simulate`).
+
+    Attributes
+    ----------
+    report : CharacterReport
+    solver : FrameSolver
+    u_c : (F, n, 3) float or None
+        The sim vertices' secondary displacement (m): the full path. None on the fast
+        path of a subspace, which never forms it.
+    render : (F, r, 3) float32 or None
+        The render vertices' secondary displacement (m, mask applied): the fast path.
+    """
+
+    report: CharacterReport
+    solver: object
+    u_c: np.ndarray | None = None
+    render: np.ndarray | None = None
+
+    def render_displacements(self, embedding) -> np.ndarray:
+        """(F, r, 3) the render vertices' secondary displacement per frame (m):
+        ``embedding @ u_c`` frame by frame on the full path."""
+        if self.render is not None:
+            return self.render
+        return np.stack([embedding @ u for u in self.u_c])
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
@@ -195,20 +228,16 @@ def setup_warnings(ch: SimCharacter, solver: FrameSolver) -> list:
     return out
 
 
-def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None):
-    """Step a solver over every frame of ``ch``.
+def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None) -> Simulated:
+    """Step a solver over every frame of ``ch``: a :class:`Simulated`.
+
+    A subspace of skinning eigenmodes runs the fast path (:mod:`pipeline.shot.fast_path`:
+    ``Simulated.render``), anything else the full path (``Simulated.u_c``).
 
     With a :class:`pipeline.output.checkpoint.ShotCheckpoint`, the frames it saved for this
     character are restored instead of simulated, and the run saves every
     ``checkpoint.every`` frames and after its last frame (dropping the solver's reused
     factorisation at each save, as a resumed run does: the same bits either way).
-
-    Returns
-    -------
-    u_c : (F, n, 3) float
-        Secondary displacement of the sim vertices per frame (metres).
-    report : CharacterReport
-    solver : Solver
 
     Raises
     ------
@@ -225,13 +254,27 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     rep.warnings.extend(setup_warnings(ch, solver))
     n = ch.mesh.n_vertices
     F = len(ch.frames)
-    out = np.empty((F, n, 3))
-    start = 0
+    fast = uses_fast_path(solver)
     restored = checkpoint.restore(ch.prim, ch.frames) if checkpoint is not None else None
     if restored is not None:
-        restored = _usable(restored, solver, ch, checkpoint)
+        shape = (solver.subspace.dim // 3, 3) if fast else (n, 3)
+        restored = _usable(restored, solver, ch, checkpoint, shape)
     if checkpoint is not None:
         rep.warnings.extend(checkpoint.warnings_for(ch.prim))
+    if fast:
+        if restored is not None:
+            rep.restore_frames(restored.report)
+        t = ch.frames[restored.done] if restored is not None and restored.done < F \
+            else ch.frames[0]
+        try:
+            render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored)
+        except Terminated:
+            _log_terminated(ch, t, checkpoint)
+            raise
+        _finish_report(ch, rep)
+        return Simulated(rep, solver, render=render)
+    out = np.empty((F, n, 3))
+    start = 0
     if restored is not None:
         start = restored.done
         out[:start] = restored.u_c
@@ -267,6 +310,13 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     except Terminated:
         _log_terminated(ch, t, checkpoint)
         raise
+    _finish_report(ch, rep)
+    return Simulated(rep, solver, u_c=out)
+
+
+def _finish_report(ch: SimCharacter, rep: CharacterReport) -> None:
+    """The shot-wide warnings of a character's frames: the subspace check's budget and
+    the stiffness."""
     budget = getattr(ch.subspace, "error", None) if ch.subspace is not None else None
     flagged = [(t, v) for t, v in zip(rep.frame_numbers, rep.subspace_indicator)
                if v is not None and budget is not None and v > budget]
@@ -280,16 +330,16 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
                              ch.render_size, ch.settings.time_step)
     if note:
         rep.warnings.append(note)
-    return out, rep, solver
 
 
-def _usable(restored, solver: FrameSolver, ch: SimCharacter, checkpoint):
+def _usable(restored, solver: FrameSolver, ch: SimCharacter, checkpoint, shape):
     """``restored`` with the solver set to its state, or None (the checkpoint's part for
-    this character discarded) when its displacements or state do not fit the solver."""
-    n = ch.mesh.n_vertices
-    if restored.u_c.shape[1:] != (n, 3):
-        checkpoint.discard(f"its displacements are of {restored.u_c.shape[1]} vertices, "
-                           f"the sim mesh has {n}", ch.prim)
+    this character discarded) when its frames (``shape`` each: the sim vertices'
+    displacements, or a subspace's reduced coordinates) or state do not fit the solver."""
+    if restored.u_c.shape[1:] != tuple(shape):
+        what = "sim vertices" if shape[0] == ch.mesh.n_vertices else "reduced coordinates"
+        checkpoint.discard(f"its frames hold {restored.u_c.shape[1]} rows, this solver's "
+                           f"{what} {shape[0]}", ch.prim)
         return None
     if restored.done < len(ch.frames):
         try:

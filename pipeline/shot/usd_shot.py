@@ -208,8 +208,9 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     # skinning weights and every paint map (None: the surface is the sim mesh itself)
     weight_transfer = None if surface else WeightTransfer(rest_m, mesh.X, T=mesh.T,
                                                           embedding=emb)
+    rig_p = None  # a point cache has no rig parameters
     if rig == "skel":
-        W, J, rig_u = _skel_rig(ch, mesh, weight_transfer, to_m, sel)
+        W, J, rig_u, rig_p = _skel_rig(ch, mesh, weight_transfer, to_m, sel)
     else:
         W, J, rig_u = _handle_rig(cfg, shot, ch, mesh, E, rest_m, to_m, sel)
     leaking, rest_shape, warnings = _leaking_and_rest_shape(cfg, mesh)
@@ -239,6 +240,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
         prim=ch.prim, mesh=mesh, material=resolved.material, J=J, rig_displacement=rig_u,
+        rig_parameters=rig_p,
         frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
         warnings=warnings, subspace=cfg.subspace,
         subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),
@@ -276,8 +278,8 @@ def _frame_time_step(shot: ShotConfig, ch, sel, info) -> float:
 
 def _skel_rig(ch, mesh, weight_transfer, to_m: float, sel):
     """A UsdSkel character's rig on the sim mesh: the joint weights carried onto it
-    (``W``, (n, m)), the LBS Jacobian ``J`` and ``u_r(i) = J p_i - X`` with ``p_i`` the
-    frame's skinning transforms (metres)."""
+    (``W``, (n, m)), the LBS Jacobian ``J``, ``u_r(i) = J p_i - X`` and ``p(i) = p_i``,
+    the frame's skinning transforms (metres)."""
     W = ch.weights if weight_transfer is None else weight_transfer.carry(ch.weights)
     S = np.array(ch.skinning_transforms, dtype=float)  # (F, m, 4, 4) row-vector
     S[..., 3, :3] *= to_m
@@ -285,7 +287,7 @@ def _skel_rig(ch, mesh, weight_transfer, to_m: float, sel):
     A = np.transpose(S[..., :, :3], (0, 1, 3, 2))[sel]  # (F, m, 3, 4)
     J = lbs_jacobian(mesh.X, W)
     X0 = mesh.X.ravel()
-    return W, J, (lambda i: J @ A[i].reshape(-1) - X0)
+    return W, J, (lambda i: J @ A[i].reshape(-1) - X0), (lambda i: A[i].reshape(-1))
 
 
 def _handle_rig(cfg: CharacterConfig, shot: ShotConfig, ch, mesh, E, rest_m, to_m: float,
@@ -371,9 +373,10 @@ def simulate_usd_stage(shot: ShotConfig, stage, progress_factory=None,
             world = primary
         else:
             progress = progress_factory(ch.prim) if progress_factory else None
-            u_c, rep, solver = simulate(sim, progress, run.checkpoint)
+            done = simulate(sim, progress, run.checkpoint)
+            rep, solver = done.report, done.solver
             world = np.array(primary, dtype=float)
-            world[sel] += np.stack([sim.embedding @ u for u in u_c]) / to_m
+            world[sel] += done.render_displacements(sim.embedding) / to_m
             solver_info[ch.prim] = sim.settings.as_dict() | {"linear_solver_backend": solver.backend}
         overrides[ch.prim] = usd.world_to_local(world, ch.mesh_to_world)
         reports.append(rep)

@@ -20,6 +20,7 @@ def warm_up(threads: int = 1) -> float:
     on a fresh machine, the cache load otherwise); 0 where the numpy kernels are active."""
     if active_kernels() != "numba":
         return 0.0
+    from .orientation import inverted_mask
     from .tets import element_hessians, energies, energies_forces
 
     t0 = time.perf_counter()
@@ -34,6 +35,7 @@ def warm_up(threads: int = 1) -> float:
         energies_forces(x, T, G, vol, 1, p, p)
         energies(x, T, G, vol, 1, p, p)
         element_hessians(x, T, G, vol, 1, p, p, True)
+        inverted_mask(x, T, x, np.zeros(1))
     finally:
         set_threads(before)
     return time.perf_counter() - t0

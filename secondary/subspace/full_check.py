@@ -98,6 +98,7 @@ class CheckedReducedSolver(ReducedSolver):
     def advance(self, u_r=None, rig_params=None):
         """One frame: the reduced solve, and the full check (and correction) when due."""
         t0 = time.perf_counter()
+        self._started()
         z_n = self.energy.Z.ravel().copy()
         terms_n = self._terms
         frame = super().advance(u_r=u_r, rig_params=rig_params)

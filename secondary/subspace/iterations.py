@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from ..kernels import active_kernels
 from ..line_search import backtracking
 from ..tolerances import ENERGY_ROUND_OFF
 
@@ -28,6 +29,16 @@ def local_global(energy, Z, reduced, scale: float):
     r = reduced
     n = r.iterations or r.max_iterations
     m = r.acceleration
+    if not r.exact_rotations and active_kernels() == "numba" and \
+            hasattr(energy, "kernel_arguments"):
+        from ..kernels.local_global import local_global_solve
+        from .rotations import HORN_MAP, ROTATION_MAP
+
+        Z, k, ok, change = local_global_solve(
+            np.ascontiguousarray(Z, dtype=float), *energy.kernel_arguments(), HORN_MAP,
+            ROTATION_MAP, int(n), float(r.tolerance), r.iterations is not None, int(m),
+            float(scale))
+        return Z, int(k), None if ok else "max_iterations", float(change)
     change = np.inf
     G_hist, F_hist = [], []  # images and residuals of the last iterates
     prev = np.inf

@@ -309,6 +309,23 @@ class ClusteredEnergy:
 
     # ------------------------------------------------------------------ local-global
 
+    def kernel_arguments(self):
+        """What the compiled loop (:func:`secondary.kernels.local_global.
+        local_global_solve`) takes of this step: ``(H, Sigma0, quat, rhs0, h^2, A^-1, Q,
+        g)`` with ``Q`` the frame the linear solve is in and ``g`` the gap's rig term in
+        it (see that module); ``quat`` is this energy's own, updated in place."""
+        h2 = self._h ** 2
+        Q, g = np.eye(3), np.zeros((self.q, 3))
+        if self.gap is not None and self.K0r is None:
+            Q, g = self.Q, self.g_gap
+        elif self.gap is not None:
+            g = self.g_gap @ self.Q.T
+        if not self.quat.flags.c_contiguous:
+            self.quat = np.ascontiguousarray(self.quat)
+        c = np.ascontiguousarray
+        return (c(self.Heff_flat), c(self.sigma0, dtype=float), self.quat, c(self.rhs0),
+                float(h2), c(self._system), c(Q), c(g))
+
     def local_global(self, Z, exact_rotations=False):
         """One local-global iteration (ARAP): cluster rotations (exact, or one warm-started
         Rayleigh-Ritz step), then the linear solve."""

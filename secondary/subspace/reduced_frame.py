@@ -62,7 +62,8 @@ class ReducedStepResult(StepResult):
     """A :class:`secondary.StepResult` of a reduced frame, plus its reduced solve.
 
     ``inverted`` (a pass over every tet, the one O(t) part of a result) is counted when
-    first read. Extra attributes: ``z`` (d,), ``change`` (the last iteration's change
+    first read (None where ``inverted_count`` is None: not counted this frame); ``u_c``
+    may be None (the fast path never forms it). Extra attributes: ``z`` (d,), ``change`` (the last iteration's change
     of ``u_c`` over the body's size), ``indicator`` and ``corrected`` (of a full-space
     check, :class:`ReducedFrame`).
     """
@@ -77,8 +78,10 @@ class ReducedStepResult(StepResult):
         super().__init__(inverted=None, **fields)
 
     @property
-    def inverted(self) -> int:
-        if self._inverted is None:
+    def inverted(self) -> int | None:
+        """Inverted elements at the end of the frame, or None where they were not counted
+        (``inverted_count`` None: the fast path counts them on some frames only)."""
+        if self._inverted is None and self._count is not None:
             self._inverted = int(self._count())
         return self._inverted
 

@@ -192,7 +192,10 @@ class ReducedSolver:
         self._scale = np.sqrt(masses.sum()) * self.size  # |dz| -> rms change / size
         basis = subspace.Y if subspace.kron else subspace.B
         self._gram = basis.T @ basis
-        self.reset()
+        # the rig's terms of the start pose: set by reset(), or at rest by the first use
+        # (so that a caller's own reset does not pay for a rest pose it never uses)
+        self._terms = None
+        self._pending, self._pending_notes = [], []
 
     @property
     def backend(self) -> str:
@@ -270,9 +273,15 @@ class ReducedSolver:
 
     # ------------------------------------------------------------------ stepping
 
+    def _started(self) -> None:
+        """Start at rest on the rest pose unless :meth:`reset` was called."""
+        if self._terms is None:
+            self.reset()
+
     def advance(self, u_r=None, rig_params=None) -> ReducedFrame:
         """Simulate one frame in reduced coordinates only (no full-space vector)."""
         t0 = time.perf_counter()
+        self._started()
         if u_r is None and rig_params is None:
             raise ValueError("give the rig displacement u_r or the rig parameters")
         terms = self._rig(u_r, rig_params)
@@ -322,6 +331,7 @@ class ReducedSolver:
     def rig_jump(self, u_r) -> float:
         """How far, in body sizes, the rig moves a sim vertex since the last frame (of
         :meth:`step` or :meth:`advance`, or the pose of :meth:`reset`)."""
+        self._started()
         off = np.asarray(u_r, dtype=float).ravel() - self._rig_displacement(*self._last_rig)
         return float(np.max(np.linalg.norm(off.reshape(-1, 3), axis=1))) / self.size
 
@@ -337,12 +347,30 @@ class ReducedSolver:
         frame = self.advance(u_r, rig_params)
         u_c = self.subspace.displacement(frame.z)
         disp = float(np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1))) / self.size
+        rig = (u_r, rig_params)
+        return self.frame_result(frame, disp, u_c=u_c, t0=t0,
+                                 inverted_count=lambda: self._inverted(u_c, rig))
+
+    def frame_result(self, frame: ReducedFrame, disp: float, *, t0: float, u_c=None,
+                     inverted_count=None) -> ReducedStepResult:
+        """The :class:`ReducedStepResult` of ``frame``, after the blow-up guard.
+
+        ``disp`` is the secondary displacement the guard compares with
+        ``settings.max_displacement`` (body sizes); ``u_c`` (3n,) or None where the caller
+        never forms it (:class:`~secondary.subspace.fast_frames.FastFrames`);
+        ``inverted_count()`` counts the inverted elements when the result is read (None:
+        not counted this frame); ``t0`` the frame's start (``time.perf_counter``).
+
+        Raises
+        ------
+        SimulationError
+            When ``disp`` is above the guard (or not a number).
+        """
         if not disp <= self.settings.max_displacement:
             raise SimulationError("the secondary motion grew larger than the body "
                                   f"({disp:.3g} of its size) in the subspace")
         # a u_c at round-off (a rigid or in-span motion) has no meaningful direction
         residual = self.constraint_residual(frame.z) if disp > ZERO_DISPLACEMENT else 0.0
-        rig = (u_r, rig_params)
         interventions, warnings = self._pending, self._pending_notes
         self._pending, self._pending_notes = [], []
         if frame.failure == "line_search":
@@ -356,7 +384,7 @@ class ReducedSolver:
                 f"the reduced solve did not reach its tolerance within {frame.iterations} "
                 f"iterations (last change {frame.change:.2e} of the body size)")
         return ReducedStepResult(
-            z=frame.z, change=frame.change, inverted_count=lambda: self._inverted(u_c, rig),
+            z=frame.z, change=frame.change, inverted_count=inverted_count,
             u_c=u_c, iterations=frame.iterations, converged=frame.converged,
             substeps=self.substeps, constraint_residual=residual,
             secondary_displacement=disp, max_energy_change=frame.max_energy_change,
@@ -368,6 +396,7 @@ class ReducedSolver:
 
     def get_state(self) -> dict:
         """Everything the next frame depends on, ``{name: array}`` (copies)."""
+        self._started()
         arrays = self.energy.state()
         terms = self._terms if isinstance(self._terms, tuple) else (self._terms,)
         state = {f"energy_{i}": a for i, a in enumerate(arrays)}

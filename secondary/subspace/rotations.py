@@ -62,6 +62,8 @@ def _rotation_map() -> np.ndarray:
 
 _HORN = _horn_map()
 _ROT = _rotation_map()
+#: the two maps, for the compiled local-global loop (:mod:`secondary.kernels.local_global`)
+HORN_MAP, ROTATION_MAP = _HORN, _ROT
 
 
 def horn_matrices(S: np.ndarray) -> np.ndarray:

@@ -1,0 +1,281 @@
+"""A reduced frame's local-global solve (ARAP, cluster cubature) in one compiled loop.
+
+The same iterations as :func:`secondary.subspace.iterations.local_global` with
+:meth:`secondary.subspace.reduced_energy.ClusteredEnergy.local_global` and the
+warm-started Rayleigh-Ritz rotations of :func:`secondary.subspace.rotations.ritz_rotations`
+(Anderson acceleration included), without numpy's per-call overhead, which at 16 modes
+and 100 clusters is most of an iteration's cost (about 30 small array operations of a
+few hundred numbers each). One iteration, with ``Z`` (q, 3):
+
+    S_c  = Sigma0_c + sum_k Z[k, :]^T H[k, c]        cluster sums (K, 3, 3)
+    R_c  = the closest rotation of S_c                 one Ritz step on Horn's matrix
+    rhs  = rhs0 + h^2 sum_c H[:, c] R_c^T
+    Z'   = (A^-1 (rhs Q + h^2 g)) Q^T                  A^-1 precomputed, Q the frame
+
+``Q`` is the body's rotation where the cubature gap is subtracted in the body's frame
+(identity otherwise) and ``g`` the gap's rig term in that frame (zero without the gap).
+The results agree with the numpy path to round-off (tests/secondary/kernels).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["local_global_solve"]
+
+
+#: vectorisable sums (reassociation and fused multiply-adds) without assuming away NaN
+#: and infinity: a blown-up frame still shows as one
+_FAST = {"reassoc", "contract", "arcp", "nsz"}
+
+
+@njit(cache=True, fastmath=_FAST)
+def _cluster_sums(Z, H, S):
+    """``S = Z^T H`` (3, m) for ``Z`` (q, 3), ``H`` (q, m)."""
+    q, m = H.shape
+    S[:] = 0.0
+    for k in range(q):
+        z0, z1, z2 = Z[k, 0], Z[k, 1], Z[k, 2]
+        for col in range(m):
+            hv = H[k, col]
+            S[0, col] += z0 * hv
+            S[1, col] += z1 * hv
+            S[2, col] += z2 * hv
+
+
+@njit(cache=True, fastmath=_FAST)
+def _times_rotations(H, R3, out):
+    """``out = H R3^T`` (q, 3) for ``R3`` (3, m)."""
+    q, m = H.shape
+    for k in range(q):
+        v0, v1, v2 = 0.0, 0.0, 0.0
+        for col in range(m):
+            hv = H[k, col]
+            v0 += hv * R3[0, col]
+            v1 += hv * R3[1, col]
+            v2 += hv * R3[2, col]
+        out[k, 0], out[k, 1], out[k, 2] = v0, v1, v2
+
+
+@njit(cache=True, fastmath=_FAST)
+def _matvec(A, b, y):
+    """``y = A b``."""
+    n, m = A.shape
+    for a in range(n):
+        v = 0.0
+        for c in range(m):
+            v += A[a, c] * b[c]
+        y[a] = v
+
+
+@njit(cache=True)
+def _rotation(S, x, horn, rot, R):
+    """The closest rotation ``R`` (9,) row-major of ``S`` (9,) row-major by one
+    Rayleigh-Ritz step on Horn's matrix from the unit quaternion ``x`` (4,), updated."""
+    N = np.empty(16)
+    w = np.empty(4)
+    r = np.empty(4)
+    for a in range(16):
+        v = 0.0
+        for b in range(9):
+            v += S[b] * horn[b, a]
+        N[a] = v
+    for a in range(4):
+        w[a] = N[4 * a] * x[0] + N[4 * a + 1] * x[1] + N[4 * a + 2] * x[2] + N[4 * a + 3] * x[3]
+    rho = x[0] * w[0] + x[1] * w[1] + x[2] * w[2] + x[3] * w[3]
+    for a in range(4):
+        r[a] = w[a] - rho * x[a]
+    beta = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+    wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3])
+    if beta > 1e-15 * (abs(rho) + wn + 1e-300):
+        gamma = 0.0
+        for a in range(4):
+            r[a] /= beta
+        for a in range(4):
+            gamma += r[a] * (N[4 * a] * r[0] + N[4 * a + 1] * r[1] + N[4 * a + 2] * r[2]
+                             + N[4 * a + 3] * r[3])
+        theta = 0.5 * math.atan2(2.0 * beta, rho - gamma)
+        ct, st = math.cos(theta), math.sin(theta)
+        for a in range(4):
+            x[a] = ct * x[a] + st * r[a]
+    nrm = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
+    for a in range(4):
+        x[a] /= nrm
+    for b in range(9):
+        v = 0.0
+        for a in range(4):
+            for c in range(4):
+                v += x[a] * x[c] * rot[4 * a + c, b]
+        R[b] = v
+
+
+@njit(cache=True)
+def _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, out):
+    """One local-global iteration from ``Z`` into ``out`` (q, 3); updates ``quat``."""
+    q, m = H.shape
+    K = sigma0.shape[0]
+    # the cluster sums: S[i, 3 c + j] = sigma0[c, i, j] + sum_k Z[k, i] H[k, 3 c + j]
+    S = np.empty((3, m))
+    _cluster_sums(Z, H, S)
+    Sc = np.empty(9)
+    R = np.empty(9)
+    R3 = np.empty((3, m))  # R3[i, 3 c + j] = R_c[i, j]
+    for c in range(K):
+        for i in range(3):
+            for j in range(3):
+                Sc[3 * i + j] = sigma0[c, i, j] + S[i, 3 * c + j]
+        _rotation(Sc, quat[c], horn, rot, R)
+        for i in range(3):
+            for j in range(3):
+                R3[i, 3 * c + j] = R[3 * i + j]
+    # rb = (rhs0 + h2 H R3^T) Q + h2 g, flattened as z = Z.ravel()
+    HR = np.empty((q, 3))
+    _times_rotations(H, R3, HR)
+    rb = np.empty(3 * q)
+    for k in range(q):
+        a0 = rhs0[k, 0] + h2 * HR[k, 0]
+        a1 = rhs0[k, 1] + h2 * HR[k, 1]
+        a2 = rhs0[k, 2] + h2 * HR[k, 2]
+        for j in range(3):
+            rb[3 * k + j] = a0 * Q[0, j] + a1 * Q[1, j] + a2 * Q[2, j] + h2 * g[k, j]
+    y = np.empty((q, 3))
+    if A_inv.shape[0] == q:
+        for j in range(3):
+            col = np.empty(q)
+            for k in range(q):
+                col[k] = rb[3 * k + j]
+            yj = np.empty(q)
+            _matvec(A_inv, col, yj)
+            for k in range(q):
+                y[k, j] = yj[k]
+    else:
+        yf = np.empty(3 * q)
+        _matvec(A_inv, rb, yf)
+        for k in range(q):
+            for j in range(3):
+                y[k, j] = yf[3 * k + j]
+    for k in range(q):
+        for i in range(3):
+            out[k, i] = y[k, 0] * Q[i, 0] + y[k, 1] * Q[i, 1] + y[k, 2] * Q[i, 2]
+
+
+@njit(cache=True)
+def _anderson_weights(dF, f, j):
+    """(j,) ``argmin |dF[:j]^T w - f|``: the normal equations by Cholesky while they are
+    well conditioned (as the numpy path), least squares beyond."""
+    A = np.empty((j, j))
+    b = np.empty(j)
+    for a in range(j):
+        v = 0.0
+        for i in range(f.size):
+            v += dF[a, i] * f[i]
+        b[a] = v
+        for c in range(a + 1):
+            v = 0.0
+            for i in range(f.size):
+                v += dF[a, i] * dF[c, i]
+            A[a, c] = v
+            A[c, a] = v
+    L = np.zeros((j, j))
+    ok = True
+    for c in range(j):
+        s = A[c, c]
+        for m in range(c):
+            s -= L[c, m] * L[c, m]
+        if not s > 0.0:
+            ok = False
+            break
+        L[c, c] = math.sqrt(s)
+        for a in range(c + 1, j):
+            v = A[a, c]
+            for m in range(c):
+                v -= L[a, m] * L[c, m]
+            L[a, c] = v / L[c, c]
+    if ok:
+        dmin, dmax = L[0, 0], L[0, 0]
+        for c in range(j):
+            dmin = min(dmin, L[c, c])
+            dmax = max(dmax, L[c, c])
+        if (dmax / dmin) ** 2 < 1e10:
+            y = np.empty(j)
+            for a in range(j):
+                v = b[a]
+                for m in range(a):
+                    v -= L[a, m] * y[m]
+                y[a] = v / L[a, a]
+            x = np.empty(j)
+            for a in range(j - 1, -1, -1):
+                v = y[a]
+                for m in range(a + 1, j):
+                    v -= L[m, a] * x[m]
+                x[a] = v / L[a, a]
+            return x
+    return np.linalg.lstsq(np.ascontiguousarray(dF[:j].T), f)[0]
+
+
+@njit(cache=True)
+def local_global_solve(Z0, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot,
+                       n_max, tolerance, fixed, window, scale):
+    """Iterate from ``Z0`` (q, 3) as :func:`secondary.subspace.iterations.local_global`.
+
+    ``n_max`` iterations at most (all of them when ``fixed``), stopping when the change
+    ``|Z' - Z| / scale`` is at most ``tolerance``; Anderson acceleration over ``window``
+    past iterates (0: plain), its history restarted when the residual grows. ``quat``
+    (K, 4) is updated in place.
+
+    Returns (Z (q, 3), iterations, converged, change).
+    """
+    q = Z0.shape[0]
+    d = 3 * q
+    Z = Z0.copy()
+    G = np.empty((q, 3))
+    Gh = np.empty((window + 1, d))
+    Fh = np.empty((window + 1, d))
+    dF = np.empty((max(window, 1), d))
+    count = 0
+    prev = np.inf
+    change = np.inf
+    for k in range(1, n_max + 1):
+        _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, G)
+        res = 0.0
+        for a in range(q):
+            for i in range(3):
+                e = G[a, i] - Z[a, i]
+                res += e * e
+        res = math.sqrt(res)
+        change = res / scale
+        if not fixed and change <= tolerance:
+            return G.copy(), k, True, change
+        if window == 0:
+            Z[:, :] = G
+            continue
+        if res > prev:
+            count = 0
+        prev = res
+        if count == window + 1:  # drop the oldest
+            for a in range(window):
+                Gh[a] = Gh[a + 1]
+                Fh[a] = Fh[a + 1]
+            count -= 1
+        for a in range(q):
+            for i in range(3):
+                Gh[count, 3 * a + i] = G[a, i]
+                Fh[count, 3 * a + i] = G[a, i] - Z[a, i]
+        count += 1
+        if count > 1:
+            j = count - 1
+            for a in range(j):
+                for i in range(d):
+                    dF[a, i] = Fh[a + 1, i] - Fh[a, i]
+            wts = _anderson_weights(dF, Fh[count - 1], j)
+            for i in range(d):
+                v = Gh[count - 1, i]
+                for a in range(j):
+                    v -= wts[a] * (Gh[a + 1, i] - Gh[a, i])
+                Z[i // 3, i % 3] = v
+        else:
+            Z[:, :] = G
+    return Z, n_max, fixed, change
