@@ -9,7 +9,7 @@ import numpy as np
 
 from .selection import active_kernels, kernel_threads, set_threads
 
-__all__ = ["warm_up"]
+__all__ = ["warm_up", "warm_up_reduced"]
 
 
 def warm_up(threads: int = 1) -> float:
@@ -35,7 +35,27 @@ def warm_up(threads: int = 1) -> float:
         energies_forces(x, T, G, vol, 1, p, p)
         energies(x, T, G, vol, 1, p, p)
         element_hessians(x, T, G, vol, 1, p, p, True)
-        inverted_mask(x, T, x, np.zeros(1))
     finally:
         set_threads(before)
+    warm_up_reduced()
+    return time.perf_counter() - t0
+
+
+def warm_up_reduced() -> float:
+    """Compile (or load) the reduced fast path's kernels (the local-global loop, the
+    inverted-element pass) on a problem of one cluster; returns the seconds it took (0
+    where the numpy kernels are active)."""
+    if active_kernels() != "numba":
+        return 0.0
+    from ..subspace.rotations import HORN_MAP, ROTATION_MAP
+    from .local_global import local_global_solve
+    from .orientation import inverted_mask
+
+    t0 = time.perf_counter()
+    x = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    inverted_mask(x, np.array([[0, 1, 2, 3]], dtype=np.int64), x, np.zeros(1))
+    Z, H = np.zeros((1, 3)), np.zeros((1, 3))
+    local_global_solve(Z, H, np.eye(3)[None].copy(), np.array([[1.0, 0, 0, 0]]), Z.copy(),
+                       1.0, np.eye(1), np.eye(3), Z.copy(), HORN_MAP, ROTATION_MAP, 2, 1e-6,
+                       False, 2, 1.0)
     return time.perf_counter() - t0

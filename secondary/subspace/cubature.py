@@ -147,9 +147,10 @@ class ClusterCubature:
         return np.asarray(self.Gc.T @ x).reshape(self.K, 3, 3).transpose(0, 2, 1)
 
     def moments(self) -> np.ndarray:
-        """(6, K, q, q) ``N[ab, c] = sum_{e in c} w_e H_e[:, a] H_e[:, b]^T`` for the six
-        pairs ``a <= b`` (``H_e = Y[T_e]^T G_e``): the quadratic part under a per-cluster
-        change of reference shape (``rest_shape="rig"``)."""
+        """(6, K, q (q + 1) / 2) the symmetric parts of ``N[ab, c] = sum_{e in c} w_e
+        H_e[:, a] H_e[:, b]^T`` for the six pairs ``a <= b`` (``H_e = Y[T_e]^T G_e``), each
+        packed as its upper triangle (half the memory a frame reads): the quadratic part
+        under a per-cluster change of reference shape (``rest_shape="rig"``)."""
         if self._moments is None:
             q = self._Y.shape[1]
             size = 6 * self.K * q * q
@@ -162,11 +163,13 @@ class ClusterCubature:
             Hw = H * np.sqrt(self.omega)[:, None, None]
             order = np.argsort(self.labels, kind="stable")
             bounds = np.searchsorted(self.labels[order], np.arange(self.K + 1))
-            N = np.empty((6, self.K, q, q))
+            iu = np.triu_indices(q)
+            N = np.empty((6, self.K, len(iu[0])))
             for c in range(self.K):
                 Hcl = Hw[order[bounds[c]:bounds[c + 1]]]  # (tc, q, 3)
                 for p, (i, j) in enumerate(PAIRS):
-                    N[p, c] = Hcl[:, :, i].T @ Hcl[:, :, j]
+                    A = Hcl[:, :, i].T @ Hcl[:, :, j]
+                    N[p, c] = (0.5 * (A + A.T))[iu]  # only its symmetric part counts
             self._moments = N
         return self._moments
 
@@ -174,11 +177,13 @@ class ClusterCubature:
         """(q, q) ``Lq`` with each cluster's strain measured against ``F_c^-1 = Gref[c]``
         (``|F G|^2`` per tet, ``Gref`` (K, 3, 3))."""
         N = self.moments()
-        S = np.einsum("cij,ckj->cik", Gref, Gref)  # G G^T
+        S = Gref @ Gref.transpose(0, 2, 1)  # G G^T
         coef = np.stack([S[:, i, j] * (1.0 if i == j else 2.0) for i, j in PAIRS])  # (6, K)
-        L = np.tensordot(coef.ravel(), N.reshape(6 * self.K, -1), axes=1)
-        L = L.reshape(N.shape[2], N.shape[3])
-        return 0.5 * (L + L.T)
+        packed = coef.ravel() @ N.reshape(6 * self.K, -1)
+        q = self._Y.shape[1]
+        L = np.zeros((q, q))
+        L[np.triu_indices(q)] = packed
+        return L + np.triu(L, 1).T
 
     # ------------------------------------------------------------------ the remainder
 

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from ..elastic import inverted_elements
+from ..kernels.warmup import warm_up_reduced
 from .render_map import RenderMap
 
 __all__ = ["FastFrames", "sample_vertices", "SAMPLE_VERTICES", "INVERSION_EVERY"]
@@ -96,8 +96,7 @@ class FastFrames:
         self._X = solver.mesh.X[idx].ravel()
         self._Y = np.ascontiguousarray(solver.subspace.Y[idx])
         self.frame_index = 0
-        inverted_elements(solver.mesh, solver.mesh.X.ravel())  # the kernel compiled (or
-        # loaded) here, not in a frame's time
+        warm_up_reduced()  # the kernels compiled (or loaded) here, not in a frame's time
 
     def _positions(self, u_r, rig_params) -> np.ndarray:
         """(3k,) the rig's positions at the sample vertices."""
@@ -138,9 +137,9 @@ class FastFrames:
         Z = frame.z.reshape(-1, 3)
         rms = float(np.linalg.norm(frame.z)) / s._scale
         Us = self._Y @ Z
-        guard = max(rms, float(np.sqrt(np.max(np.sum(Us * Us, axis=1)))) / s.size)
+        guard = max(rms, float(np.sqrt(np.max(np.einsum("ij,ij->i", Us, Us)))) / s.size)
         D = self.render(frame.z)
-        render_disp = float(np.sqrt(np.max(np.sum(D * D, axis=1), initial=0.0))) \
+        render_disp = float(np.sqrt(np.max(np.einsum("ij,ij->i", D, D), initial=0.0))) \
             / self.render_size if len(D) else 0.0
         every = self.inversion_every
         count = None

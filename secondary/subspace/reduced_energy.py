@@ -135,9 +135,17 @@ class ClusteredEnergy:
         if self.gap is not None:
             if not self.gap.has_rig_term:
                 raise ValueError("the cubature gap was built without the rig Jacobian")
-            Q = body_rotation(terms[2])
+            Q = self._body_rotation(terms[2])
             terms = terms + (self.gap.rig_term(p, Q).reshape(self.q, 3),)
         return terms
+
+    def _body_rotation(self, sigma0: np.ndarray) -> np.ndarray:
+        """:func:`body_rotation` of ``sigma0``, remembered for the same array (a frame's
+        rig terms and its step ask for it in turn)."""
+        last = getattr(self, "_body_rotation_of", None)
+        if last is None or last[0] is not sigma0:
+            self._body_rotation_of = (sigma0, body_rotation(sigma0))
+        return self._body_rotation_of[1]
 
     # ------------------------------------------------------------------ state
 
@@ -160,7 +168,7 @@ class ClusteredEnergy:
         mrx, lin, sigma0 = terms[:3]
         cub = self.cub
         if self.gap is not None:
-            self.Q = body_rotation(sigma0)
+            self.Q = self._body_rotation(sigma0)
             self.g_gap = terms[3] if len(terms) > 3 else np.zeros((self.q, 3))
         self.mr = mrx - self.YtMX
         self.Zp = self.bu + h * self.bv - self.mr
@@ -172,20 +180,17 @@ class ClusteredEnergy:
             Gref = np.zeros_like(Fr)
             Gref[ok] = np.linalg.inv(Fr[ok])
             self.flattened = int(np.sum(~ok))
-            Heff = np.einsum("cqj,cjk->cqk", cub.Hc, Gref)
+            Heff = np.matmul(cub.Hc, Gref)  # (K, q, 3)
             self.Heff_flat = np.ascontiguousarray(Heff.transpose(1, 0, 2).reshape(self.q, -1))
             self.sigma0 = np.where(ok[:, None, None], cub.s[:, None, None] * np.eye(3), 0.0)
             self.lin = Heff.sum(axis=0)
-            Lq = cub.rig_quadratic(Gref)
-            HHs = (self.Heff_flat.reshape(self.q, self.K, 3)
-                   / cub.s[None, :, None]).reshape(self.q, -1)
-            self.D0 = Lq - cub.c * (HHs @ self.Heff_flat.T)
-            self.Lq = Lq
+            self.Lq = cub.rig_quadratic(Gref)
+            self._D0 = None  # Newton's constant part, formed when a Hessian asks for it
             self._system = None
         else:
             self.flattened = 0
             self.Heff_flat, self.sigma0, self.lin = cub.Hc_flat, sigma0, lin
-            self.Lq, self.D0 = cub.Lq, self.D0_rest
+            self.Lq, self._D0 = cub.Lq, self.D0_rest
             if h != self._h:
                 self._system = None
         self._h = h
@@ -195,6 +200,16 @@ class ClusteredEnergy:
         if self.K0r is not None:
             self.rhs0 = self.rhs0 + h * self.beta * (self.K0r @ self.Zn.ravel()).reshape(self.q, 3)
         return 2.0 * self.Z - self.Z_prev
+
+    @property
+    def D0(self) -> np.ndarray:
+        """(q, q) the constant part of the Hessian: ``Lq - c H_s H^T``."""
+        if self._D0 is None:
+            cub = self.cub
+            HHs = (self.Heff_flat.reshape(self.q, self.K, 3)
+                   / cub.s[None, :, None]).reshape(self.q, -1)
+            self._D0 = self.Lq - cub.c * (HHs @ self.Heff_flat.T)
+        return self._D0
 
     def _system_inverse(self, h):
         """Inverse of the local-global system matrix (q, q), or (3q, 3q) with beta."""
