@@ -181,9 +181,13 @@ class ClusterCubature:
         coef = np.stack([S[:, i, j] * (1.0 if i == j else 2.0) for i, j in PAIRS])  # (6, K)
         packed = coef.ravel() @ N.reshape(6 * self.K, -1)
         q = self._Y.shape[1]
-        L = np.zeros((q, q))
-        L[np.triu_indices(q)] = packed
-        return L + np.triu(L, 1).T
+        if getattr(self, "_unpack", None) is None:  # packed entry of each (i, j)
+            iu = np.triu_indices(q)
+            index = np.empty((q, q), dtype=np.int64)
+            index[iu] = np.arange(len(iu[0]))
+            index[iu[1], iu[0]] = index[iu]
+            self._unpack = index
+        return packed[self._unpack]
 
     # ------------------------------------------------------------------ the remainder
 

@@ -1,0 +1,11 @@
+# CesiumMan's walk (UsdSkel, 19 joints, 3,273 render vertices, 48 frames) on a voxel sim
+# mesh of resolution 36, arap, in the 16-mode / 100-cluster subspace: the fast path's
+# benchmark of issue 17 (bench/fast_path.py; needs ../shared/assets).
+name: cesium_subspace_fine
+input: ../../../shared/assets/usd-wg/CesiumMan/CesiumMan.usdz
+output: ../../out/bench/cesium_subspace_fine.usdc
+defaults:
+  material: {model: arap, youngs_modulus: 2.0e4, poisson_ratio: 0.45, density: 1000}
+  sim_mesh: {type: voxel, resolution: 36}
+  damping: {mass: 1.0}
+  subspace: {type: skinning_eigenmodes, modes: 16, clusters: 100}
