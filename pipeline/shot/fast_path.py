@@ -33,12 +33,15 @@ def uses_fast_path(solver) -> bool:
     return hasattr(solver, "advance") and sub is not None and sub.kron
 
 
-def simulate_fast(ch, solver, rep, progress=None, checkpoint=None, restored=None):
+def simulate_fast(ch, solver, rep, progress=None, checkpoint=None, restored=None,
+                  current=None):
     """Step ``solver`` over every frame of ``ch`` (a :class:`SimCharacter`) by the fast
     path, recording each frame in ``rep``.
 
     ``restored``: the frames of a checkpoint already checked to fit (their ``u_c`` the
-    reduced coordinates, ``(k, q, 3)``), the solver set to its state.
+    reduced coordinates, ``(k, q, 3)``), the solver set to its state. ``current``: a
+    list whose first item is set to each frame's time code as it starts (for the log
+    line of a run that SIGTERM stops).
 
     Returns
     -------
@@ -60,9 +63,12 @@ def simulate_fast(ch, solver, rep, progress=None, checkpoint=None, restored=None
             render[i] = fast.displacement(Z[i].ravel())
         if progress is not None:
             progress(start, F)
+    fast.frame_index = start  # inverted elements are counted on the same frames on resume
     params = ch.rig_parameters
     for i in range(start, F):
         t = ch.frames[i]
+        if current is not None:
+            current[0] = t
         p = None if params is None else params(i)
         u_r = ch.rig_displacement(i) if p is None else None
         try:

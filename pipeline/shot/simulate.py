@@ -264,12 +264,12 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     if fast:
         if restored is not None:
             rep.restore_frames(restored.report)
-        t = ch.frames[restored.done] if restored is not None and restored.done < F \
-            else ch.frames[0]
+        current = [ch.frames[0]]
         try:
-            render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored)
+            render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored,
+                                      current)
         except Terminated:
-            _log_terminated(ch, t, checkpoint)
+            _log_terminated(ch, current[0], checkpoint)
             raise
         _finish_report(ch, rep)
         return Simulated(rep, solver, render=render)

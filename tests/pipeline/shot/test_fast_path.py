@@ -94,7 +94,7 @@ def test_a_reference_scenes_fast_path_writes_the_full_routes_points(tmp_path, mo
 
 def test_a_stopped_subspace_shot_resumes_to_the_same_bytes(tmp_path, cache, monkeypatch):
     shot = _demo_shot(tmp_path, cache).with_overrides(checkpoint_every=4)
-    run_shot(shot)
+    want_report = run_shot(shot)
     want = sha(shot.output)
     real, n = ReducedSolver.advance, [0]
 
@@ -113,5 +113,8 @@ def test_a_stopped_subspace_shot_resumes_to_the_same_bytes(tmp_path, cache, monk
     report = run_shot(shot)
     assert report["checkpoint"]["resumed_at"] == 9.0
     assert sha(shot.output) == want
+    for key in ("newton_iterations", "constraint_residual", "secondary_displacement",
+                "inverted_elements", "reduced_change", "converged"):
+        assert report["characters"][0][key] == want_report["characters"][0][key], key
     on_disk = json.loads(report_path(shot.output).read_text())
     assert len(on_disk["characters"][0]["ms_per_frame"]) == 24
