@@ -28,7 +28,7 @@ from .context import ShotRun
 from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from .simulate import SimCharacter, simulate, solver_settings
-from ..simmesh import embed
+from ..physics.embedding_cache import cached_embedding
 from ..physics.stiffness import effective_range_error, material_range_error
 
 __all__ = ["run_reference_shot", "reference_character", "ignored_keys", "IGNORED_KEYS"]
@@ -112,8 +112,12 @@ def reference_character(shot: ShotConfig, scene=None):
     if resolved.stiffness_damping is not None:
         settings = replace(settings, stiffness_damping=resolved.stiffness_damping,
                            mass_damping=resolved.mass_damping)
+    save_embedding = None
     if len(scene.render_vertices):
-        E = embed(scene.X, scene.T, scene.render_vertices).matrix
+        cache = None if char.subspace is None else cache_dir(char.subspace, shot.output)
+        emb, save_embedding = cached_embedding(scene.X, scene.T, scene.render_vertices,
+                                               cache)
+        E = emb.matrix
         render = scene.render_vertices
         faces = scene.render_faces
     else:  # no render surface: write the tet mesh's boundary
@@ -135,6 +139,7 @@ def reference_character(shot: ShotConfig, scene=None):
         rig_displacement=lambda i: scene.rig_displacement(first + i), frames=frames,
         rig_parameters=lambda i: scene.rig_params(first + i),
         embedding=E, render_size=size, settings=settings, subspace=char.subspace,
+        pending_saves=[save_embedding] if save_embedding else [],
         config_path=shot.path,
         subspace_cache=None if char.subspace is None else cache_dir(char.subspace, shot.output),
         info={"sim_mesh": {"vertices": mesh.n_vertices, "tets": mesh.n_tets},

@@ -104,6 +104,9 @@ class SimCharacter:
     #: skinning transforms, a reference scene's handles); None for a point cache. A
     #: subspace's fast path steps from them (:mod:`pipeline.shot.fast_path`).
     rig_parameters: Callable[[int], np.ndarray] | None = None
+    #: precompute to save in the subspace's cache with it (the render points' embedding,
+    #: :mod:`pipeline.physics.embedding_cache`): ``save()`` callables
+    pending_saves: list = field(default_factory=list)
 
 
 @dataclass
@@ -214,6 +217,10 @@ def _make_reduced_solver(ch: SimCharacter, save_cache: bool = True) -> tuple[Fra
         setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
                                     cfg, ch.subspace_cache, save=save_cache)
     info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
+    if save_cache:
+        for save in ch.pending_saves:
+            save()
+        ch.pending_saves = []
     return setup.solver, info
 
 

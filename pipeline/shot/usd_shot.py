@@ -38,12 +38,13 @@ from ..config.shot import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMesh
 from ..errors import InputError
 from ..output.report import CharacterReport, assemble_report, write_report
 from .context import ShotRun
+from ..physics.embedding_cache import cached_embedding
 from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from ..physics.paint import read_paint_maps
 from .simulate import SimCharacter, simulate, solver_settings
 from ..physics.stiffness import effective_range_error, material_range_error
-from ..simmesh import (DisplacementTransfer, WeightTransfer, embed, tet_mesh_from_file,
+from ..simmesh import (DisplacementTransfer, WeightTransfer, tet_mesh_from_file,
                       tetrahedralize, voxel_tet_mesh)
 
 __all__ = ["run_usd_shot", "simulate_usd_stage", "usd_characters"]
@@ -202,7 +203,9 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     mesh = _sim_mesh(cfg, shot, ch, to_m, material_cfg.model, stage)
     rest_m = ch.rest_points * to_m
     surface = mesh.element_kind != "tet"
-    emb = None if surface else embed(mesh.X, mesh.T, rest_m)
+    cache = None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output)
+    emb, save_embedding = (None, None) if surface else \
+        cached_embedding(mesh.X, mesh.T, rest_m, cache)
     E = sp.identity(len(rest_m), format="csr") if surface else emb.matrix
     # one transfer of values from the render points onto the sim vertices, for the
     # skinning weights and every paint map (None: the surface is the sim mesh itself)
@@ -240,7 +243,7 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
         prim=ch.prim, mesh=mesh, material=resolved.material, J=J, rig_displacement=rig_u,
-        rig_parameters=rig_p,
+        rig_parameters=rig_p, pending_saves=[save_embedding] if save_embedding else [],
         frames=ch.frames[sel], embedding=E, render_size=size, settings=settings,
         warnings=warnings, subspace=cfg.subspace,
         subspace_cache=None if cfg.subspace is None else cache_dir(cfg.subspace, shot.output),

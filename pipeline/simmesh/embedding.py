@@ -19,7 +19,7 @@ from secondary.mesh import edge_matrix_inverses
 
 from .checks import cells_array, points_array
 
-__all__ = ["Embedding", "embed", "TetLocator", "point_tet_distance", "point_triangle_distance",
+__all__ = ["Embedding", "embed", "embedding_of", "TetLocator", "point_tet_distance", "point_triangle_distance",
            "INSIDE_TOL"]
 
 #: A point is inside a tet when its smallest barycentric coordinate is at least ``-INSIDE_TOL``.
@@ -198,10 +198,19 @@ def embed(X, T, points, *, k: int = 16) -> Embedding:
             part = rest[s : s + 256]
             _search(loc, points, part, cand[part], tet, bary, dist)
 
+    return embedding_of(T, len(X), tet, bary, dist)
+
+
+def embedding_of(T, n: int, tet, bary, distance) -> Embedding:
+    """The :class:`Embedding` of points in tets ``tet`` (r,) with coordinates ``bary``
+    (r, 4) and distances ``distance`` (r,), in a mesh of ``n`` vertices and tets ``T``
+    (what :func:`embed` found, or a cached copy of it: the same matrix, bit for bit)."""
+    r = len(tet)
     rows = np.repeat(np.arange(r), 4)
-    matrix = sp.csr_matrix((bary.ravel(), (rows, T[tet].ravel())), shape=(r, len(X)))
+    matrix = sp.csr_matrix((np.asarray(bary).ravel(), (rows, np.asarray(T)[tet].ravel())),
+                           shape=(r, n))
     # duplicate indices cannot occur (tets have four distinct vertices), so no summing
-    return Embedding(tet=tet, bary=bary, matrix=matrix, distance=dist)
+    return Embedding(tet=tet, bary=bary, matrix=matrix, distance=distance)
 
 
 def _search(loc: TetLocator, points, rest, cand, tet, bary, dist):

@@ -83,7 +83,7 @@ def test_a_corrupt_cache_file_is_rebuilt(tmp_path, damage):
     shot = load_shot(_sphere_shot(tmp_path))
     first = _character(run_shot(shot))
     path = tmp_path / "out" / ".secondary_cache"
-    (f,) = list(path.glob("*.npz"))
+    (f,) = [p for p in path.glob("*.npz") if not p.name.startswith("embedding-")]
     data = f.read_bytes()
     f.write_bytes({"truncate": data[: len(data) // 2], "garbage": b"not a zip" * 100,
                    "empty": b""}[damage])

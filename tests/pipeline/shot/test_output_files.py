@@ -246,8 +246,9 @@ def test_check_writes_nothing_not_even_a_subspace_cache(tmp_path, cache, capsys,
     assert "built; not cached" in capsys.readouterr().out
 
     assert main(["run", str(shot), "-q"]) == 0  # the run caches it beside the output ...
-    cached = list((tmp_path / "out" / "sub" / ".secondary_cache").glob("*.npz"))
-    assert len(cached) == 1
+    cached = sorted(p.name.split("-")[0] for p in
+                    (tmp_path / "out" / "sub" / ".secondary_cache").glob("*.npz"))
+    assert len(cached) == 2 and "embedding" in cached  # the subspace and the embedding
     before = _tree(tmp_path)
     capsys.readouterr()
     assert main(["check", str(shot)]) == 0      # ... and a check reads it, writing nothing
