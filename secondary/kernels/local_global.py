@@ -72,12 +72,10 @@ def _matvec(A, b, y):
 
 
 @njit(cache=True)
-def _rotation(S, x, horn, rot, R):
+def _rotation(S, x, horn, rot, R, N, w, r):
     """The closest rotation ``R`` (9,) row-major of ``S`` (9,) row-major by one
-    Rayleigh-Ritz step on Horn's matrix from the unit quaternion ``x`` (4,), updated."""
-    N = np.empty(16)
-    w = np.empty(4)
-    r = np.empty(4)
+    Rayleigh-Ritz step on Horn's matrix from the unit quaternion ``x`` (4,), updated;
+    ``N`` (16,), ``w`` and ``r`` (4,) are work space."""
     for a in range(16):
         v = 0.0
         for b in range(9):
@@ -113,61 +111,59 @@ def _rotation(S, x, horn, rot, R):
 
 
 @njit(cache=True)
-def _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, out):
-    """One local-global iteration from ``Z`` into ``out`` (q, 3); updates ``quat``."""
+def _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, out, work):
+    """One local-global iteration from ``Z`` into ``out`` (q, 3); updates ``quat``.
+    ``work``: the arrays of :func:`_work_space` (no allocation in the loop)."""
+    S, R3, HR, rb, y, col, yj, small = work
     q, m = H.shape
     K = sigma0.shape[0]
+    Sc, R, N, w, r = small[0:9], small[9:18], small[18:34], small[34:38], small[38:42]
     # the cluster sums: S[i, 3 c + j] = sigma0[c, i, j] + sum_k Z[k, i] H[k, 3 c + j]
-    S = np.empty((3, m))
     _cluster_sums(Z, H, S)
-    Sc = np.empty(9)
-    R = np.empty(9)
-    R3 = np.empty((3, m))  # R3[i, 3 c + j] = R_c[i, j]
     for c in range(K):
         for i in range(3):
             for j in range(3):
                 Sc[3 * i + j] = sigma0[c, i, j] + S[i, 3 * c + j]
-        _rotation(Sc, quat[c], horn, rot, R)
+        _rotation(Sc, quat[c], horn, rot, R, N, w, r)
         for i in range(3):
             for j in range(3):
-                R3[i, 3 * c + j] = R[3 * i + j]
+                R3[i, 3 * c + j] = R[3 * i + j]  # R3[i, 3 c + j] = R_c[i, j]
     # rb = (rhs0 + h2 H R3^T) Q + h2 g, flattened as z = Z.ravel()
-    HR = np.empty((q, 3))
     _times_rotations(H, R3, HR)
-    rb = np.empty(3 * q)
     for k in range(q):
         a0 = rhs0[k, 0] + h2 * HR[k, 0]
         a1 = rhs0[k, 1] + h2 * HR[k, 1]
         a2 = rhs0[k, 2] + h2 * HR[k, 2]
         for j in range(3):
             rb[3 * k + j] = a0 * Q[0, j] + a1 * Q[1, j] + a2 * Q[2, j] + h2 * g[k, j]
-    y = np.empty((q, 3))
     if A_inv.shape[0] == q:
         for j in range(3):
-            col = np.empty(q)
             for k in range(q):
                 col[k] = rb[3 * k + j]
-            yj = np.empty(q)
             _matvec(A_inv, col, yj)
             for k in range(q):
-                y[k, j] = yj[k]
+                y[3 * k + j] = yj[k]
     else:
-        yf = np.empty(3 * q)
-        _matvec(A_inv, rb, yf)
-        for k in range(q):
-            for j in range(3):
-                y[k, j] = yf[3 * k + j]
+        _matvec(A_inv, rb, y)
     for k in range(q):
         for i in range(3):
-            out[k, i] = y[k, 0] * Q[i, 0] + y[k, 1] * Q[i, 1] + y[k, 2] * Q[i, 2]
+            out[k, i] = (y[3 * k] * Q[i, 0] + y[3 * k + 1] * Q[i, 1]
+                         + y[3 * k + 2] * Q[i, 2])
 
 
 @njit(cache=True)
-def _anderson_weights(dF, f, j):
+def _work_space(q, m):
+    """The work arrays of :func:`_iterate` for ``q`` coordinates and ``m = 3 K``."""
+    return (np.empty((3, m)), np.empty((3, m)), np.empty((q, 3)), np.empty(3 * q),
+            np.empty(3 * q), np.empty(q), np.empty(q), np.empty(42))
+
+
+@njit(cache=True)
+def _anderson_weights(dF, f, j, A, b, L, y, x):
     """(j,) ``argmin |dF[:j]^T w - f|``: the normal equations by Cholesky while they are
-    well conditioned (as the numpy path), least squares beyond."""
-    A = np.empty((j, j))
-    b = np.empty(j)
+    well conditioned (as the numpy path), least squares beyond. ``A``, ``L`` (m, m) and
+    ``b``, ``y``, ``x`` (m,) are work space, ``m >= j``; the result is ``x[:j]`` (or a
+    new array from least squares)."""
     for a in range(j):
         v = 0.0
         for i in range(f.size):
@@ -179,7 +175,9 @@ def _anderson_weights(dF, f, j):
                 v += dF[a, i] * dF[c, i]
             A[a, c] = v
             A[c, a] = v
-    L = np.zeros((j, j))
+    for a in range(j):
+        for c in range(j):
+            L[a, c] = 0.0
     ok = True
     for c in range(j):
         s = A[c, c]
@@ -200,19 +198,17 @@ def _anderson_weights(dF, f, j):
             dmin = min(dmin, L[c, c])
             dmax = max(dmax, L[c, c])
         if (dmax / dmin) ** 2 < 1e10:
-            y = np.empty(j)
             for a in range(j):
                 v = b[a]
                 for m in range(a):
                     v -= L[a, m] * y[m]
                 y[a] = v / L[a, a]
-            x = np.empty(j)
             for a in range(j - 1, -1, -1):
                 v = y[a]
                 for m in range(a + 1, j):
                     v -= L[m, a] * x[m]
                 x[a] = v / L[a, a]
-            return x
+            return x[:j]
     return np.linalg.lstsq(np.ascontiguousarray(dF[:j].T), f)[0]
 
 
@@ -235,11 +231,15 @@ def local_global_solve(Z0, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot,
     Gh = np.empty((window + 1, d))
     Fh = np.empty((window + 1, d))
     dF = np.empty((max(window, 1), d))
+    work = _work_space(q, H.shape[1])
+    mw = max(window, 1)
+    aA, aL = np.empty((mw, mw)), np.empty((mw, mw))
+    ab, ay, ax = np.empty(mw), np.empty(mw), np.empty(mw)
     count = 0
     prev = np.inf
     change = np.inf
     for k in range(1, n_max + 1):
-        _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, G)
+        _iterate(Z, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot, G, work)
         res = 0.0
         for a in range(q):
             for i in range(3):
@@ -270,7 +270,7 @@ def local_global_solve(Z0, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot,
             for a in range(j):
                 for i in range(d):
                     dF[a, i] = Fh[a + 1, i] - Fh[a, i]
-            wts = _anderson_weights(dF, Fh[count - 1], j)
+            wts = _anderson_weights(dF, Fh[count - 1], j, aA, ab, aL, ay, ax)
             for i in range(d):
                 v = Gh[count - 1, i]
                 for a in range(j):
