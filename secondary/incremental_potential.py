@@ -86,6 +86,10 @@ class IncrementalPotential:
         self.rest_shape = rest_shape
         self.flattened = 0  # elements the rig flattens (no elastic energy this step)
         self.h = None
+        #: an optional contact term (:class:`secondary.contact.ContactPotential`), summed
+        #: into every value, gradient, Hessian and difference; None: no contact, no cost
+        self.contact = None
+        self.hessian_exact = True  # False where the last Hessian held a projected barrier
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
         """Fix the step's time step ``h`` (s), rig displacement, prediction and the
@@ -136,6 +140,8 @@ class IncrementalPotential:
         if self.damped:
             dv = u_c - self.u_c_prev
             E += 0.5 * h * (dv @ self._D(dv))
+        if self.contact is not None:
+            E += self.contact.energy(u_c)
         return float(E)
 
     def gradient(self, u_c: np.ndarray) -> np.ndarray:
@@ -147,9 +153,34 @@ class IncrementalPotential:
             g -= h * h * self.f_ext
         if self.damped:
             g += h * self._D(u_c - self.u_c_prev)
+        if self.contact is not None:
+            g += self.contact.gradient(u_c)
         return g
 
     def hessian(self, u_c: np.ndarray, project="psd") -> sp.csr_matrix:
+        """(N, N) d2E/du_c^2 (see :meth:`_hessian`), plus the contact term's Hessian
+        (projected to PSD per collision, so the whole is exact only where no pair is
+        active: ``hessian_exact``)."""
+        H = self._hessian(u_c, project)
+        self.hessian_exact = True
+        if self.contact is not None:
+            Hc = self.contact.hessian(u_c)
+            if Hc is not None:
+                H = sp.csr_matrix(H + Hc)
+                self.hessian_exact = False
+        return H
+
+    def collision_free_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
+        """The largest step in (0, 1] along ``d`` that no collision cuts (1 without
+        contact): where the line search starts."""
+        return 1.0 if self.contact is None else self.contact.max_step(u_c, d)
+
+    def begin_iteration(self, u_c: np.ndarray) -> None:
+        """Before each Newton iteration: the contact term's adaptive stiffness."""
+        if self.contact is not None:
+            self.contact.update_stiffness(u_c)
+
+    def _hessian(self, u_c: np.ndarray, project="psd") -> sp.csr_matrix:
         """(N, N) d2E/du_c^2.
 
         ``project`` says what is done to the elastic element Hessians:
@@ -213,6 +244,8 @@ class IncrementalPotential:
         if self.damped:
             dv = u_c - self.u_c_prev
             dE += h * (a * (d @ self._D(dv)) + 0.5 * a * a * (d @ self._D(d)))
+        if self.contact is not None:
+            dE += self.contact.difference(u_c, d, a)
         return float(dE)
 
     def max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:

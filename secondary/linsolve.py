@@ -40,6 +40,17 @@ def _cholmod():
     return cholmod
 
 
+def _same_pattern(A: sp.csc_matrix, pattern) -> bool:
+    """Whether ``A`` has the sparsity pattern ``(shape, indptr, indices)`` itself (not
+    only its count of nonzeros: contact pairs change the pattern between iterations and
+    may keep the count)."""
+    if pattern is None:
+        return False
+    shape, indptr, indices = pattern
+    return (A.shape == shape and A.indices.size == indices.size
+            and np.array_equal(A.indptr, indptr) and np.array_equal(A.indices, indices))
+
+
 class CholmodSolver:
     """CHOLMOD supernodal Cholesky; the symbolic analysis is done once per pattern."""
 
@@ -54,11 +65,10 @@ class CholmodSolver:
 
     def factor(self, A: sp.spmatrix) -> None:
         A = sp.csc_matrix(A)
-        pattern = (A.shape, A.nnz)
         try:
-            if self._factor is None or pattern != self._pattern:
+            if self._factor is None or not _same_pattern(A, self._pattern):
                 self._factor = self._cholmod.analyze(A, mode="supernodal")
-                self._pattern = pattern
+                self._pattern = (A.shape, A.indptr.copy(), A.indices.copy())
             self._factor.cholesky_inplace(A)
         except self._cholmod.CholmodNotPositiveDefiniteError as err:
             raise NotPositiveDefinite(str(err)) from err

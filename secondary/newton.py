@@ -161,7 +161,10 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     tol = settings.tolerance * length_scale
     reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
     mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
+    begin_iteration = getattr(problem, "begin_iteration", None)  # contact's stiffness
     for it in range(settings.max_iterations):
+        if begin_iteration is not None:
+            begin_iteration(x)
         g = problem.gradient(x)
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
@@ -186,6 +189,8 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         step = float(np.max(np.abs(d))) if len(d) else 0.0
         result.step_norms.append(step / length_scale)
         rate = reuse.rate(step)
+        if not getattr(problem, "hessian_exact", True) and mode == "none":
+            mode = "psd"  # a projected barrier Hessian converges linearly: observe the rate
         theta = _contraction(result.step_norms, reuse.stale, rate, mode)
         # the distance left from x is at most step / (1 - theta) (a geometric series)
         done = step <= tol * (1.0 - theta) if theta < 1.0 else False
@@ -199,6 +204,10 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             # defined for inverted elements (stable neo-Hookean) can take the full step
             a_safe = problem.max_step(x, d)
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
+        if getattr(problem, "contact", None) is not None:
+            # contact: start from the largest collision-free step (CCD), so every
+            # iterate stays intersection-free
+            a = min(a, problem.collision_free_step(x, d))
         if done:  # converged: take the full step only if it does not go uphill
             dE = accepts_full_step(problem, x, d, a)
         else:

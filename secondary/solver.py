@@ -221,6 +221,7 @@ class StepResult:
     flattened: int = 0
     warnings: list = field(default_factory=list)
     interventions: list = field(default_factory=list)
+    contact: dict | None = None
 
 
 class Solver:
@@ -270,7 +271,18 @@ class Solver:
             element_mass=self.body.element_mass, rest_shape=settings.rest_shape)
         self.size = mesh.diameter
         self._factored_h = None  # the effective step of the kept factorisation
+        self.contact = None
         self.reset()
+
+    def attach_contact(self, contact) -> None:
+        """Add a contact term (:class:`secondary.contact.ContactPotential`) to every
+        step's energy: each step then starts from the largest collision-free fraction of
+        the last ``u_c`` and its line search from the largest collision-free step. Its
+        stiffness rule takes the body's size and mean mass per dof from here."""
+        self.contact = contact
+        self.potential.contact = contact
+        contact.mean_mass = float(np.mean(self.M.diagonal()))
+        contact.size = max(contact.size, self.size)
 
     @property
     def backend(self) -> str:
@@ -300,6 +312,8 @@ class Solver:
         self.h_prev = 0.0
         self._pending, self._pending_notes = [], []
         self.note_intervention(intervention, note)
+        if getattr(self, "contact", None) is not None:
+            self.contact.hold()
 
     def note_intervention(self, intervention: str | None, note: str | None = None) -> None:
         """Report ``intervention`` (a name, for :attr:`StepResult.interventions`) and
@@ -345,14 +359,21 @@ class Solver:
             ur = u_r0 + (s / substeps) * (u_r - u_r0)
             form = step_form(self.settings.integrator, h, self.h_prev)
             u_pred = form.prediction(self.u, self.v, self.u_prev, self.v_prev)
+            contact = self.contact
+            if contact is not None:
+                contact.begin_step(s / substeps, self.mesh.X.ravel(), ur)
             self.potential.begin_step(form.h, ur, u_pred, form.reference(self.u_c, self.u_c_prev))
+            x0 = self.u_c
+            if contact is not None:
+                x0, _ = contact.feasible_start(self.u_c)
+                contact.init_stiffness(self.potential.gradient(x0) - contact.gradient(x0), x0)
             if form.h != self._factored_h:
                 # a kept factorisation is of M + h_e^2 K at another effective step (BDF2
                 # after its backward-Euler start, or other substeps): its steps would
                 # contract slowly (BDF2 at 24 fps: 7 iterations a frame instead of 4)
                 self.kkt.ready = False
                 self._factored_h = form.h
-            res = newton(self.potential, self.u_c, self.kkt, self.size, self.settings.newton)
+            res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations
             factorizations += res.factorizations
             if res.decreases:
@@ -362,6 +383,10 @@ class Solver:
             # projection onto the constraint restores it to round-off and moves u_c by
             # no more than that residual
             u_c = self.constraint.project(res.x) if self.constraint.n_rows else res.x
+            if contact is not None and np.all(np.isfinite(u_c)):
+                if contact.max_step(res.x, u_c - res.x) < 1.0:
+                    u_c = res.x  # the projection's round-off would cross a collision
+                contact.end_step(u_c)
             if not np.all(np.isfinite(u_c)):
                 return iterations, factorizations, "not_finite", max_dE
             disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self._rig_size(ur)
@@ -397,6 +422,9 @@ class Solver:
         interventions, warnings = self._pending, self._pending_notes
         self._pending, self._pending_notes = [], []
         start = self._state()
+        if self.contact is not None:
+            self.contact.reset_stats()
+            kappa = (self.contact.kappa, self.contact.kappa_max)
         substeps = self.settings.frame_substeps
         total_iterations, factorizations = 0, 0
         while True:
@@ -407,6 +435,8 @@ class Solver:
                 break
             if 2 * substeps <= self.settings.max_substeps:
                 self._restore(start)
+                if self.contact is not None:
+                    self.contact.kappa, self.contact.kappa_max = kappa
                 warnings.append(f"{describe_failure(failure)} with {substeps} substep(s): "
                                 f"retried with {2 * substeps}")
                 if "substeps" not in interventions:
@@ -431,7 +461,8 @@ class Solver:
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
             seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations,
-            flattened=int(self.potential.flattened), interventions=interventions)
+            flattened=int(self.potential.flattened), interventions=interventions,
+            contact=None if self.contact is None else self.contact.frame_stats())
 
     # -- checkpoints: the state one frame hands to the next ---------------------------
 
@@ -453,8 +484,11 @@ class Solver:
         Newton solve factorises afresh, and a run that is not resumed gets the same
         numbers by calling :meth:`drop_factorization` where it saves a state.
         """
-        return {name: np.array(getattr(self, name), dtype=float, copy=True)
-                for name in self.STATE_FIELDS}
+        state = {name: np.array(getattr(self, name), dtype=float, copy=True)
+                 for name in self.STATE_FIELDS}
+        if self.contact is not None:  # its stiffness and last frame's surfaces
+            state.update(self.contact.get_state())
+        return state
 
     def set_state(self, state: dict) -> None:
         """Continue from a state of :meth:`get_state` (of a solver built the same way).
@@ -482,6 +516,10 @@ class Solver:
             arrays[name] = float(a[0]) if name in self.SCALAR_FIELDS else a
         for name, a in arrays.items():
             setattr(self, name, a)
+        if self.contact is not None:
+            if "contact_kappa" not in state:
+                raise ValueError("solver state lacks contact_kappa (saved without contact)")
+            self.contact.set_state(state)
         self._pending, self._pending_notes = [], []
         self.drop_factorization()
 

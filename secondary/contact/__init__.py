@@ -1,0 +1,17 @@
+"""Contact: the IPC barrier as a term of the incremental potential (optional ``ipctk``).
+
+- :mod:`.settings`: ``ContactSettings`` (the barrier's reach, self-contact, a ground);
+- :mod:`.surface`: ``ContactSurface``, the colliding surface as an affine map of ``u_c``;
+- :mod:`.barrier`: the barrier on squared distances and the ground plane's term and CCD;
+- :mod:`.potential`: ``ContactPotential`` (energy, gradient, Hessian, the collision-free
+  step, the exclusion rule, the adaptive stiffness);
+- :mod:`.deps`: the optional import, with the extra named.
+"""
+
+from .deps import ipctk_version, require_ipctk
+from .potential import ContactPotential, Obstacles
+from .settings import DEFAULT_DISTANCE_FRACTION, ContactSettings
+from .surface import ContactSurface
+
+__all__ = ["ContactPotential", "ContactSettings", "ContactSurface", "Obstacles",
+           "DEFAULT_DISTANCE_FRACTION", "require_ipctk", "ipctk_version"]

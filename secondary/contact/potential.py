@@ -1,0 +1,396 @@
+"""``ContactPotential``: the IPC barrier as a term of the incremental potential in ``u_c``.
+
+    E_c(u_c) = kappa * ( sum_k b(d_k^2, d_hat^2) + sum_i b(h_i^2, d_hat^2) )
+
+over the toolkit's point-triangle and edge-edge collisions of the collision vertices
+``V(u_c) = base + W u_c`` (:mod:`secondary.contact.surface`) with themselves (``self``)
+and with kinematic obstacles, and the heights ``h_i`` of the vertices above a ground
+plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``);
+the toolkit's Hessian is projected to PSD per collision.
+
+The rule for what the rig itself does (:meth:`begin_step`): at the start of each step
+the pairs closer than ``d_hat`` with no secondary motion (``u_c = 0``: the rig's pose
+and the obstacles where they are in this step), the edge-triangle pairs that intersect
+there, and the vertices below ``d_hat`` of the ground there, are excluded for the step
+and counted. So ``u_c = 0`` is always intersection-free and barrier-free for the pairs
+that remain, every iterate after it stays so (the line search starts from the largest
+collision-free step), and the result has no intersection the rig-only motion lacks
+among those pairs.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from .barrier import GroundPlane
+from .deps import require_ipctk
+from .settings import ContactSettings
+from .surface import ContactSurface
+
+__all__ = ["ContactPotential", "Obstacles"]
+
+
+class Obstacles:
+    """Kinematic meshes (props, floors) as one triangle soup.
+
+    Parameters
+    ----------
+    faces : (f, 3) int
+        Triangles into the obstacle vertices (all obstacles concatenated).
+    """
+
+    def __init__(self, faces, n_vertices: int):
+        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
+        self.n_vertices = int(n_vertices)
+
+
+class ContactPotential:
+    """The contact term of one body.
+
+    Parameters
+    ----------
+    surface : ContactSurface
+    settings : ContactSettings
+    obstacles : Obstacles or None
+    size : float
+        The scene's bounding-box diagonal (metres), for the stiffness rule.
+    mean_mass : float
+        Average lumped mass per dof (kg), for the stiffness rule.
+    """
+
+    def __init__(self, surface: ContactSurface, settings: ContactSettings,
+                 obstacles: Obstacles | None = None, size: float = 1.0,
+                 mean_mass: float = 1.0):
+        ipctk = require_ipctk()
+        self._ipc = ipctk
+        self.surface = surface
+        self.settings = settings
+        self.d_hat = float(settings.distance)
+        self.nb = surface.n_vertices
+        self.obstacles = obstacles
+        no = 0 if obstacles is None else obstacles.n_vertices
+        self.no = no
+        faces = surface.faces
+        if obstacles is not None and len(obstacles.faces):
+            faces = np.vstack([faces, obstacles.faces + self.nb]).astype(np.int32)
+        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
+        self.edges = np.ascontiguousarray(ipctk.edges(self.faces), dtype=np.int32)
+        rest = surface.rest if no == 0 else np.vstack([surface.rest, np.zeros((no, 3))])
+        self.mesh = ipctk.CollisionMesh(np.asfortranarray(rest), self.edges, self.faces)
+        if settings.self_contact:
+            self._base_filter = ipctk.make_static_obstacle_filter(self.nb)
+        else:
+            patches = np.r_[np.zeros(self.nb), np.ones(no)].astype(np.int32)
+            self._base_filter = ipctk.make_vertex_patches_filter(patches)
+        self.mesh.can_collide = self._base_filter
+        self.ground = None
+        if settings.ground_normal is not None:
+            self.ground = GroundPlane(settings.ground_normal, settings.ground_height)
+        self.S = surface.S
+        self.ST = sp.csr_matrix(self.S.T)
+        self.barrier = ipctk.BarrierPotential(self.d_hat, 1.0)
+        self.size = float(size)
+        self.mean_mass = float(mean_mass)
+        self.kappa = 0.0        # 0: not yet set (the first step sets it)
+        self.kappa_max = 0.0
+        # positions: the frame set last (end) and the one before (start)
+        self._frame_start = self._frame_end = None
+        self.base = None
+        self.obstacle_V = np.zeros((no, 3))
+        self._ground_on = np.ones(self.nb, dtype=bool)
+        self._cache = None
+        self._prev_min_distance = None
+        self.reset_stats()
+
+    # -- frames and steps --------------------------------------------------------------
+
+    def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
+        """This frame's surface with no secondary motion (k, 3) (None: ``X + u_r`` of a
+        sim boundary) and obstacle vertices (no, 3), metres. The frame before is kept
+        as the start of its substeps (linear in between, as the rig)."""
+        end = (None if base is None else np.asarray(base, float).reshape(-1, 3),
+               np.zeros((self.no, 3)) if obstacles is None
+               else np.asarray(obstacles, float).reshape(self.no, 3))
+        self._frame_start = end if self._frame_end is None else self._frame_end
+        self._frame_end = end
+
+    def hold(self) -> None:
+        """Start the next frame's substeps where the last frame set ends (a restart)."""
+        self._frame_start = self._frame_end
+
+    def begin_step(self, fraction: float, X: np.ndarray, u_r: np.ndarray) -> None:
+        """Fix the step's surface and obstacles (at ``fraction`` of the frame) and its
+        excluded pairs. ``X``, ``u_r`` (3n,): rest positions and the step's rig
+        displacement (used for a sim-boundary surface)."""
+        t0 = time.perf_counter()
+        if self._frame_end is None:
+            self.set_frame(None)
+        (b0, o0), (b1, o1) = self._frame_start, self._frame_end
+        if b1 is None:
+            sv = self.surface.sim_vertices
+            self.base = (np.asarray(X) + np.asarray(u_r)).reshape(-1, 3)[sv]
+        else:
+            self.base = b0 + fraction * (b1 - b0)
+        self.obstacle_V = o0 + fraction * (o1 - o0)
+        self._cache = None
+        self._prev_min_distance = None
+        self._exclude(self.positions(None))
+        self.stats["seconds"] += time.perf_counter() - t0
+
+    def _exclude(self, V: np.ndarray) -> None:
+        """The exclusion rule at the rig's pose ``V``."""
+        ipctk = self._ipc
+        self.mesh.can_collide = self._base_filter
+        pairs = {}
+        coll = ipctk.NormalCollisions()
+        coll.build(self.mesh, V, self.d_hat)
+        n_excluded = len(coll)
+        for group in (coll.vv_collisions, coll.ev_collisions, coll.ee_collisions,
+                      coll.fv_collisions):
+            for c in group:
+                ids = [int(v) for v in c.vertex_ids(self.edges, self.faces) if v >= 0]
+                _cross(ids, ids, pairs)
+        if ipctk.has_intersections(self.mesh, V):
+            for e, f in self.intersecting_pairs(V):
+                _cross(self.edges[e].tolist(), self.faces[f].tolist(), pairs)
+                n_excluded += 1
+        if pairs:
+            self.mesh.can_collide = self._base_filter & ipctk.make_sparse_filter(pairs, True)
+        self._ground_on = np.ones(self.nb, dtype=bool)
+        if self.ground is not None:
+            near = self.ground.heights(V[:self.nb]) < self.d_hat
+            self._ground_on = ~near
+            n_excluded += int(near.sum())
+        self.stats["excluded"] = max(self.stats["excluded"], n_excluded)
+
+    def intersecting_pairs(self, V: np.ndarray) -> list:
+        """``[(edge, face)]`` index pairs of edges crossing triangles at ``V``, among the
+        pairs the base filter lets collide (sharing no vertex)."""
+        ipctk = self._ipc
+        bp = ipctk.HashGrid()
+        bp.build(np.asfortranarray(V), self.edges, self.faces, 0.0)
+        out = []
+        group = np.r_[np.zeros(self.nb, int), np.ones(self.no, int)]
+        for c in bp.detect_edge_face_candidates():
+            e, f = self.edges[c.edge_id], self.faces[c.face_id]
+            if e[0] in f or e[1] in f:
+                continue
+            ge, gf = group[e[0]], group[f[0]]
+            if ge == gf and (ge == 1 or not self.settings.self_contact):
+                continue
+            if ipctk.is_edge_intersecting_triangle(V[e[0]], V[e[1]], V[f[0]], V[f[1]], V[f[2]]):
+                out.append((int(c.edge_id), int(c.face_id)))
+        return out
+
+    # -- the energy --------------------------------------------------------------------
+
+    def positions(self, u_c: np.ndarray | None) -> np.ndarray:
+        """(k + no, 3) collision vertices for the secondary displacement ``u_c`` (3n,)."""
+        body = self.base if u_c is None else self.base + (self.S @ u_c).reshape(-1, 3)
+        if self.no:
+            return np.asfortranarray(np.vstack([body, self.obstacle_V]))
+        return np.asfortranarray(body)
+
+    def _collisions(self, u_c):
+        if self._cache is not None and np.array_equal(self._cache[0], u_c):
+            return self._cache[1], self._cache[2]
+        t0 = time.perf_counter()
+        V = self.positions(u_c)
+        coll = self._ipc.NormalCollisions()
+        coll.build(self.mesh, V, self.d_hat)
+        self._cache = (np.array(u_c, copy=True), V, coll)
+        self.stats["broad_phase_seconds"] += time.perf_counter() - t0
+        return V, coll
+
+    def _ground_active(self, V):
+        if self.ground is None:
+            return None
+        return self._ground_on & self.ground.active(V[:self.nb], self.d_hat)
+
+    def unit_energy(self, u_c: np.ndarray) -> float:
+        """The barrier sum with ``kappa = 1``."""
+        V, coll = self._collisions(u_c)
+        t0 = time.perf_counter()
+        E = float(self.barrier(coll, self.mesh, V)) if len(coll) else 0.0
+        act = self._ground_active(V)
+        if act is not None and act.any():
+            E += self.ground.energy(V[:self.nb], act, self.d_hat)
+        self.stats["barrier_seconds"] += time.perf_counter() - t0
+        return E
+
+    def energy(self, u_c: np.ndarray) -> float:
+        return self.kappa * self.unit_energy(u_c) if self.kappa else 0.0
+
+    def unit_gradient(self, u_c: np.ndarray) -> np.ndarray:
+        """(3n,) gradient of :meth:`unit_energy`."""
+        V, coll = self._collisions(u_c)
+        t0 = time.perf_counter()
+        g = np.zeros(3 * self.nb)
+        if len(coll):
+            g += self.barrier.gradient(coll, self.mesh, V)[:3 * self.nb]
+        act = self._ground_active(V)
+        if act is not None and act.any():
+            g += self.ground.gradient(V[:self.nb], act, self.d_hat).ravel()
+        out = self.ST @ g
+        self.stats["barrier_seconds"] += time.perf_counter() - t0
+        return out
+
+    def gradient(self, u_c: np.ndarray) -> np.ndarray:
+        if not self.kappa:
+            return np.zeros(self.S.shape[1])
+        return self.kappa * self.unit_gradient(u_c)
+
+    def hessian(self, u_c: np.ndarray, project: bool = True) -> sp.csr_matrix | None:
+        """(3n, 3n) Hessian, or None when no pair is active. ``project``: each
+        collision's Hessian projected to PSD (clamped), the ground's weights too."""
+        if not self.kappa:
+            return None
+        V, coll = self._collisions(u_c)
+        act = self._ground_active(V)
+        n_ground = 0 if act is None else int(act.sum())
+        if not len(coll) and not n_ground:
+            return None
+        t0 = time.perf_counter()
+        nb3 = 3 * self.nb
+        H = sp.csr_matrix((nb3, nb3))
+        if len(coll):
+            method = self._ipc.PSDProjectionMethod.CLAMP if project else \
+                self._ipc.PSDProjectionMethod.NONE
+            H = sp.csr_matrix(self.barrier.hessian(coll, self.mesh, V, method))[:nb3, :nb3]
+        if n_ground:
+            w = self.ground.hessian_weights(V[:self.nb], act, self.d_hat, project)
+            n = self.ground.normal
+            blocks = w[:, None, None] * np.outer(n, n)[None]
+            H = H + sp.block_diag(list(blocks), format="csr")
+        out = self.kappa * sp.csr_matrix(self.ST @ H @ self.S)
+        self.stats["barrier_seconds"] += time.perf_counter() - t0
+        return out
+
+    def difference(self, u_c, d, a) -> float:
+        """``E_c(u_c + a d) - E_c(u_c)``."""
+        if not self.kappa:
+            return 0.0
+        return self.energy(u_c + a * d) - self.energy(u_c)
+
+    def active_pairs(self, u_c) -> int:
+        """Collisions (and ground points) closer than ``d_hat`` at ``u_c``."""
+        V, coll = self._collisions(u_c)
+        act = self._ground_active(V)
+        return len(coll) + (0 if act is None else int(act.sum()))
+
+    def min_distance(self, u_c) -> float:
+        """The smallest distance of an active pair at ``u_c`` (metres; inf: none)."""
+        V, coll = self._collisions(u_c)
+        d = np.inf
+        if len(coll):  # the toolkit gives it squared
+            d = float(np.sqrt(coll.compute_minimum_distance(self.mesh, V)))
+        act = self._ground_active(V)
+        if act is not None and act.any():
+            d = min(d, float(np.min(self.ground.heights(V[:self.nb])[act])))
+        return d
+
+    # -- the line search ---------------------------------------------------------------
+
+    def max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
+        """The largest step in (0, 1] along ``d`` from ``u_c`` that is collision free
+        (the toolkit's CCD, rescaled; the ground's exactly)."""
+        t0 = time.perf_counter()
+        V0 = self.positions(u_c)
+        V1 = self.positions(u_c + d)
+        a = float(self._ipc.compute_collision_free_stepsize(self.mesh, V0, V1))
+        if self.ground is not None:
+            a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
+                                              self.settings.ccd_rescale))
+        self.stats["ccd_seconds"] += time.perf_counter() - t0
+        if a < 1.0:
+            self.stats["ccd_cuts"] += 1
+        return a
+
+    def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c``
+        if the straight path from the rig's pose (``u_c = 0``, always feasible) to it is
+        collision free, else the largest collision-free fraction of it. Returns the
+        start and whether it was cut."""
+        if not np.any(u_c):
+            return u_c, False
+        a = self.max_step(np.zeros_like(u_c), u_c)
+        if a >= 1.0:
+            return u_c, False
+        self.stats["start_cuts"] += 1
+        return a * u_c, True
+
+    # -- stiffness ---------------------------------------------------------------------
+
+    def init_stiffness(self, g_rest: np.ndarray, u_c: np.ndarray) -> None:
+        """The toolkit's initial ``kappa`` (and its cap) balancing the barrier's gradient
+        against the rest of the energy's ``g_rest`` (3n,) at ``u_c``; kept once set."""
+        if self.kappa:
+            return
+        gb = self.unit_gradient(u_c)
+        kappa, kmax = self._ipc.initial_barrier_stiffness(
+            self.size, self.barrier.barrier, self.d_hat, self.mean_mass, g_rest, gb)
+        self.kappa, self.kappa_max = float(kappa), float(kmax)
+
+    def update_stiffness(self, u_c: np.ndarray) -> None:
+        """The toolkit's adaptive rule: grow ``kappa`` while the smallest distance
+        shrinks below its small fraction of the scene."""
+        if not self.kappa:
+            return
+        d = self.min_distance(u_c)
+        d2 = d * d  # the toolkit's rule takes squared distances, as its collisions give
+        if np.isfinite(d2) and self._prev_min_distance is not None \
+                and np.isfinite(self._prev_min_distance):
+            self.kappa = float(self._ipc.update_barrier_stiffness(
+                self._prev_min_distance, d2, self.kappa_max, self.kappa, self.size))
+        self._prev_min_distance = d2
+
+    # -- per-frame numbers and checkpoints ---------------------------------------------
+
+    def reset_stats(self) -> None:
+        self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
+                      "ccd_cuts": 0, "start_cuts": 0, "seconds": 0.0,
+                      "broad_phase_seconds": 0.0, "ccd_seconds": 0.0,
+                      "barrier_seconds": 0.0}
+
+    def end_step(self, u_c: np.ndarray) -> None:
+        """Record the step's active pairs and smallest distance at its result."""
+        self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
+        self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
+
+    def frame_stats(self) -> dict:
+        s = dict(self.stats)
+        s["kappa"] = self.kappa
+        s["seconds"] += s["broad_phase_seconds"] + s["ccd_seconds"] + s["barrier_seconds"]
+        return s
+
+    def get_state(self) -> dict:
+        """The barrier stiffness, its cap, and the last frame's positions."""
+        state = {"contact_kappa": np.array(self.kappa), "contact_kappa_max":
+                 np.array(self.kappa_max)}
+        if self._frame_end is not None:
+            b, o = self._frame_end
+            if b is not None:
+                state["contact_base"] = np.array(b)
+            state["contact_obstacles"] = np.array(o)
+        return state
+
+    def set_state(self, state: dict) -> None:
+        self.kappa = float(state["contact_kappa"])
+        self.kappa_max = float(state["contact_kappa_max"])
+        if "contact_obstacles" in state:
+            b = state.get("contact_base")
+            self._frame_end = (None if b is None else np.array(b, float),
+                               np.array(state["contact_obstacles"], float))
+            self._frame_start = self._frame_end
+        self._prev_min_distance = None
+        self._cache = None
+
+
+def _cross(a, b, pairs: dict) -> None:
+    for i in a:
+        for j in b:
+            if i != j:
+                pairs[(min(i, j), max(i, j))] = False
