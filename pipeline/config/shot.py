@@ -26,6 +26,7 @@ from secondary.linsolve import SOLVER_NAMES
 from secondary.tolerances import DEFAULT_RIG_CUT
 
 from .reader import Reader as _Reader
+from .contact import ContactConfig
 from ..errors import InputError
 from .material import (DEFAULT_AREAL_DENSITY, DEFAULT_MATERIAL,  # noqa: F401 (re-exported)
                              DEFAULT_STRETCH_STIFFNESS, MODELS, TET_MODELS, MaterialConfig,
@@ -183,11 +184,12 @@ class CharacterConfig:
     stiffness_map: str = STIFFNESS_PRIMVAR
     mask_map: str = MASK_PRIMVAR
     regions: tuple = ()                    # RegionConfig, later ones win
+    contact: ContactConfig | None = None   # None: no contact, no cost
 
     KEYS = ("prim", "enabled", "material", "rig", "handles", "sim_mesh", "damping", "gravity",
             "substeps", "max_substeps", "momentum_leaking", "rest_shape", "subspace",
             "integrator", "max_time_step", "preroll", "initial_velocity", "rig_cut",
-            "stiffness_map", "mask_map", "regions")
+            "stiffness_map", "mask_map", "regions", "contact")
     #: the keys whose ``null`` means something (off, never, no bound)
     NULLABLE = ("gravity", "rig_cut", "max_time_step", "stiffness_map", "mask_map")
     INTEGRATORS = ("backward_euler", "bdf2")      # secondary.INTEGRATORS
@@ -275,7 +277,9 @@ class CharacterConfig:
             rig_cut=rig_cut,
             stiffness_map=_primvar_key(r, "stiffness_map", base.stiffness_map),
             mask_map=_primvar_key(r, "mask_map", base.mask_map),
-            regions=regions)
+            regions=regions,
+            contact=ContactConfig.read(r.sub("contact")) if r.get("contact") is not None
+            else base.contact)
 
 
 def _primvar_key(r: _Reader, name: str, default: str) -> str:

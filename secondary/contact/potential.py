@@ -30,7 +30,13 @@ from .deps import require_ipctk
 from .settings import ContactSettings
 from .surface import ContactSurface
 
-__all__ = ["ContactPotential", "Obstacles"]
+__all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS"]
+
+#: Tight Inclusion's tolerance and iteration cap (the toolkit's defaults, 1e-6 and 1e7,
+#: spent 1.5 s a query on a bar resting on a slab; these take milliseconds and stay
+#: conservative: a query that hits the cap returns a smaller step)
+CCD_TOLERANCE = 1e-4
+CCD_MAX_ITERATIONS = 10_000
 
 
 class Obstacles:
@@ -92,6 +98,10 @@ class ContactPotential:
         self.S = surface.S
         self.ST = sp.csr_matrix(self.S.T)
         self.barrier = ipctk.BarrierPotential(self.d_hat, 1.0)
+        # Tight Inclusion with a bounded effort: past its iteration cap it returns a
+        # conservative (smaller) time of impact, never a larger one
+        self._ccd = ipctk.TightInclusionCCD(CCD_TOLERANCE, CCD_MAX_ITERATIONS,
+                                            settings.ccd_rescale)
         self.size = float(size)
         self.mean_mass = float(mean_mass)
         self.kappa = 0.0        # 0: not yet set (the first step sets it)
@@ -300,7 +310,8 @@ class ContactPotential:
         t0 = time.perf_counter()
         V0 = self.positions(u_c)
         V1 = self.positions(u_c + d)
-        a = float(self._ipc.compute_collision_free_stepsize(self.mesh, V0, V1))
+        a = float(self._ipc.compute_collision_free_stepsize(
+            self.mesh, V0, V1, narrow_phase_ccd=self._ccd))
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
                                               self.settings.ccd_rescale))

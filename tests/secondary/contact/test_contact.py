@@ -1,0 +1,137 @@
+"""Contact in the full-space solve (issue 19): the floor, a kinematic collider pushing
+into the body, self-contact, a rig that already intersects; each scene's run without
+contact shows the penetration, so that these tests can fail."""
+
+import numpy as np
+import pytest
+
+ipctk = pytest.importorskip("ipctk")
+
+from secondary.contact import ContactPotential, ContactSettings, ContactSurface, Obstacles
+from secondary.solver import Solver
+from pipeline.demo.bars import affine, material
+
+from . import scenes as sc
+
+FRAMES = 14
+
+
+def _floor_contact(b):
+    return ContactPotential(ContactSurface.from_tet_boundary(b.mesh),
+                            ContactSettings(distance=sc.D_HAT, ground_normal=(0, 1, 0),
+                                            ground_height=sc.FLOOR))
+
+
+def _run_bar(contact_factory=None, frames=FRAMES, obstacle_frame=None):
+    b = sc.bar()
+    solver = sc.bar_solver(b)
+    contact = None
+    if contact_factory is not None:
+        contact = contact_factory(b)
+        solver.attach_contact(contact)
+    out = []
+    for f in range(1, frames + 1):
+        if contact is not None and obstacle_frame is not None:
+            contact.set_frame(None, obstacle_frame(f))
+        u_r = b.rig(affine(), sc.drop(f), affine())
+        res = solver.step(u_r)
+        out.append((b.mesh.X + solver.u.reshape(-1, 3), res))
+    return b, out
+
+
+def test_floor_without_contact_dips_below_it():
+    _, out = _run_bar()
+    lowest = min(float(x[:, 1].min()) for x, _ in out)
+    assert lowest < sc.FLOOR - 0.02
+
+
+def test_floor_stops_every_vertex_above_it_and_every_step_descends():
+    _, out = _run_bar(_floor_contact)
+    for x, res in out:
+        assert float(x[:, 1].min()) > sc.FLOOR
+        assert res.converged
+        assert res.max_energy_change <= 0.0
+        assert res.contact["min_distance"] > 0.0
+    assert max(res.contact["active_pairs"] for _, res in out) > 0
+    assert sum(res.contact["ccd_cuts"] for _, res in out) > 0
+
+
+def _slab_obstacle(top_of_frame):
+    V, F = sc.slab_surface(0.0)
+
+    def factory(b):
+        return ContactPotential(ContactSurface.from_tet_boundary(b.mesh),
+                                ContactSettings(distance=sc.D_HAT),
+                                obstacles=Obstacles(F, len(V)))
+
+    def frame(f):
+        return V + np.array([0.0, top_of_frame(f), 0.0])
+    return factory, frame, (V, F)
+
+
+def _body_obstacle_intersections(b, x, V, F):
+    """Intersecting edge-triangle pairs between the bar's boundary and the slab."""
+    surf = ContactSurface.from_tet_boundary(b.mesh)
+    cp = ContactPotential(surf, ContactSettings(distance=sc.D_HAT),
+                          obstacles=Obstacles(F, len(V)))
+    P = np.vstack([x[surf.sim_vertices], V])
+    return cp.intersecting_pairs(P)
+
+
+def _rising(f):
+    """The slab rises from far below to 2 cm under the rig's lowest point, then holds."""
+    s = min(f * sc.DT / 0.3, 1.0)
+    return -1.6 + (sc.FLOOR + 1.6) * s
+
+
+def test_kinematic_collider_pushing_into_the_body():
+    factory, frame, (V, F) = _slab_obstacle(_rising)
+    b, out0 = _run_bar()
+    hits0 = [len(_body_obstacle_intersections(b, x, frame(f + 1), F))
+             for f, (x, _) in enumerate(out0)]
+    assert max(hits0) > 0  # without contact the flesh passes into the slab
+    b, out = _run_bar(factory, obstacle_frame=frame)
+    for f, (x, res) in enumerate(out):
+        assert _body_obstacle_intersections(b, x, frame(f + 1), F) == []
+        assert res.converged and res.max_energy_change <= 0.0
+    assert max(res.contact["active_pairs"] for _, res in out) > 0
+
+
+def _self_run(contact: bool, top: float, frames=FRAMES, self_contact=True):
+    mesh, J, X0 = sc.bar_and_slab(top)
+    solver = Solver(mesh, material("arap", 1e4, 0.4), J, sc.settings())
+    cp = None
+    if contact:
+        cp = ContactPotential(ContactSurface.from_tet_boundary(mesh),
+                              ContactSettings(distance=sc.D_HAT, self_contact=self_contact))
+        solver.attach_contact(cp)
+    check = ContactPotential(ContactSurface.from_tet_boundary(mesh),
+                             ContactSettings(distance=sc.D_HAT, self_contact=True))
+    out = []
+    for f in range(1, frames + 1):
+        u_r = sc.rig_of(J, X0, [affine(), sc.drop(f), affine(), affine()])
+        res = solver.step(u_r)
+        sv = check.surface.sim_vertices
+        x = (X0 + solver.u).reshape(-1, 3)[sv]
+        xr = (X0 + u_r).reshape(-1, 3)[sv]
+        out.append((set(check.intersecting_pairs(np.asfortranarray(x))),
+                    set(check.intersecting_pairs(np.asfortranarray(xr))), res))
+    return out
+
+
+def test_self_contact_between_distant_parts():
+    out0 = _self_run(False, sc.FLOOR)
+    assert any(hits for hits, _, _ in out0)  # the bar passes into its own slab
+    for hits, rig_hits, res in _self_run(True, sc.FLOOR):
+        assert not rig_hits and not hits
+        assert res.converged and res.max_energy_change <= 0.0
+
+
+def test_a_rig_that_already_intersects_runs_reports_and_adds_no_intersection():
+    top = -0.25 - sc.DROP + 0.05  # the rig pushes the bar 5 cm into the slab
+    out = _self_run(True, top)
+    assert any(rig_hits for _, rig_hits, _ in out)
+    for hits, rig_hits, res in out:
+        assert not (hits - rig_hits)  # no intersecting pair the rig-only motion lacks
+        assert np.all(np.isfinite(res.u_c))
+    assert max(res.contact["excluded"] for _, _, res in out) > 0
