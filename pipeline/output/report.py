@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..files.atomic import write_json_atomic
 from .versions import versions
 
@@ -15,6 +17,11 @@ def report_path(output) -> Path:
     """``out/sh020.usdc`` -> ``out/sh020.usdc.report.json``."""
     output = Path(output)
     return output.with_name(output.name + ".report.json")
+
+
+#: the per-frame lists of a character's ``contact`` in the report (docs/report.md)
+CONTACT_KEYS = ("active_pairs", "min_distance", "excluded_pairs", "ccd_cuts", "start_cuts",
+                "ms", "broad_phase_ms", "ccd_ms", "barrier_ms", "stiffness")
 
 
 class CharacterReport:
@@ -33,6 +40,7 @@ class CharacterReport:
         self.frame_numbers = []   # the time code of each frame (for the warnings)
         self.warnings = []        # about the setup, said before the frames' warnings
         self.frame_warnings = []  # "frame 12: ..."
+        self.contact = None       # with contact: per-frame lists (CONTACT_KEYS)
 
     def add(self, frame, result, secondary_displacement: float) -> None:
         """Record a frame's :class:`secondary.StepResult`."""
@@ -50,6 +58,28 @@ class CharacterReport:
         self.reduced_change.append(None if change is None else float(change))
         self.frame_numbers.append(float(frame))
         self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
+        stats = getattr(result, "contact", None)
+        if stats is not None:
+            self._add_contact(stats)
+
+    def _add_contact(self, stats: dict) -> None:
+        """A frame's contact numbers (``secondary.contact.ContactPotential.frame_stats``;
+        distances from metres to stage units)."""
+        to_units = 1.0 / self.info.get("contact", {}).get("meters_per_unit", 1.0)
+        if self.contact is None:
+            self.contact = {k: [] for k in CONTACT_KEYS}
+        d = stats["min_distance"]
+        row = {"active_pairs": int(stats["active_pairs"]),
+               "min_distance": None if not np.isfinite(d) else float(d) * to_units,
+               "excluded_pairs": int(stats["excluded"]), "ccd_cuts": int(stats["ccd_cuts"]),
+               "start_cuts": int(stats["start_cuts"]),
+               "ms": round(1000.0 * stats["seconds"], 3),
+               "broad_phase_ms": round(1000.0 * stats["broad_phase_seconds"], 3),
+               "ccd_ms": round(1000.0 * stats["ccd_seconds"], 3),
+               "barrier_ms": round(1000.0 * stats["barrier_seconds"], 3),
+               "stiffness": float(stats["kappa"])}
+        for k in CONTACT_KEYS:
+            self.contact[k].append(row[k])
 
     def add_idle(self, frame) -> None:
         """Record a frame of a character whose secondary motion is switched off."""
@@ -69,14 +99,19 @@ class CharacterReport:
     def frame_records(self) -> dict:
         """The per-frame lists so far (plain data, for a checkpoint): every list
         attribute but the setup ``warnings``."""
-        return {k: list(v) for k, v in vars(self).items()
-                if isinstance(v, list) and k != "warnings"}
+        out = {k: list(v) for k, v in vars(self).items()
+               if isinstance(v, list) and k != "warnings"}
+        if self.contact is not None:
+            out["contact"] = {k: list(v) for k, v in self.contact.items()}
+        return out
 
     def restore_frames(self, records: dict) -> None:
         """Continue after the frames of :meth:`frame_records` (from a checkpoint)."""
         for k, v in records.items():
             if k != "warnings" and isinstance(getattr(self, k, None), list):
                 setattr(self, k, list(v))
+        if "contact" in records:
+            self.contact = {k: list(v) for k, v in records["contact"].items()}
 
     def summary_warnings(self) -> list:
         """Per-frame conditions that are not failures, said once for the shot."""
@@ -110,6 +145,8 @@ class CharacterReport:
         if any(c is not None for c in self.reduced_change):  # the character ran in a subspace
             d["reduced_change"] = self.reduced_change
         d.update(self.info)
+        if self.contact is not None:
+            d["contact"] = dict(d.get("contact", {})) | self.contact
         return d
 
 

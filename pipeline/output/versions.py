@@ -9,6 +9,8 @@ __all__ = ["versions", "tool_version", "VERSIONED_PACKAGES"]
 #: the distributions whose versions every report and bench result records
 VERSIONED_PACKAGES = ("secondary", "numpy", "scipy", "usd-core", "trimesh", "pyyaml",
                       "scikit-sparse")
+#: recorded only where installed (optional extras whose absence changes nothing)
+OPTIONAL_PACKAGES = ("ipctk",)
 
 
 def versions() -> dict:
@@ -21,6 +23,11 @@ def versions() -> dict:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = None
+    for dist in OPTIONAL_PACKAGES:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
     return out
 
 

@@ -77,6 +77,9 @@ class SimCharacter:
     finer_mesh : str or None
         What to change on the sim mesh when it is too coarse for the rig (said in the
         dropped-rows warning); None: nothing to say.
+    contact : ContactSetup or None
+        The character's contact (:mod:`pipeline.physics.contact`); None: no contact
+        term, and the solve is exactly the one without contact.
     """
 
     prim: str
@@ -94,6 +97,7 @@ class SimCharacter:
     subspace_cache: object = None
     handle_names: tuple = ()
     finer_mesh: str | None = None
+    contact: object = None   # pipeline.physics.contact.ContactSetup; None: no contact
 
 
 def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
@@ -185,6 +189,11 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         When a frame cannot be simulated even with the most substeps.
     """
     solver, subspace_info = make_solver(ch)
+    if ch.contact is not None:
+        try:
+            solver.attach_contact(ch.contact.potential(ch.render_size))
+        except ImportError as err:
+            raise InputError(str(err), key=f"{ch.prim}: contact") from None
     extra = {} if subspace_info is None else {"subspace": subspace_info}
     rep = CharacterReport(ch.prim, linear_solver=solver.backend,
                           constraint_rows=int(solver.constraint.Q.shape[1]),
@@ -212,6 +221,8 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         for i in range(start, F):
             t = ch.frames[i]
             try:
+                if ch.contact is not None:  # this frame's render surface and colliders
+                    solver.contact.set_frame(*ch.contact.frame(i))
                 u_r = _start_or_restart(solver, ch, i, first=i == 0)
                 res = solver.step(u_r)
             except SimulationError as err:

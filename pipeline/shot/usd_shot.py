@@ -38,6 +38,7 @@ from ..config.shot import DEFAULT_MATERIAL, CharacterConfig, ShotConfig, SimMesh
 from ..errors import InputError
 from ..output.report import CharacterReport, assemble_report, write_report
 from .context import ShotRun
+from ..physics.contact import check_contact_config, contact_setup
 from ..physics.subspace import cache_dir
 from ..physics.material import character_material
 from ..physics.paint import read_paint_maps
@@ -141,6 +142,8 @@ def usd_characters(shot: ShotConfig, stage=None):
         raise InputError("no skinned meshes found: name the meshes to simulate under "
                          "'characters' (a point cache needs a 'prim' and 'handles')", shot.input)
     by_prim = {c.prim: c for c in configs}
+    simulated = {ch.prim for ch in chars
+                 if (by_prim.get(ch.prim) or _with_prim(shot.defaults, ch.prim)).enabled}
     out = []
     for ch in chars:
         cfg = by_prim.get(ch.prim) or _with_prim(shot.defaults, ch.prim)
@@ -154,7 +157,8 @@ def usd_characters(shot: ShotConfig, stage=None):
             out.append((cfg, ch, None, sel))
             continue
         try:
-            out.append((cfg, ch, _sim_character(cfg, shot, ch, info, sel, stage), sel))
+            out.append((cfg, ch, _sim_character(cfg, shot, ch, info, sel, stage, simulated),
+                        sel))
         except InputError as err:
             if err.path is None and err.key is None:  # from a helper that knows no file
                 raise InputError(err.message, shot.input, ch.prim) from None
@@ -187,7 +191,7 @@ def _check_surface(shot: ShotConfig, ch, rig: str) -> None:
 
 
 def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
-                   stage) -> SimCharacter:
+                   stage, simulated=frozenset()) -> SimCharacter:
     """The :class:`SimCharacter` of one enabled character of a USD shot: its checks, its
     sim mesh and embedding, its rig, its solver settings and its material, in turn."""
     rig = cfg.rig or ("skel" if ch.kind == "skel" else "handles")
@@ -232,6 +236,10 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
     if paint.mask is not None:  # the painted blend of the output: what is written and
         E = sp.diags(paint.mask) @ E  # reported is mask * (E @ u_c) (docs/config.md)
     info_extra = {"paint": paint.info} if paint.info else {}
+    contact = None
+    if cfg.contact is not None:
+        contact = _contact(cfg, shot, ch, info, sel, stage, simulated, E, size)
+        info_extra["contact"] = contact.info
     if resolved.effective:
         info_extra["material_effective"] = resolved.effective
     return SimCharacter(
@@ -244,9 +252,24 @@ def _sim_character(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel,
                                         "elements": mesh.n_faces if surface else mesh.n_tets},
               "material": material_cfg.report | resolved.mean_modulus,
               "render_points": int(ch.n_points)} | info_extra,
+        contact=contact,
         handle_names=tuple(ch.joint_names) if rig == "skel" else
         tuple(f"handles[{i}]" for i in range(len(cfg.handles))),
         finer_mesh=_finer_mesh_hint(cfg) if not surface else None)
+
+
+def _contact(cfg: CharacterConfig, shot: ShotConfig, ch, info, sel, stage, simulated, E,
+             size: float):
+    """The character's :class:`pipeline.physics.contact.ContactSetup`."""
+    check_contact_config(cfg, ch.prim, shot.path, simulated)
+    colliders = None
+    if cfg.contact.colliders:
+        colliders = usd.read_colliders(stage, cfg.contact.colliders, ch.frames[sel],
+                                       shot.input, shot.path,
+                                       key=f"{ch.prim}: contact.colliders")
+    up = (0.0, 0.0, 1.0) if info.up_axis == "Z" else (0.0, 1.0, 0.0)
+    return contact_setup(cfg.contact, ch.primary_points[sel], ch.rest_points, ch.faces, E,
+                         info.meters_per_unit, up, size, colliders)
 
 
 def _check_character(cfg: CharacterConfig, shot: ShotConfig, ch, rig: str) -> None:

@@ -37,6 +37,7 @@ except ImportError as _exc:
 from .apply import apply_in_session, apply_to_edit_target, stage_over  # noqa: E402
 from .author import JointAnimation, SkelAsset, skel_asset_stage, write_skel_asset
 from .character import Character
+from .colliders import Colliders, read_colliders
 from .characters import read_characters
 from .layer import STALE_ATTRIBUTES, augmented_layer, write_augmented_layer, write_over_input
 from .meshcache import valid_prim_name, write_mesh_cache
@@ -53,6 +54,8 @@ __all__ = [
     "STALE_ATTRIBUTES",
     "WEIGHT_SUM_TOL",
     "Character",
+    "Colliders",
+    "read_colliders",
     "JointAnimation",
     "SkelAsset",
     "StageInfo",
