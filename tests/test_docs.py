@@ -25,7 +25,7 @@ from tests.conftest import REPO, assets_dir
 DOCS = REPO / "docs"
 CONFIG_PY = Path(config.__file__)
 #: the modules whose readers make up the shot config
-CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("material.py"))
+CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("material.py"), CONFIG_PY.with_name("contact.py"))
 
 #: docs/config.md heading -> the reader whose keys its first table lists
 CONFIG_SECTIONS = {
@@ -39,6 +39,8 @@ CONFIG_SECTIONS = {
     "solver": "SolverConfig",
     "regions": "RegionConfig",
     "region material": "material",
+    "contact": "ContactConfig",
+    "ground": "ground",
 }
 
 #: defaults that are derived, not constants (documented in words)
@@ -198,6 +200,7 @@ def effective_defaults() -> dict:
     return {"ShotConfig": vars(shot), "CharacterConfig": vars(d), "MaterialConfig": material,
             "SimMeshConfig": vars(d.sim_mesh), "SubspaceConfig": vars(d.subspace),
             "SolverConfig": vars(shot.solver), "HandleConfig": {}, "RegionConfig": {},
+            "ContactConfig": {"colliders": (), "self": False}, "ground": {"height": 0.0},
             "material": {},
             "damping": dict(zip(("mass", "stiffness"), d.damping))}
 

@@ -135,3 +135,13 @@ def test_a_rig_that_already_intersects_runs_reports_and_adds_no_intersection():
         assert not (hits - rig_hits)  # no intersecting pair the rig-only motion lacks
         assert np.all(np.isfinite(res.u_c))
     assert max(res.contact["excluded"] for _, _, res in out) > 0
+
+
+def test_contact_that_never_touches_gives_the_same_bits_as_none():
+    far = lambda b: ContactPotential(ContactSurface.from_tet_boundary(b.mesh),  # noqa: E731
+                                     ContactSettings(distance=sc.D_HAT, ground_normal=(0, 1, 0),
+                                                     ground_height=-50.0))
+    _, plain = _run_bar(frames=6)
+    _, touched = _run_bar(far, frames=6)
+    for (x0, r0), (x1, r1) in zip(plain, touched):
+        assert np.array_equal(x0, x1) and r0.iterations == r1.iterations
