@@ -50,6 +50,31 @@ class ContactSetup:
             obstacles = Obstacles(self.obstacle_faces, self.obstacle_points.shape[1])
         return ContactPotential(self.surface, self.settings, obstacles=obstacles, size=size)
 
+    def rig_warnings(self, frames) -> list:
+        """Where the rig-only motion already intersects (itself, with a collider, or
+        below the ground): what ``secondary check`` warns about (the run excludes
+        those pairs, docs/config.md "contact")."""
+        cp = self.potential(1.0)
+        ipctk = cp._ipc
+        crossing, below = [], []
+        for i, t in enumerate(frames):
+            cp.base, cp.obstacle_V = self.base[i], self.obstacle_points[i]
+            V = cp.positions(None)
+            if ipctk.has_intersections(cp.mesh, V):
+                crossing.append(float(t))
+            if cp.ground is not None and np.any(cp.ground.heights(V[:cp.nb]) < 0.0):
+                below.append(float(t))
+        out = []
+        if crossing:
+            out.append(f"contact: the rig-only motion already intersects on "
+                       f"{len(crossing)} frame(s) (first {crossing[0]:g}): those pairs are "
+                       "excluded, not separated")
+        if below:
+            out.append(f"contact: the rig-only motion is below the ground on "
+                       f"{len(below)} frame(s) (first {below[0]:g}): those points are "
+                       "excluded from the ground")
+        return out
+
     def frame(self, i: int):
         """(base (k, 3), obstacles (no, 3)) of simulated frame ``i``."""
         return self.base[i], self.obstacle_points[i]

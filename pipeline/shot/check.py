@@ -55,6 +55,8 @@ def check_config(shot) -> list[str]:
         # which is cached for the run)
         solver, sub = make_solver(s)
         lines += [f"{s.prim}: warning: {w}" for w in setup_warnings(s, solver)]
+        if s.contact is not None:
+            lines += [f"{s.prim}: warning: {w}" for w in s.contact.rig_warnings(s.frames)]
         if sub is not None:
             lines.append(f"{s.prim}: subspace {sub['type']}, {sub.get('modes')} modes, "
                          f"{sub.get('clusters')} clusters ({sub['cache']}, "

@@ -138,3 +138,10 @@ def test_unknown_contact_key_suggests_the_nearest(tmp_path, capsys):
     shot = _shot(tmp_path, {"distanse": 0.01})
     assert cli_main(["check", str(shot)]) == 2
     assert "distance" in capsys.readouterr().err
+
+
+def test_check_warns_where_the_rig_only_motion_is_below_the_ground(tmp_path, capsys):
+    shot = _shot(tmp_path, {"ground": {"height": -0.6}})  # the rig dips to -0.75
+    assert cli_main(["check", str(shot)]) == 0
+    out = capsys.readouterr().out
+    assert "below the ground" in out
