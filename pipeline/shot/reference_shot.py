@@ -87,6 +87,10 @@ def reference_character(shot: ShotConfig, scene=None):
     scene = scene or read_reference_scene(shot.input)
     usd.check_output_path(shot.output, shot.input)
     char = shot.characters[0] if shot.characters else shot.defaults
+    if char.contact is not None:
+        raise InputError("'contact' is not supported on reference scenes yet (their "
+                         "normalised units have no render surface or up axis): remove it",
+                         shot.path, "contact")
     material_cfg = _material(shot, char, scene)
     n_frames = scene.n_frames
     if shot.frames is None:
