@@ -1,9 +1,7 @@
 """The ``secondary`` command line.
 
-Exit codes: 0 success, 1 a comparison or check that failed (or a batch with a failed
-shot), 2 bad input or config (the message names the file and the key or prim), 3 a
-numerical failure that could not be recovered, 130 interrupted (Ctrl-C), 143 stopped by
-SIGTERM (a checkpoint is kept: the same command resumes).
+Exit codes (every one with its meaning: docs/cli.md): 0 success, 1 a failed comparison
+or check, 2 bad input, 3 an unrecoverable numerical failure, 130 Ctrl-C, 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -145,6 +143,8 @@ def _write_json(path, data) -> None:
 
     try:
         write_json_atomic(path, data)
+    except InputError:  # a pipe or folder in its place: it says so itself
+        raise
     except OSError as exc:
         raise InputError(f"cannot write the JSON file ({exc.strerror or exc})", path) from None
     print(f"wrote {path}")
@@ -170,8 +170,10 @@ def cmd_compare(args) -> int:
                               + (" ..." if len(res.failures) > 3 else ""))
         return 0
     from .compare.caches import compare_caches
+    from .compare.limits import check_tolerance
 
-    result = compare_caches(args.a, args.b, prims=args.prim)
+    check_tolerance(args.tol)  # a NaN would pass every comparison
+    result = compare_caches(args.a, args.b, prims=args.prim, common_frames=args.common_frames)
     for line in result.lines():
         print(line)
     if args.json:
@@ -182,9 +184,8 @@ def cmd_compare(args) -> int:
 
         mpu = usd.stage_info(args.a).meters_per_unit
         print(f"wrote {plot_deviation(result, args.plot, mpu, args.tol)}")
-    if args.tol is not None and result.max_deviation > args.tol:
-        raise CheckFailed(f"largest deviation {result.max_deviation:.6g} is above the "
-                          f"tolerance {args.tol:g}")
+    if result.failures(args.tol):
+        raise CheckFailed("; ".join(result.failures(args.tol)))
     return 0
 
 
@@ -208,7 +209,7 @@ def cmd_preview(args) -> int:
     options = PreviewOptions(
         size=args.size, camera=camera, heat=args.heat, text=not args.no_text,
         frames=args.frames, shading="flat" if args.flat else "smooth",
-        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation))
+        view=ViewSpec(azimuth=args.azimuth, elevation=args.elevation), exaggerate=args.exaggerate)
     try:
         res = render_preview(cache, out, against=args.against, options=options,
                              progress=None if args.quiet else Progress("preview"))
@@ -269,7 +270,9 @@ def cmd_bench(args) -> int:
         frames=args.frames, models=tuple(args.model) if args.model else (None,),
         types=args.subspace_type, modes=args.modes, clusters=args.clusters,
         constraints=args.constraint, methods=args.method or (None,),
-        iterations=args.iterations, tolerances=args.tolerances,
+        iterations=args.iterations, corrections=tuple(args.correction),
+        checks=tuple(args.check_every) or (0,), anatomy=not args.no_anatomy,
+        tolerances=args.tolerances,
         reference_tolerance=args.reference_tolerance, repeats=args.repeats)
     run_bench(scenes=args.scene, shots=[args.shot] if args.shot else (), settings=settings,
               out=Path(args.out), echo=functools.partial(print, flush=True))
@@ -358,6 +361,7 @@ def _add_compare(sub) -> None:
     m.add_argument("--tol", type=float, help="exit 1 if the largest deviation is above this "
                                              "(stage units)")
     m.add_argument("--prim", action="append", help="compare only this mesh prim (repeatable)")
+    m.add_argument("--common-frames", action="store_true", help="caches that cover different frames: compare the frames both cover and pass (default: exit 1)")
     m.add_argument("--plot", metavar="FILE", help="write a per-frame deviation plot (.png, "
                                                   ".pdf or .svg; needs matplotlib)")
     m.set_defaults(func=cmd_compare)
@@ -389,6 +393,7 @@ def _add_preview(sub) -> None:
     v.add_argument("--no-text", action="store_true",
                    help="no text, colour bar or divider: the bare render")
     v.add_argument("--flat", action="store_true", help="flat shading (default smooth)")
+    v.add_argument("--exaggerate", type=float, default=1.0, metavar="K", help="draw the cache as its input (or --against) plus K times its secondary motion, the frame saying 'secondary xK'; the cache is not changed (default 1)")
     v.add_argument("--azimuth", type=float, default=35.0,
                    help="camera degrees round the up axis from the front (default 35)")
     v.add_argument("--elevation", type=float, default=14.0,
@@ -434,6 +439,12 @@ def _add_bench(sub) -> None:
     b.add_argument("--iterations", type=_iteration_list, default="tolerance", metavar="LIST",
                    help="reduced iterations per frame: fixed counts and/or 'tolerance' "
                         "(until a change of 1e-6 of the body's size; default)")
+    b.add_argument("--correction", type=_list_of(str, "corrections", ("gap", "none")),
+                   default="gap", metavar="LIST", help="cubature corrections of skinning "
+                   "eigenmodes: gap (the default), none, or both")
+    b.add_argument("--check-every", type=_list_of(int, "whole numbers"), default="none",
+                   metavar="LIST", help="also corrected by a full-space step every N frames")
+    b.add_argument("--no-anatomy", action="store_true", help="skip the anatomy columns")
     b.add_argument("--tolerances", type=_list_of(float, "numbers"), default="1e-2,1e-3,1e-4,1e-6",
                    metavar="LIST", help="Newton tolerances of the full-space table, besides "
                                         "the shot's own (none: only the shot's)")

@@ -31,7 +31,7 @@ that in any solve): a large, smooth, converged motion is kept.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -40,12 +40,13 @@ from .constraint import KKTSolver, OrthonormalConstraint
 from .body import MASS_TYPES, make_body
 from .incremental_potential import IncrementalPotential
 from .integrators import INTEGRATORS, step_form
+from .kernels import active_kernels, set_threads
 from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .newton import NewtonSettings, newton
 from .solver_state import SolverState
-from .stepping import rig_displacement_of
+from .stepping import StepResult, rig_displacement_of
 from .tolerances import BLOW_UP_LIMIT, DEFAULT_RIG_CUT, ZERO_DISPLACEMENT
 
 __all__ = ["Solver", "SolverSettings", "StepResult", "SimulationError"]
@@ -87,11 +88,16 @@ class SolverSettings:
     max_time_step : float or None
         Seconds: take at least ``ceil(time_step / max_time_step)`` substeps a frame, so
         that the damping of backward Euler does not depend on the frame rate. None: no
-        bound. Retries still double up to ``max_substeps`` (none past it).
+        bound. Retries still double up to ``max_substeps`` (none past it); a bound that
+        asks for more than ``max_substeps`` substeps is refused (ValueError).
     rig_cut : float or None
         A rig displacement that changes by more than this many body sizes (bounding-box
         diagonals at rest) within one frame, at any sim vertex, is a jump: the secondary
         motion restarts (``"rig_cut"``). None: never.
+    threads : int
+        Threads of the compiled element loops (default 1, like the BLAS). Results are
+        bit-identical for every count (each element is computed alone, sums are taken
+        in element order afterwards); no effect on the numpy kernels.
     newton : NewtonSettings
     linear_solver : str
         ``"auto"``, ``"cholmod"`` or ``"superlu"``.
@@ -131,6 +137,7 @@ class SolverSettings:
     integrator: str = "backward_euler"
     max_time_step: float | None = None
     rig_cut: float | None = DEFAULT_RIG_CUT
+    threads: int = 1
 
     def __post_init__(self):
         if not self.time_step > 0:
@@ -142,9 +149,14 @@ class SolverSettings:
             raise ValueError(f"max_time_step must be positive, got {self.max_time_step}")
         if self.rig_cut is not None and not self.rig_cut > 0:
             raise ValueError(f"rig_cut must be positive (or None), got {self.rig_cut}")
+        if not (isinstance(self.threads, (int, np.integer)) and self.threads >= 1):
+            raise ValueError(f"threads must be a whole number >= 1, got {self.threads!r}")
         if self.substeps < 1 or self.max_substeps < self.substeps:
             raise ValueError(f"need 1 <= substeps <= max_substeps, got {self.substeps}, "
                              f"{self.max_substeps}")
+        if self.max_time_step is not None and self._bound_ratio > self.max_substeps:
+            raise ValueError(f"max_time_step {self.max_time_step:g} s asks for more than "
+                             f"max_substeps ({self.max_substeps}) substeps a frame")
         if self.mass not in MASS_TYPES:
             raise ValueError(f"mass must be 'lumped' or 'consistent', got {self.mass!r}")
         if self.mass_damping < 0 or self.stiffness_damping < 0:
@@ -153,76 +165,27 @@ class SolverSettings:
             raise ValueError("density must be positive")
 
     @property
+    def _bound_ratio(self) -> float:
+        # a ratio that is a whole number up to round-off stays that number
+        return float(self.time_step) / self.max_time_step * (1.0 - 1e-12)
+
+    @property
     def frame_substeps(self) -> int:
-        """Substeps of a frame's first attempt: ``substeps``, or more where
-        ``max_time_step`` asks for them."""
+        """Substeps of a frame's first attempt: ``substeps``, or more (at most
+        ``max_substeps``) where ``max_time_step`` asks for them."""
         if self.max_time_step is None:
             return self.substeps
-        # a ratio that is a whole number up to round-off stays that number
-        n = int(np.ceil(self.time_step / self.max_time_step * (1.0 - 1e-12)))
-        return max(self.substeps, n)
+        return max(self.substeps, int(np.ceil(self._bound_ratio)))
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "newton"}
         d["newton"] = dict(vars(self.newton))
+        d["kernels"] = active_kernels()  # numba or numpy: they agree to round-off
         if self.gravity is not None:
             d["gravity"] = [float(g) for g in self.gravity]
         if np.ndim(self.density):
             d["density"] = "per-element"
         return d
-
-
-@dataclass
-class StepResult:
-    """What one frame did.
-
-    Attributes
-    ----------
-    u_c : (N,) float
-        Secondary displacement of the sim vertices at the end of the frame (m).
-    iterations : int
-        Newton iterations, summed over substeps (and over retried attempts).
-    converged : bool
-    substeps : int
-        Substeps the accepted attempt used.
-    constraint_residual : float
-        ``|C u_c| / (|C| |u_c|)``, 0 where ``u_c`` is 0.
-    secondary_displacement : float
-        ``max_i |u_c,i|`` over the body's bounding-box diagonal.
-    inverted : int
-        Elements with ``det F <= 0`` at the end of the frame.
-    max_energy_change : float
-        The largest energy change of an accepted Newton step (<= 0).
-    factorizations : int
-        Hessians factorised (Newton iterations that reused one are cheaper).
-    flattened : int
-        Elements the rig flattens, which carry no elastic energy in the frame (with
-        ``rest_shape="rig"``: there is no shape to measure their strain from).
-    seconds : float
-        Wall time of the frame.
-    warnings : list of str
-    interventions : list of str
-        What the solver did to get the frame through, in order: ``"rig_cut"`` (the
-        secondary motion restarted), ``"substeps"`` (retried with more),
-        ``"unconverged"`` (the last iterate kept), or the name given to
-        :meth:`Solver.reset` (``intervention=``) since the frame before. Each also has a
-        warning.
-    """
-
-    u_c: np.ndarray
-    iterations: int
-    converged: bool
-    substeps: int
-    constraint_residual: float
-    secondary_displacement: float
-    inverted: int
-    max_energy_change: float
-    seconds: float
-    factorizations: int = 0
-    flattened: int = 0
-    warnings: list = field(default_factory=list)
-    interventions: list = field(default_factory=list)
-    contact: dict | None = None
 
 
 class Solver(SolverState):
@@ -414,6 +377,7 @@ class Solver(SolverState):
             When the frame is not finite or blows up even at ``max_substeps``.
         """
         t0 = time.perf_counter()
+        set_threads(self.settings.threads)
         u_r = self._check(rig_displacement_of(self.J, self.mesh.X, u_r, rig_params))
         cut = self.settings.rig_cut
         if cut is not None:

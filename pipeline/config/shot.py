@@ -1,16 +1,6 @@
 """Shot and batch configs: YAML (``yaml.safe_load`` only) into frozen, validated dataclasses.
 
-A shot config (every key, its type, default and unit: ``docs/config.md``)::
-
-    input: ../caches/sh020_anim.usd        # a USD cache, or a reference scene's .json
-    output: out/sh020_secondary.usdc
-    frames: [1, 48]                        # optional: default the stage's range
-    characters:                            # optional: default every skinned mesh
-      - prim: /Root/Body
-        material: {model: arap, youngs_modulus: 1.0e5, poisson_ratio: 0.4, density: 1000}
-        subspace: {type: skinning_eigenmodes, modes: 16, clusters: 100}   # optional: absent means full space
-
-Relative paths resolve against the YAML file. Unknown keys are errors that name the file
+Every key of a shot config, its type, default and unit: ``docs/config.md``. Relative paths resolve against the YAML file. Unknown keys are errors that name the file
 and the key and suggest the nearest valid one. Defaults model only what a scene needs:
 no gravity, no damping, one substep, the full space.
 """
@@ -27,7 +17,7 @@ from secondary.tolerances import DEFAULT_RIG_CUT
 
 from .reader import Reader as _Reader
 from .contact import ContactConfig
-from ..errors import InputError
+from ..errors import InputError, problems_error
 from .material import (DEFAULT_AREAL_DENSITY, DEFAULT_MATERIAL,  # noqa: F401 (re-exported)
                              DEFAULT_STRETCH_STIFFNESS, MODELS, TET_MODELS, MaterialConfig,
                              RegionConfig)
@@ -36,6 +26,12 @@ from .yamlload import echo, load_yaml, measure
 #: the paint maps read when the config names none (docs/config.md "Paint maps")
 STIFFNESS_PRIMVAR = "secondary:stiffness"
 MASK_PRIMVAR = "secondary:mask"
+#: the most substeps a frame may take (``substeps``, ``max_substeps``): more would keep
+#: one frame running for hours while the run looks alive
+MAX_SUBSTEPS = 10_000
+SUBSTEPS_WHY = " substeps a frame (more would keep one frame running for hours)"
+#: the longest ``preroll``, in frames
+MAX_PREROLL = 10_000
 
 __all__ = ["ShotConfig", "CharacterConfig", "MaterialConfig", "SimMeshConfig",
            "SolverConfig", "SubspaceConfig", "HandleConfig", "load_shot", "shot_from_dict",
@@ -87,6 +83,7 @@ class SubspaceConfig:
     the output). ``error``: instead of ``modes`` and ``clusters``, the smallest
     configuration whose error against the full solve stays under this fraction on the
     first ``calibration_frames`` frames (:func:`pipeline.physics.subspace.choose_by_error`).
+    ``cubature_correction``, ``check_every``, ``check_correct``: docs/config.md.
     """
 
     type: str = "skinning_eigenmodes"
@@ -99,37 +96,70 @@ class SubspaceConfig:
     cache: Path | None = None
     error: float | None = None
     calibration_frames: int = 48
+    cubature_correction: str = "gap"
+    check_every: int = 0
+    check_correct: bool = False
 
     KEYS = ("type", "modes", "clusters", "method", "iterations", "tolerance",
-            "max_iterations", "cache", "error", "calibration_frames")
+            "max_iterations", "cache", "error", "calibration_frames", "cubature_correction",
+            "check_every", "check_correct")
     TYPES = ("skinning_eigenmodes", "linear_modes")
     METHODS = ("local_global", "newton")
+    CORRECTIONS = ("gap", "none")
 
     @classmethod
     def read(cls, r: _Reader) -> "SubspaceConfig":
+        """The subspace mapping; every problem in it is reported at once."""
         r.check_keys(cls.KEYS)
-        kind = r.string("type", "skinning_eigenmodes", cls.TYPES)
+        problems = []
+
+        def value(read, *args, **kwargs):
+            try:
+                return read(*args, **kwargs)
+            except InputError as err:
+                problems.append(err)
+                return None
+
+        kind = value(r.string, "type", "skinning_eigenmodes", cls.TYPES)
         if kind == "linear_modes" and r.get("clusters") is not None:
-            raise r.error("clusters", "clusters belong to skinning_eigenmodes: linear_modes "
-                                      "use the exact energy over all tets")
-        method = r.string("method", None, cls.METHODS)
+            problems.append(r.error("clusters", "clusters belong to skinning_eigenmodes: "
+                                                "linear_modes use the exact energy over all "
+                                                "tets"))
+        method = value(r.string, "method", None, cls.METHODS)
         if kind == "linear_modes" and method == "local_global":
-            raise r.error("method", "linear_modes are solved by Newton (local_global needs "
-                                    "skinning eigenmodes with clusters)")
-        error = r.number("error", None, positive=True)
+            problems.append(r.error("method", "linear_modes are solved by Newton "
+                                              "(local_global needs skinning eigenmodes with "
+                                              "clusters)"))
+        error = value(r.number, "error", None, positive=True)
+        correction = value(r.string, "cubature_correction", "gap", cls.CORRECTIONS)
+        check_every = value(r.integer, "check_every", 0, minimum=0)
+        check_correct = value(r.boolean, "check_correct", False)
+        if kind == "linear_modes" and check_every:
+            problems.append(r.error("check_every", "the check needs skinning_eigenmodes"))
+        if check_correct and not check_every:
+            problems.append(r.error("check_correct", "a correction needs check_every"))
         if error is not None:
             for name in ("modes", "clusters"):
                 if r.get(name) is not None:
-                    raise r.error(name, "'error' picks the modes and clusters itself: give "
-                                        "either 'error' or 'modes'/'clusters'")
-        return cls(type=kind, modes=r.integer("modes", 16, minimum=1),
-                   clusters=r.integer("clusters", 100, minimum=1)
-                   if kind == "skinning_eigenmodes" else None,
-                   method=method, iterations=r.integer("iterations", None, minimum=1),
-                   tolerance=r.number("tolerance", 1e-6, positive=True),
-                   max_iterations=r.integer("max_iterations", 200, minimum=1),
-                   cache=r.path_value("cache"), error=error,
-                   calibration_frames=r.integer("calibration_frames", 48, minimum=2))
+                    problems.append(r.error(name, "'error' picks the modes and clusters "
+                                                  "itself: give either 'error' or "
+                                                  "'modes'/'clusters'"))
+        out = dict(
+            type=kind, modes=value(r.integer, "modes", 16, minimum=1),
+            clusters=value(r.integer, "clusters", 100, minimum=1)
+            if kind == "skinning_eigenmodes" else None,
+            method=method, iterations=value(r.integer, "iterations", None, minimum=1),
+            tolerance=value(r.number, "tolerance", 1e-6, positive=True),
+            max_iterations=value(r.integer, "max_iterations", 200, minimum=1),
+            cache=value(r.path_value, "cache"), error=error,
+            calibration_frames=value(r.integer, "calibration_frames", 48, minimum=2),
+            cubature_correction=correction, check_every=check_every,
+            check_correct=check_correct)
+        if len(problems) == 1:
+            raise problems[0]
+        if problems:
+            raise problems_error([(e.key, e.message) for e in problems], r.path)
+        return cls(**out)
 
 
 @dataclass(frozen=True)
@@ -224,8 +254,10 @@ class CharacterConfig:
                 raise r.error("handles", "expected a list of handles")
             handles = tuple(HandleConfig.read(_Reader(h, r.path, f"{r.key('handles')}[{i}]"))
                             for i, h in enumerate(hs))
-        substeps = r.integer("substeps", base.substeps, minimum=1)
-        max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps)
+        substeps = r.integer("substeps", base.substeps, minimum=1, maximum=MAX_SUBSTEPS,
+                             why=SUBSTEPS_WHY)
+        max_sub = r.integer("max_substeps", max(base.max_substeps, substeps), minimum=substeps,
+                            maximum=MAX_SUBSTEPS, why=SUBSTEPS_WHY)
         leaking = r.get("momentum_leaking", base.momentum_leaking)
         if leaking is not None and not isinstance(leaking, bool):
             raise r.error("momentum_leaking", f"expected true or false, got {echo(leaking)}")
@@ -271,7 +303,8 @@ class CharacterConfig:
             else base.subspace,
             integrator=r.string("integrator", base.integrator, cls.INTEGRATORS),
             max_time_step=max_time_step,
-            preroll=r.integer("preroll", base.preroll, minimum=0),
+            preroll=r.integer("preroll", base.preroll, minimum=0, maximum=MAX_PREROLL,
+                              why=" frames (about a second of frames settles a body)"),
             initial_velocity=r.string("initial_velocity", base.initial_velocity,
                                       cls.INITIAL_VELOCITIES),
             rig_cut=rig_cut,
@@ -305,8 +338,9 @@ class SolverConfig:
     max_iterations: int | None = None   # None: Newton's own cap (DEFAULT_MAX_ITERATIONS)
     linear_solver: str = "auto"
     reuse_factorization: bool = True
+    threads: int = 1   # threads of the compiled element loops (results bit-identical)
 
-    KEYS = ("tolerance", "max_iterations", "linear_solver", "reuse_factorization")
+    KEYS = ("tolerance", "max_iterations", "linear_solver", "reuse_factorization", "threads")
 
     @classmethod
     def read(cls, r: _Reader) -> "SolverConfig":
@@ -314,7 +348,8 @@ class SolverConfig:
         return cls(tolerance=r.number("tolerance", 1e-6, positive=True),
                    max_iterations=r.integer("max_iterations", None, minimum=1),
                    linear_solver=r.string("linear_solver", "auto", LINEAR_SOLVERS),
-                   reuse_factorization=r.boolean("reuse_factorization", True))
+                   reuse_factorization=r.boolean("reuse_factorization", True),
+                   threads=r.integer("threads", 1, minimum=1))
 
 
 @dataclass(frozen=True)
@@ -362,6 +397,11 @@ class ShotConfig:
         if self.checkpoint_every is not None:
             data["checkpoint_every"] = int(self.checkpoint_every)
         return data
+
+    def frames_origin(self) -> tuple:
+        """``(path, key)`` to name in a message about the frame range: the config's
+        ``frames``, or ``--frames`` when the command line gave the range."""
+        return (None, "--frames") if "frames" in self.overrides else (self.path, "frames")
 
     def digest(self) -> str:
         """sha256 of :meth:`effective_config` (recorded in outputs and reports)."""

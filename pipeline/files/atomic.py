@@ -20,22 +20,29 @@ Three forms, for three kinds of writer:
 
 * :func:`atomic_file`: a writer that takes an open file (JSON, ``np.savez``);
 * :func:`atomic_path`: a writer that takes a path (USD's ``Export``, ``savefig``);
-* :func:`staged_path` and :func:`publish`: a file written now and put in place later,
-  together with another (:class:`pipeline.output.pair.OutputPair`).
+* :func:`staged_path` (written with :func:`write_staged` or by name) and :func:`publish`:
+  a file written now and put in place later, together with another
+  (:class:`pipeline.output.pair.OutputPair`).
+
+Errors of the file system (a full disk) propagate as ``OSError``; the callers that face
+users turn them into one-line messages with :func:`os_error_text`.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
 import secrets
 import socket
+import stat
 from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["atomic_file", "atomic_path", "staged_path", "publish", "write_json_atomic",
-           "write_text_atomic", "sync", "temporary_name", "stale_temporaries", "TEMP_MARK"]
+           "write_text_atomic", "write_staged", "sync", "temporary_name", "stale_temporaries",
+           "process_alive", "os_error_text", "TEMP_MARK"]
 
 #: what marks a temporary name (before the target's suffix)
 TEMP_MARK = ".tmp"
@@ -84,10 +91,62 @@ def sync(path) -> None:
     _fsync_file(Path(path))
 
 
+def os_error_text(exc: OSError) -> str:
+    """A short account of an OS error for a message: ``"No space left on device
+    (ENOSPC)"`` (the file is named by the message around it)."""
+    name = errno.errorcode.get(exc.errno or 0)
+    text = exc.strerror or str(exc)
+    return f"{text} ({name})" if name else text
+
+
+def write_staged(tmp, data: bytes) -> None:
+    """Write ``data`` to the new file ``tmp`` (from :func:`staged_path`) and fsync it; on
+    an error (a full disk) the partial file is removed and the OSError raised."""
+    tmp = Path(tmp)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
+    except BaseException:
+        os.close(fd)
+        tmp.unlink(missing_ok=True)
+        raise
+    os.close(fd)
+
+
+def not_a_regular_file(path) -> str | None:
+    """What ``path`` is when it exists and is not a regular file (after symbolic links):
+    ``"a folder"``, ``"a named pipe (FIFO)"``, a device or a socket; else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None  # absent (or a dangling link): nothing to replace
+    if stat.S_ISREG(mode):
+        return None
+    for test, kind in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+                       (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
 def staged_path(target) -> Path:
     """A temporary path for ``target`` (its folder made): the caller writes it,
-    :func:`sync` s it and later :func:`publish` es it, or removes it."""
+    :func:`sync` s it and later :func:`publish` es it, or removes it.
+
+    Only a regular file is ever replaced: a folder, named pipe, device or socket at
+    ``target`` is a :class:`pipeline.errors.NotAFile` (an InputError) naming it, before
+    anything is written (a rename would put a regular file in its place)."""
     target = Path(target)
+    kind = not_a_regular_file(target)
+    if kind is not None:
+        from ..errors import NotAFile
+
+        raise NotAFile(f"{kind} is in its place, not a regular file: only a regular file "
+                         "is replaced; choose another path (or remove it)", path=target)
     target.parent.mkdir(parents=True, exist_ok=True)
     return temporary_name(target)
 
@@ -143,14 +202,22 @@ _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[A-Za-z0-9-]+)\.(?P<pid>\d+)\.
                       + re.escape(TEMP_MARK))
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host (a zombie, ended but not yet reaped by
+    its parent, does not)."""
+    if pid <= 0:
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True  # someone else's process
-    return True
+        pass  # someone else's process
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc (macOS): os.kill said it exists
+    return state not in ("Z", "X")
 
 
 def stale_temporaries(target) -> list:
@@ -166,6 +233,6 @@ def stale_temporaries(target) -> list:
         m = _TEMP_RE.match(p.name)
         if m is None or m["name"] != target.name:
             continue
-        if m["host"] == _HOST and not _alive(int(m["pid"])):
+        if m["host"] == _HOST and not process_alive(int(m["pid"])):
             out.append(p)
     return sorted(out)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files.atomic import write_json_atomic
+from ..errors import InputError
+from ..files.atomic import os_error_text, write_json_atomic
 from .versions import versions
 
 __all__ = ["report_path", "CharacterReport", "assemble_report", "write_report",
@@ -37,6 +38,7 @@ class CharacterReport:
         self.flattened = []
         self.interventions = []   # per frame: what the solver did to get it through
         self.reduced_change = []  # per frame, in a subspace: the last iteration's change
+        self.subspace_indicator = []  # per frame, in a checked subspace: the check or None
         self.frame_numbers = []   # the time code of each frame (for the warnings)
         self.warnings = []        # about the setup, said before the frames' warnings
         self.frame_warnings = []  # "frame 12: ..."
@@ -56,6 +58,8 @@ class CharacterReport:
         self.interventions.append([str(k) for k in getattr(result, "interventions", ())])
         change = getattr(result, "change", None)
         self.reduced_change.append(None if change is None else float(change))
+        indicator = getattr(result, "indicator", None)
+        self.subspace_indicator.append(None if indicator is None else float(indicator))
         self.frame_numbers.append(float(frame))
         self.frame_warnings.extend(f"frame {frame:g}: {w}" for w in result.warnings)
         stats = getattr(result, "contact", None)
@@ -94,6 +98,7 @@ class CharacterReport:
         self.flattened.append(0)
         self.interventions.append([])
         self.reduced_change.append(None)
+        self.subspace_indicator.append(None)
         self.frame_numbers.append(float(frame))
 
     def frame_records(self) -> dict:
@@ -118,8 +123,8 @@ class CharacterReport:
         out = []
         for name, counts, what in (
                 ("inverted_elements", self.inverted_elements,
-                 "end with inverted elements (det F <= 0 from the shape strain is measured "
-                 "from: the rest shape, or the rig's with rest_shape rig)"),
+                 "end with inverted elements (det F <= 0, F measured from the rest shape, "
+                 "or from the rig's shape with rest_shape: rig)"),
                 ("flattened_elements", self.flattened,
                  "have elements that the rig flattens, which carry no elastic energy")):
             frames = [c for c in counts if c]
@@ -144,6 +149,13 @@ class CharacterReport:
              "interventions": self.interventions}
         if any(c is not None for c in self.reduced_change):  # the character ran in a subspace
             d["reduced_change"] = self.reduced_change
+        if any(c is not None for c in self.subspace_indicator):  # checked in the full space
+            d["subspace_indicator"] = self.subspace_indicator
+            worst = max(range(len(self.subspace_indicator)),
+                        key=lambda i: -1.0 if self.subspace_indicator[i] is None
+                        else self.subspace_indicator[i])
+            d["subspace_indicator_worst"] = {"frame": self.frame_numbers[worst],
+                                             "indicator": self.subspace_indicator[worst]}
         d.update(self.info)
         if self.contact is not None:
             d["contact"] = dict(d.get("contact", {})) | self.contact
@@ -186,7 +198,11 @@ def write_report(shot, data: dict, pair=None) -> dict:
     """
     if pair is not None:
         return pair.stage_report(data)
-    write_json_atomic(report_path(shot.output), data)
+    try:
+        write_json_atomic(report_path(shot.output), data)
+    except OSError as exc:
+        raise InputError(f"cannot write the report ({os_error_text(exc)})",
+                         path=report_path(shot.output)) from None
     return data
 
 

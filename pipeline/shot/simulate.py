@@ -11,6 +11,7 @@ render points ``primary + embedding @ u_c``.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -24,7 +25,7 @@ from secondary.stepping import FrameSolver
 from secondary.tetmesh import TetMesh
 
 from ..config.shot import CharacterConfig, MaterialConfig, ShotConfig
-from ..errors import InputError, NumericalError
+from ..errors import InputError, NumericalError, problems_error
 from ..output.report import CharacterReport
 from ..output.signals import Terminated
 from . import initial_state as startup
@@ -77,6 +78,8 @@ class SimCharacter:
     finer_mesh : str or None
         What to change on the sim mesh when it is too coarse for the rig (said in the
         dropped-rows warning); None: nothing to say.
+    config_path : Path or None
+        The shot config, named in the errors of the solver's setup (None in memory).
     contact : ContactSetup or None
         The character's contact (:mod:`pipeline.physics.contact`); None: no contact
         term, and the solve is exactly the one without contact.
@@ -97,6 +100,8 @@ class SimCharacter:
     subspace_cache: object = None
     handle_names: tuple = ()
     finer_mesh: str | None = None
+    #: the shot config the character comes from (named in errors; None in memory)
+    config_path: object = None
     contact: object = None   # pipeline.physics.contact.ContactSetup; None: no contact
 
 
@@ -111,50 +116,76 @@ def solver_settings(char: CharacterConfig, shot: ShotConfig, time_step: float,
     density = material.density
     newton = {} if shot.solver.max_iterations is None else {
         "max_iterations": shot.solver.max_iterations}  # unset: Newton's own, larger cap
+    _check_max_time_step(char, shot, time_step)
     return ShotSolverSettings(
         time_step=time_step, substeps=char.substeps, max_substeps=char.max_substeps,
         newton=NewtonSettings(tolerance=shot.solver.tolerance,
                               reuse_factorization=shot.solver.reuse_factorization,
                               inversion_aware=model == "neohookean", **newton),
-        linear_solver=shot.solver.linear_solver, density=density,
+        linear_solver=shot.solver.linear_solver, threads=shot.solver.threads, density=density,
         momentum_leaking=leaking, rest_shape=rest_shape, gravity=gravity,
         mass_damping=char.damping[0], stiffness_damping=char.damping[1],
         integrator=char.integrator, max_time_step=char.max_time_step, rig_cut=char.rig_cut,
         preroll=char.preroll, initial_velocity=char.initial_velocity)
 
 
-def make_solver(ch: SimCharacter) -> tuple[FrameSolver, dict | None]:
+def _check_max_time_step(char: CharacterConfig, shot: ShotConfig, time_step: float) -> None:
+    """Refuse a ``max_time_step`` that asks for more substeps a frame than
+    ``max_substeps`` allows (1e-300 s would be about 4e298 substeps at 24 fps: the run
+    would never leave its first frame), naming both keys."""
+    if char.max_time_step is None:
+        return
+    ratio = float(time_step) / char.max_time_step
+    needed = math.ceil(ratio * (1.0 - 1e-12)) if math.isfinite(ratio) else ratio
+    if needed > char.max_substeps:
+        where = f"{char.prim}: max_time_step" if char.prim else "max_time_step"
+        fix = f"max_time_step to at least {time_step / char.max_substeps:.4g} s"
+        if needed <= 1024:
+            fix = f"max_substeps to at least {needed}, or {fix}"
+        raise InputError(
+            f"max_time_step {char.max_time_step:g} s asks for {needed:.4g} substeps a frame "
+            f"of {time_step:.4g} s, more than max_substeps ({char.max_substeps}): raise "
+            f"{fix}", shot.path, where)
+
+
+def make_solver(ch: SimCharacter, save_cache: bool = True) -> tuple[FrameSolver, dict | None]:
     """The character's solver and what the report says of its subspace (None in the
     full space): a :class:`secondary.Solver` (everything before the first frame: mass,
     constraint, linear solver), or with ``ch.subspace`` a
     :class:`secondary.subspace.ReducedSolver` (its precompute loaded from the cache or
-    built); :class:`InputError` naming the prim if the solver refuses its settings."""
+    built, and cached unless ``save_cache`` is False); :class:`InputError` naming the
+    prim if the solver refuses its settings."""
     if ch.subspace is not None:
-        from ..physics.subspace import make_reduced_solver
-
-        key = f"{ch.prim}: subspace"
-        if ch.mesh.element_kind != "tet":
-            raise InputError("a subspace needs a tet sim mesh (mass_spring surfaces run in "
-                             "the full space): remove 'subspace'", key=key)
-        if getattr(ch.settings, "initial_velocity", "rest") == "rig":
-            raise InputError("the reduced solve starts at rest: use 'preroll' instead of "
-                             "initial_velocity 'rig' with a subspace", key=key)
-        cfg, chosen, setup = ch.subspace, None, None
-        if cfg.error is not None:
-            from ..physics.subspace import choose_by_error
-
-            cfg, chosen, setup = choose_by_error(
-                ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
-                len(ch.frames), ch.embedding, ch.subspace_cache)
-        if setup is None:  # not built by the calibration (a reused choice, or no budget)
-            setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
-                                        cfg, ch.subspace_cache)
-        info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
-        return setup.solver, info
+        try:
+            return _make_reduced_solver(ch, save_cache)
+        except InputError as err:
+            if err.path is None and ch.config_path is not None:
+                raise InputError(err.message, ch.config_path, err.key) from None
+            raise
     try:
         return Solver(ch.mesh, ch.material, ch.J, ch.settings), None
     except ValueError as err:
-        raise InputError(str(err), key=ch.prim) from None
+        raise InputError(str(err), ch.config_path, key=ch.prim) from None
+
+
+def _make_reduced_solver(ch: SimCharacter, save_cache: bool = True) -> tuple[FrameSolver, dict]:
+    from ..physics.subspace import make_reduced_solver, subspace_problems
+
+    problems = subspace_problems(ch.mesh, ch.material, ch.settings, ch.subspace)
+    if problems:
+        raise problems_error(problems, ch.config_path, ch.prim)
+    cfg, chosen, setup = ch.subspace, None, None
+    if cfg.error is not None:
+        from ..physics.subspace import choose_by_error
+
+        cfg, chosen, setup = choose_by_error(
+            ch.prim, ch.mesh, ch.material, ch.J, ch.settings, cfg, ch.rig_displacement,
+            len(ch.frames), ch.embedding, ch.subspace_cache, save=save_cache)
+    if setup is None:  # not built by the calibration (a reused choice, or no budget)
+        setup = make_reduced_solver(ch.prim, ch.mesh, ch.material, ch.J, ch.settings,
+                                    cfg, ch.subspace_cache, save=save_cache)
+    info = setup.info if chosen is None else setup.info | {"chosen_by_error": chosen}
+    return setup.solver, info
 
 
 def setup_warnings(ch: SimCharacter, solver: FrameSolver) -> list:
@@ -207,11 +238,14 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     start = 0
     restored = checkpoint.restore(ch.prim, ch.frames) if checkpoint is not None else None
     if restored is not None:
+        restored = _usable(restored, solver, ch, checkpoint)
+    if checkpoint is not None:
+        rep.warnings.extend(checkpoint.warnings_for(ch.prim))
+    if restored is not None:
         start = restored.done
         out[:start] = restored.u_c
         rep.restore_frames(restored.report)
         if start < F:
-            solver.set_state(restored.state)
             log.info("%s: resumed from the checkpoint after frame %g", ch.prim,
                      ch.frames[start - 1])
         if progress is not None:
@@ -244,11 +278,38 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
     except Terminated:
         _log_terminated(ch, t, checkpoint)
         raise
+    budget = getattr(ch.subspace, "error", None) if ch.subspace is not None else None
+    flagged = [(t, v) for t, v in zip(rep.frame_numbers, rep.subspace_indicator)
+               if v is not None and budget is not None and v > budget]
+    if flagged:
+        t, v = max(flagged, key=lambda tv: tv[1])
+        rep.warnings.append(
+            f"the full-space check puts {len(flagged)} frame(s) outside the subspace's error "
+            f"budget {budget:g} (worst: frame {t:g}, {v:.3g} of the motion in one frame; "
+            "per frame: 'subspace_indicator'): more modes or clusters, or check_correct")
     note = stiffness_warning(rep.secondary_displacement, ch.info.get("material", {}),
                              ch.render_size, ch.settings.time_step)
     if note:
         rep.warnings.append(note)
     return out, rep, solver
+
+
+def _usable(restored, solver: FrameSolver, ch: SimCharacter, checkpoint):
+    """``restored`` with the solver set to its state, or None (the checkpoint's part for
+    this character discarded) when its displacements or state do not fit the solver."""
+    n = ch.mesh.n_vertices
+    if restored.u_c.shape[1:] != (n, 3):
+        checkpoint.discard(f"its displacements are of {restored.u_c.shape[1]} vertices, "
+                           f"the sim mesh has {n}", ch.prim)
+        return None
+    if restored.done < len(ch.frames):
+        try:
+            solver.set_state(restored.state)
+        except (KeyError, ValueError, TypeError, IndexError) as err:
+            checkpoint.discard(f"its solver state does not fit ({type(err).__name__}: "
+                               f"{err})", ch.prim)
+            return None
+    return restored
 
 
 def _start_or_restart(solver: FrameSolver, ch: SimCharacter, i: int, first: bool) -> np.ndarray:

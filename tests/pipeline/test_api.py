@@ -323,3 +323,61 @@ def test_the_command_line_without_pxr_says_what_to_install(demo, tmp_path):
     assert "Traceback" not in res.stderr
     assert "install secondary[usd]" in res.stderr and "DCC" in res.stderr
     assert not (tmp_path / "out.usdc").exists() and not report_path(tmp_path / "out.usdc").exists()
+
+
+def test_logged_warnings_are_returned_in_the_report(demo, tmp_path, monkeypatch, caplog):
+    """Issue 16, defect 19: what the run only logged comes back in the report (this
+    thread's), and still goes to Python logging as it did."""
+    import logging
+    import threading
+
+    stage, prim, _, _ = demo
+    monkeypatch.chdir(tmp_path)
+    blocked = tmp_path / "a_file"          # the cache folder cannot be made: a warning
+    blocked.write_text("")
+    monkeypatch.setenv("SECONDARY_CACHE", str(blocked))
+    cfg = _config(prim, subspace={"type": "skinning_eigenmodes", "modes": 4, "clusters": 10})
+
+    def progress(label, done, total):
+        if done == 1:                      # one warning from this thread, one from another
+            logging.getLogger("pipeline.test").warning("from the caller's thread")
+            t = threading.Thread(target=logging.getLogger("pipeline.test").warning,
+                                 args=("from another thread",))
+            t.start()
+            t.join()
+
+    layer, report = augment_with_report(stage, cfg, progress=progress)
+    kept = report["log_warnings"]
+    assert any("could not write the subspace cache" in w and str(blocked) in w for w in kept)
+    assert "WARNING pipeline.test: from the caller's thread" in kept
+    assert not any("another thread" in w for w in kept)
+    # logging gets them as before, and no handler is left behind
+    assert any("could not write the subspace cache" in r.getMessage() for r in caplog.records)
+    assert logging.getLogger("pipeline").handlers == []
+
+
+def test_a_clean_run_logs_no_warnings(augmented):
+    assert augmented[1]["log_warnings"] == []
+
+
+@pytest.mark.parametrize("make", ["mapping", "list", "deep", "shared"])
+def test_a_config_that_contains_itself_is_an_input_error(make):
+    """Issue 16 (11): a config dict that contains itself raised RecursionError."""
+    config: dict = {"frames": [1, 2]}
+    if make == "mapping":
+        config["defaults"] = config
+    elif make == "list":
+        config["characters"] = [{"prim": "/A"}]
+        config["characters"].append(config["characters"])
+    elif make == "deep":
+        inner = config
+        for _ in range(5000):
+            inner["defaults"] = {}
+            inner = inner["defaults"]
+    else:  # a billion laughs of shared lists: bounded work, refused
+        level = ["x"] * 10
+        for _ in range(9):
+            level = [level] * 10
+        config["characters"] = level
+    with pytest.raises(InputError, match="config"):
+        augment(Usd.Stage.CreateInMemory(), config)
