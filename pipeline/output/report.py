@@ -22,7 +22,7 @@ def report_path(output) -> Path:
 
 #: the per-frame lists of a character's ``contact`` in the report (docs/report.md)
 CONTACT_KEYS = ("active_pairs", "min_distance", "excluded_pairs", "ccd_cuts", "start_cuts",
-                "ms", "broad_phase_ms", "ccd_ms", "barrier_ms", "stiffness")
+                "ccd_refused", "ccd_clipped", "ms", "broad_phase_ms", "ccd_ms", "barrier_ms", "stiffness")
 
 
 class CharacterReport:
@@ -77,6 +77,8 @@ class CharacterReport:
                "min_distance": None if not np.isfinite(d) else float(d) * to_units,
                "excluded_pairs": int(stats["excluded"]), "ccd_cuts": int(stats["ccd_cuts"]),
                "start_cuts": int(stats["start_cuts"]),
+               "ccd_refused": int(stats.get("ccd_refused", 0)),
+               "ccd_clipped": int(stats.get("ccd_clipped", 0)),
                "ms": round(1000.0 * stats["seconds"], 3),
                "broad_phase_ms": round(1000.0 * stats["broad_phase_seconds"], 3),
                "ccd_ms": round(1000.0 * stats["ccd_seconds"], 3),

@@ -8,14 +8,18 @@ and with kinematic obstacles, and the heights ``h_i`` of the vertices above a gr
 plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``);
 the toolkit's Hessian is projected to PSD per collision.
 
-The rule for what the rig itself does (:meth:`begin_step`): at the start of each step
-the pairs closer than ``d_hat`` with no secondary motion (``u_c = 0``: the rig's pose
-and the obstacles where they are in this step), the edge-triangle pairs that intersect
-there, and the vertices below ``d_hat`` of the ground there, are excluded for the step
-and counted. So ``u_c = 0`` is always intersection-free and barrier-free for the pairs
-that remain, every iterate after it stays so (the line search starts from the largest
-collision-free step), and the result has no intersection the rig-only motion lacks
-among those pairs.
+The rule for what the rig itself does (:meth:`begin_step`): at the start of each step,
+with no secondary motion (``u_c = 0``: the rig's pose and the obstacles where they are in
+this step), the edge-edge and point-triangle pairs that touch (closer than
+``CCD_START_FLOOR * d_hat``) and the vertices at or below the ground are excluded for the
+step and counted, with the edge-triangle pairs that intersect there. Every other pair
+keeps its barrier and its CCD, those the rig puts closer than ``d_hat`` included. So
+``u_c = 0`` is always a valid start (every remaining distance positive), every iterate
+after it stays so (the line search starts from the largest collision-free step), and an
+intersection of the rig's pose can neither spread to new pairs nor be crossed anew: the
+result has no intersection the rig-only motion lacks but through pairs the rig's pose
+makes touch. With self-contact, the pairs closer than ``d_hat`` at rest are neighbours
+and never collide (a crease of the rest shape is not a contact).
 """
 
 from __future__ import annotations
@@ -30,13 +34,23 @@ from .deps import require_ipctk
 from .settings import ContactSettings
 from .surface import ContactSurface
 
-__all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS"]
+__all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS",
+           "CCD_START_FLOOR", "MAX_SWEEP"]
 
 #: Tight Inclusion's tolerance and iteration cap (the toolkit's defaults, 1e-6 and 1e7,
 #: spent 1.5 s a query on a bar resting on a slab; these take milliseconds and stay
 #: conservative: a query that hits the cap returns a smaller step)
 CCD_TOLERANCE = 1e-4
 CCD_MAX_ITERATIONS = 10_000
+#: a CCD query whose start has a pair closer than this fraction of ``d_hat`` is refused
+#: (step 0) before it reaches Tight Inclusion: a pair at a distance of round-off (5e-17 m,
+#: an edge of the rig's pose lying on another) made its zero-time-of-impact refinement
+#: allocate 24 GB for one edge-edge query, while 1e-14 m and more took 0.1 ms
+CCD_START_FLOOR = 1e-9
+#: the longest sweep handed to the toolkit, in body sizes: a longer step is cut to it
+#: first (a hash grid's cells grow with the mean displacement, and its candidates with
+#: them, to every pair of the mesh)
+MAX_SWEEP = 10.0
 
 
 class Obstacles:
@@ -92,6 +106,14 @@ class ContactPotential:
             patches = np.r_[np.zeros(self.nb), np.ones(no)].astype(np.int32)
             self._base_filter = ipctk.make_vertex_patches_filter(patches)
         self.mesh.can_collide = self._base_filter
+        # the step's excluded pairs (edge, edge) and (face, vertex): see _exclude; with
+        # self-contact, the body's pairs closer than d_hat at rest are neighbours (never
+        # collide): a crease of the rest shape is no contact
+        self._excluded = self._rest_near = (frozenset(), frozenset())
+        if settings.self_contact:
+            far = surface.rest.max(axis=0) + 10.0 * (np.ptp(surface.rest, axis=0).max() + 1.0)
+            V = np.asfortranarray(np.vstack([surface.rest, np.tile(far, (no, 1))]))
+            self._rest_near = self._pairs_closer(V, self.d_hat)
         self.ground = None
         if settings.ground_normal is not None:
             self.ground = GroundPlane(settings.ground_normal, settings.ground_height)
@@ -151,30 +173,55 @@ class ContactPotential:
         self.stats["seconds"] += time.perf_counter() - t0
 
     def _exclude(self, V: np.ndarray) -> None:
-        """The exclusion rule at the rig's pose ``V``."""
+        """The exclusion rule at the rig's pose ``V``: the edge-edge and point-triangle
+        pairs that touch there (closer than ``CCD_START_FLOOR * d_hat``: an edge lying on
+        another, which no CCD can start from) and the points at or below the ground
+        there are dropped for the step (each pair itself: the toolkit's vertex filters
+        would drop every pair whose vertex pairs are all blocked, far more than these);
+        the other pairs closer than ``d_hat`` keep their barrier and their CCD, so that
+        an intersection of the rig's pose can neither spread nor be crossed anew. The
+        touching pairs and the edge-triangle pairs that intersect there are counted."""
         ipctk = self._ipc
-        self.mesh.can_collide = self._base_filter
-        pairs = {}
-        coll = ipctk.NormalCollisions()
-        coll.build(self.mesh, V, self.d_hat)
-        n_excluded = len(coll)
-        for group in (coll.vv_collisions, coll.ev_collisions, coll.ee_collisions,
-                      coll.fv_collisions):
-            for c in group:
-                ids = [int(v) for v in c.vertex_ids(self.edges, self.faces) if v >= 0]
-                _cross(ids, ids, pairs)
+        self._excluded = self._rest_near
+        touch = self._pairs_closer(V, CCD_START_FLOOR * self.d_hat)
+        self._excluded = (self._rest_near[0] | touch[0], self._rest_near[1] | touch[1])
+        n_excluded = len(touch[0]) + len(touch[1])
         if ipctk.has_intersections(self.mesh, V):
-            for e, f in self.intersecting_pairs(V):
-                _cross(self.edges[e].tolist(), self.faces[f].tolist(), pairs)
-                n_excluded += 1
-        if pairs:
-            self.mesh.can_collide = self._base_filter & ipctk.make_sparse_filter(pairs, True)
+            n_excluded += len(self.intersecting_pairs(V))
         self._ground_on = np.ones(self.nb, dtype=bool)
         if self.ground is not None:
-            near = self.ground.heights(V[:self.nb]) < self.d_hat
-            self._ground_on = ~near
-            n_excluded += int(near.sum())
+            below = self.ground.heights(V[:self.nb]) <= CCD_START_FLOOR * self.d_hat
+            self._ground_on = ~below
+            n_excluded += int(below.sum())
         self.stats["excluded"] = max(self.stats["excluded"], n_excluded)
+
+    def _pairs_closer(self, V: np.ndarray, distance: float) -> tuple:
+        """``({(edge, edge)}, {(face, vertex)})``: the candidate pairs (less those already
+        excluded) closer than ``distance`` at ``V``."""
+        cand = self._candidates(V, None, 0.5 * self.d_hat)
+        d2 = distance * distance
+
+        def close(c):
+            return c.compute_distance(V[list(c.vertex_ids(self.edges, self.faces))].ravel()) < d2
+        return (frozenset(_edge_pair(c) for c in cand.ee_candidates if close(c)),
+                frozenset((c.face_id, c.vertex_id) for c in cand.fv_candidates if close(c)))
+
+    def _candidates(self, V0: np.ndarray, V1: np.ndarray | None, inflation: float):
+        """The toolkit's broad-phase candidates at ``V0`` (or swept to ``V1``) without the
+        step's excluded pairs."""
+        cand = self._ipc.Candidates()
+        if V1 is None:
+            cand.build(self.mesh, V0, inflation)
+        else:
+            cand.build(self.mesh, V0, V1, inflation)
+        ee, fv = self._excluded
+        if ee:
+            cand.ee_candidates = [c for c in cand.ee_candidates
+                                  if _edge_pair(c) not in ee]
+        if fv:
+            cand.fv_candidates = [c for c in cand.fv_candidates
+                                  if (c.face_id, c.vertex_id) not in fv]
+        return cand
 
     def intersecting_pairs(self, V: np.ndarray) -> list:
         """``[(edge, face)]`` index pairs of edges crossing triangles at ``V``, among the
@@ -210,7 +257,7 @@ class ContactPotential:
         t0 = time.perf_counter()
         V = self.positions(u_c)
         coll = self._ipc.NormalCollisions()
-        coll.build(self.mesh, V, self.d_hat)
+        coll.build(self._candidates(V, None, 0.5 * self.d_hat), self.mesh, V, self.d_hat)
         self._cache = (np.array(u_c, copy=True), V, coll)
         self.stats["broad_phase_seconds"] += time.perf_counter() - t0
         return V, coll
@@ -305,17 +352,44 @@ class ContactPotential:
     # -- the line search ---------------------------------------------------------------
 
     def max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
-        """The largest step in (0, 1] along ``d`` from ``u_c`` that is collision free
-        (the toolkit's CCD, rescaled; the ground's exactly)."""
+        """The largest step in [0, 1] along ``d`` from ``u_c`` that is collision free
+        (the toolkit's CCD, rescaled; the ground's exactly).
+
+        Guards before the toolkit sees the step: a non-finite ``u_c`` or ``d`` gives 0;
+        a step moving some vertex more than ``MAX_SWEEP`` body sizes is measured over
+        that length only; a start with a pair closer than ``CCD_START_FLOOR * d_hat``
+        gives 0 (no step can be certified from there). Each is counted in ``stats``
+        (``ccd_refused``, ``ccd_clipped``)."""
         t0 = time.perf_counter()
+        try:
+            return self._max_step(u_c, d)
+        finally:
+            self.stats["ccd_seconds"] += time.perf_counter() - t0
+
+    def _max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
+        if not (np.all(np.isfinite(u_c)) and np.all(np.isfinite(d))):
+            self.stats["ccd_refused"] += 1
+            return 0.0
         V0 = self.positions(u_c)
-        V1 = self.positions(u_c + d)
-        a = float(self._ipc.compute_collision_free_stepsize(
-            self.mesh, V0, V1, narrow_phase_ccd=self._ccd))
+        dV = (self.S @ d).reshape(-1, 3)
+        sweep = float(np.max(np.abs(dV))) if dV.size else 0.0
+        scale = 1.0
+        if sweep > MAX_SWEEP * self.size:
+            scale = MAX_SWEEP * self.size / sweep
+            self.stats["ccd_clipped"] += 1
+        V1 = self.positions(u_c + scale * d)
+        cand = self._candidates(V0, V1, 0.0)
+        if len(cand):
+            near = self._ipc.NormalCollisions()
+            near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
+            if len(near):
+                self.stats["ccd_refused"] += 1
+                return 0.0
+        a = float(cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
                                               self.settings.ccd_rescale))
-        self.stats["ccd_seconds"] += time.perf_counter() - t0
+        a *= scale
         if a < 1.0:
             self.stats["ccd_cuts"] += 1
         return a
@@ -362,7 +436,8 @@ class ContactPotential:
 
     def reset_stats(self) -> None:
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
-                      "ccd_cuts": 0, "start_cuts": 0, "seconds": 0.0,
+                      "ccd_cuts": 0, "start_cuts": 0, "ccd_refused": 0, "ccd_clipped": 0,
+                      "seconds": 0.0,
                       "broad_phase_seconds": 0.0, "ccd_seconds": 0.0,
                       "barrier_seconds": 0.0}
 
@@ -400,8 +475,7 @@ class ContactPotential:
         self._cache = None
 
 
-def _cross(a, b, pairs: dict) -> None:
-    for i in a:
-        for j in b:
-            if i != j:
-                pairs[(min(i, j), max(i, j))] = False
+def _edge_pair(c) -> tuple:
+    """An edge-edge candidate's two edges, in order (the broad phases differ)."""
+    a, b = c.edge0_id, c.edge1_id
+    return (a, b) if a < b else (b, a)

@@ -36,10 +36,11 @@ def bar_solver(b):
     return Solver(b.mesh, material("arap", 1e4, 0.4), b.J, settings())
 
 
-def slab(top: float, size=(1.2, 0.3, 1.0)):
-    """A box (X, T) of the given size centred under the bar's middle, its top at ``top``."""
-    X, T = box_tets(3, 1, 2, size=size, origin=(1.5 - size[0] / 2, top - size[1],
-                                                   -size[2] / 2))
+def slab(top: float, size=(1.2, 0.3, 1.0), offset=(0.0, 0.0)):
+    """A box (X, T) of the given size centred under the bar's middle (moved by ``offset``
+    in x and z), its top at ``top``."""
+    X, T = box_tets(3, 1, 2, size=size, origin=(1.5 - size[0] / 2 + offset[0],
+                                                   top - size[1], -size[2] / 2 + offset[1]))
     return X, T
 
 
@@ -51,11 +52,12 @@ def slab_surface(top: float, size=(1.2, 0.3, 1.0)):
     return X[verts], inv.reshape(-1, 3)
 
 
-def bar_and_slab(top: float):
+def bar_and_slab(top: float, offset=(0.0, 0.0)):
     """One body made of the bar and a slab under it (their own handles: the bar's three
-    and one for the slab), for self-contact."""
+    and one for the slab), for self-contact. Centred (no ``offset``), the bar's middle
+    edges pass exactly through the slab's diagonals when the rig pushes it in."""
     b = bar()
-    Xs, Ts = slab(top)
+    Xs, Ts = slab(top, offset=offset)
     n = b.mesh.n_vertices
     X = np.vstack([b.mesh.X, Xs])
     T = np.vstack([b.mesh.T, Ts + n])

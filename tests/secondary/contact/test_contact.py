@@ -97,8 +97,8 @@ def test_kinematic_collider_pushing_into_the_body():
     assert max(res.contact["active_pairs"] for _, res in out) > 0
 
 
-def _self_run(contact: bool, top: float, frames=FRAMES, self_contact=True):
-    mesh, J, X0 = sc.bar_and_slab(top)
+def _self_run(contact: bool, top: float, frames=FRAMES, self_contact=True, offset=(0.0, 0.0)):
+    mesh, J, X0 = sc.bar_and_slab(top, offset)
     solver = Solver(mesh, material("arap", 1e4, 0.4), J, sc.settings())
     cp = None
     if contact:
@@ -115,26 +115,50 @@ def _self_run(contact: bool, top: float, frames=FRAMES, self_contact=True):
         x = (X0 + solver.u).reshape(-1, 3)[sv]
         xr = (X0 + u_r).reshape(-1, 3)[sv]
         out.append((set(check.intersecting_pairs(np.asfortranarray(x))),
-                    set(check.intersecting_pairs(np.asfortranarray(xr))), res))
+                    set(check.intersecting_pairs(np.asfortranarray(xr))), res, xr, check))
     return out
 
 
 def test_self_contact_between_distant_parts():
     out0 = _self_run(False, sc.FLOOR)
-    assert any(hits for hits, _, _ in out0)  # the bar passes into its own slab
-    for hits, rig_hits, res in _self_run(True, sc.FLOOR):
+    assert any(hits for hits, *_ in out0)  # the bar passes into its own slab
+    for hits, rig_hits, res, _, _ in _self_run(True, sc.FLOOR):
         assert not rig_hits and not hits
         assert res.converged and res.max_energy_change <= 0.0
 
 
 def test_a_rig_that_already_intersects_runs_reports_and_adds_no_intersection():
     top = -0.25 - sc.DROP + 0.05  # the rig pushes the bar 5 cm into the slab
-    out = _self_run(True, top)
-    assert any(rig_hits for _, rig_hits, _ in out)
-    for hits, rig_hits, res in out:
+    # off-centre: no edge of the rig's pose lies exactly on another (the next test)
+    out = _self_run(True, top, offset=(0.013, 0.021))
+    assert any(rig_hits for _, rig_hits, *_ in out)
+    for hits, rig_hits, res, *_ in out:
         assert not (hits - rig_hits)  # no intersecting pair the rig-only motion lacks
-        assert np.all(np.isfinite(res.u_c))
-    assert max(res.contact["excluded"] for _, _, res in out) > 0
+        assert np.all(np.isfinite(res.u_c)) and res.converged
+    assert max(res.contact["excluded"] for _, _, res, *_ in out) > 0
+
+
+def _edge_triangle_distance(V, e, f):
+    a, b = V[e]
+    p, q, r = V[f]
+    d = [ipctk.edge_edge_distance(a, b, *V[[f[i], f[(i + 1) % 3]]]) for i in range(3)]
+    d += [ipctk.point_triangle_distance(x, p, q, r) for x in (a, b)]
+    return float(np.sqrt(min(d)))
+
+
+def test_a_rig_whose_edges_lie_on_each_other_runs_and_intersects_only_there():
+    """Centred, the rig's pose puts the bar's middle edges exactly through the slab's
+    diagonals (distances of 1e-16 m). Tight Inclusion never finished a query from there
+    (24 GB for one edge-edge pair): those pairs are excluded for the step, and the only
+    pairs that intersect anew are the ones through them (an edge through a shared edge of
+    two triangles, which the toolkit's test counts in neither at the rig's pose)."""
+    top = -0.25 - sc.DROP + 0.05
+    out = _self_run(True, top)
+    for hits, rig_hits, res, xr, check in out:
+        assert np.all(np.isfinite(res.u_c)) and res.converged
+        for e, f in hits - rig_hits:
+            assert _edge_triangle_distance(xr, check.edges[e], check.faces[f]) < 1e-12
+    assert max(res.contact["excluded"] for _, _, res, *_ in out) > 0
 
 
 def test_contact_that_never_touches_gives_the_same_bits_as_none():

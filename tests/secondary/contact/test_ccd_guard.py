@@ -1,0 +1,70 @@
+"""The guards before the toolkit's CCD (issue 19's 24 GB query): a non-finite step and a
+start where a pair touches are refused (step 0), an absurd step is measured over a
+bounded length; each counted."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+ipctk = pytest.importorskip("ipctk")
+
+from secondary.contact import ContactPotential, ContactSettings, ContactSurface
+from secondary.contact.potential import MAX_SWEEP
+
+D_HAT = 0.01
+
+
+def _potential(z: float):
+    """Two triangles of one surface: one in the plane y = 0, one standing on its lowest
+    edge at height ``z`` (at 0 that edge lies across the first's diagonal and in its
+    plane: pairs at a distance of 0)."""
+    rest = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0],
+                     [0.2, z, 0.2], [0.6, z, 0.6], [0.4, z + 1.0, 0.4]])
+    surf = ContactSurface(rest=rest, faces=np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int32),
+                          W=sp.identity(6, format="csr"))
+    cp = ContactPotential(surf, ContactSettings(distance=D_HAT, self_contact=True))
+    cp.set_frame(rest)
+    cp.begin_step(1.0, None, None)
+    return cp
+
+
+def test_a_non_finite_step_is_refused_before_the_toolkit():
+    cp = _potential(0.5)
+    u = np.zeros(cp.S.shape[1])
+    d = np.full_like(u, np.nan)
+    assert cp.max_step(u, d) == 0.0
+    assert cp.stats["ccd_refused"] == 1
+
+
+def test_an_absurd_step_is_measured_over_a_bounded_sweep():
+    cp = _potential(0.5)
+    u = np.zeros(cp.S.shape[1])
+    d = np.zeros_like(u)
+    d[1::3] = 1e12  # every vertex flies up together: nothing collides
+    a = cp.max_step(u, d)
+    assert cp.stats["ccd_clipped"] == 1
+    assert 0.0 < a <= MAX_SWEEP * cp.size / 1e12 * (1 + 1e-12)
+
+
+def test_a_start_where_a_pair_touches_is_refused():
+    cp = _potential(0.5)
+    u = np.zeros(cp.S.shape[1])
+    # move the standing triangle down so that its lowest edge lies across the diagonal
+    # of the other (an edge-edge distance of 0): no CCD can start from there
+    u_touch = np.zeros_like(u)
+    u_touch[[10, 13]] = -0.5
+    d = np.zeros_like(u)
+    d[1::3] = 0.1
+    assert cp.max_step(u_touch, d) == 0.0
+    assert cp.stats["ccd_refused"] == 1
+    assert cp.max_step(u, d) == 1.0  # from apart, the same step is free
+
+
+def test_a_rig_pose_where_a_pair_touches_excludes_it_and_the_rest_is_free():
+    cp = _potential(0.0)
+    assert cp.stats["excluded"] >= 1
+    u = np.zeros(cp.S.shape[1])
+    d = np.zeros_like(u)
+    d[1::3] = 0.1
+    assert cp.max_step(u, d) == 1.0
+    assert cp.stats["ccd_refused"] == 0
