@@ -51,6 +51,9 @@ CCD_START_FLOOR = 1e-9
 #: first (a hash grid's cells grow with the mean displacement, and its candidates with
 #: them, to every pair of the mesh)
 MAX_SWEEP = 10.0
+#: collision sets kept (a line search's energies at the iterate and at its trial, which
+#: is the next iterate)
+CACHED = 3
 
 
 class Obstacles:
@@ -109,11 +112,23 @@ class ContactPotential:
         # the step's excluded pairs (edge, edge) and (face, vertex): see _exclude; with
         # self-contact, the body's pairs closer than d_hat at rest are neighbours (never
         # collide): a crease of the rest shape is no contact
-        self._excluded = self._rest_near = (frozenset(), frozenset())
+        self._excluded = (frozenset(), frozenset())
         if settings.self_contact:
             far = surface.rest.max(axis=0) + 10.0 * (np.ptp(surface.rest, axis=0).max() + 1.0)
             V = np.asfortranarray(np.vstack([surface.rest, np.tile(far, (no, 1))]))
-            self._rest_near = self._pairs_closer(V, self.d_hat)
+            ee, fv = self._pairs_closer(V, self.d_hat)
+            # the toolkit's filter on vertex pairs: a pair of primitives collides when any
+            # of its vertex pairs may, so blocking every vertex pair across each near pair
+            # drops those (and the pairs made only of such vertex pairs: near at rest too)
+            blocked = {}
+            for prims in ([(self.edges[a], self.edges[b]) for a, b in ee]
+                          + [(self.faces[f], (v,)) for f, v in fv]):
+                for i in prims[0]:
+                    for j in prims[1]:
+                        blocked[(int(min(i, j)), int(max(i, j)))] = False
+            if blocked:
+                self._base_filter = self._base_filter & ipctk.make_sparse_filter(blocked, True)
+                self.mesh.can_collide = self._base_filter
         self.ground = None
         if settings.ground_normal is not None:
             self.ground = GroundPlane(settings.ground_normal, settings.ground_height)
@@ -133,7 +148,7 @@ class ContactPotential:
         self.base = None
         self.obstacle_V = np.zeros((no, 3))
         self._ground_on = np.ones(self.nb, dtype=bool)
-        self._cache = None
+        self._cache, self._segment = [], None
         self._prev_min_distance = None
         self.reset_stats()
 
@@ -167,7 +182,7 @@ class ContactPotential:
         else:
             self.base = b0 + fraction * (b1 - b0)
         self.obstacle_V = o0 + fraction * (o1 - o0)
-        self._cache = None
+        self._cache, self._segment = [], None
         self._prev_min_distance = None
         self._exclude(self.positions(None))
         self.stats["seconds"] += time.perf_counter() - t0
@@ -182,9 +197,9 @@ class ContactPotential:
         an intersection of the rig's pose can neither spread nor be crossed anew. The
         touching pairs and the edge-triangle pairs that intersect there are counted."""
         ipctk = self._ipc
-        self._excluded = self._rest_near
+        self._excluded = (frozenset(), frozenset())
         touch = self._pairs_closer(V, CCD_START_FLOOR * self.d_hat)
-        self._excluded = (self._rest_near[0] | touch[0], self._rest_near[1] | touch[1])
+        self._excluded = touch
         n_excluded = len(touch[0]) + len(touch[1])
         if ipctk.has_intersections(self.mesh, V):
             n_excluded += len(self.intersecting_pairs(V))
@@ -199,6 +214,10 @@ class ContactPotential:
         """``({(edge, edge)}, {(face, vertex)})``: the candidate pairs (less those already
         excluded) closer than ``distance`` at ``V``."""
         cand = self._candidates(V, None, 0.5 * self.d_hat)
+        near = self._ipc.NormalCollisions()  # the toolkit's distances first: mostly none
+        near.build(cand, self.mesh, V, distance)
+        if not len(near):
+            return frozenset(), frozenset()
         d2 = distance * distance
 
         def close(c):
@@ -251,14 +270,20 @@ class ContactPotential:
             return np.asfortranarray(np.vstack([body, self.obstacle_V]))
         return np.asfortranarray(body)
 
-    def _collisions(self, u_c):
-        if self._cache is not None and np.array_equal(self._cache[0], u_c):
-            return self._cache[1], self._cache[2]
+    def _collisions(self, u_c, candidates=None):
+        """``(V, collisions)`` at ``u_c``: from the last few (a line search's trial is
+        Newton's next iterate, bit for bit), else culled from ``candidates`` (a swept
+        broad phase that covers ``u_c``), else from a broad phase at ``V``."""
+        for entry in self._cache:
+            if np.array_equal(entry[0], u_c):
+                return entry[1], entry[2]
         t0 = time.perf_counter()
         V = self.positions(u_c)
+        if candidates is None:
+            candidates = self._candidates(V, None, 0.5 * self.d_hat)
         coll = self._ipc.NormalCollisions()
-        coll.build(self._candidates(V, None, 0.5 * self.d_hat), self.mesh, V, self.d_hat)
-        self._cache = (np.array(u_c, copy=True), V, coll)
+        coll.build(candidates, self.mesh, V, self.d_hat)
+        self._cache = [(np.array(u_c, copy=True), V, coll)] + self._cache[:CACHED - 1]
         self.stats["broad_phase_seconds"] += time.perf_counter() - t0
         return V, coll
 
@@ -320,8 +345,11 @@ class ContactPotential:
         if n_ground:
             w = self.ground.hessian_weights(V[:self.nb], act, self.d_hat, project)
             n = self.ground.normal
-            blocks = w[:, None, None] * np.outer(n, n)[None]
-            H = H + sp.block_diag(list(blocks), format="csr")
+            blocks = w[:, None, None] * np.outer(n, n)[None]  # (nb, 3, 3)
+            r = 3 * np.arange(self.nb)[:, None, None] + np.arange(3)[None, :, None]
+            H = H + sp.csr_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
+                                   np.broadcast_to(r.transpose(0, 2, 1), blocks.shape).ravel())),
+                                  shape=(nb3, nb3))
         out = self.kappa * sp.csr_matrix(self.ST @ H @ self.S)
         self.stats["barrier_seconds"] += time.perf_counter() - t0
         return out
@@ -330,6 +358,10 @@ class ContactPotential:
         """``E_c(u_c + a d) - E_c(u_c)``."""
         if not self.kappa:
             return 0.0
+        seg = self._segment
+        if seg is not None and seg[0] is u_c and seg[1] is d and 0.0 <= a <= seg[2]:
+            # a trial of the line search on the step CCD measured: its swept candidates
+            self._collisions(u_c + a * d, seg[3])
         return self.energy(u_c + a * d) - self.energy(u_c)
 
     def active_pairs(self, u_c) -> int:
@@ -360,13 +392,15 @@ class ContactPotential:
         that length only; a start with a pair closer than ``CCD_START_FLOOR * d_hat``
         gives 0 (no step can be certified from there). Each is counted in ``stats``
         (``ccd_refused``, ``ccd_clipped``)."""
-        t0 = time.perf_counter()
+        t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
         try:
             return self._max_step(u_c, d)
-        finally:
-            self.stats["ccd_seconds"] += time.perf_counter() - t0
+        finally:  # its swept broad phase is counted as broad phase
+            self.stats["ccd_seconds"] += (time.perf_counter() - t0
+                                          - (self.stats["broad_phase_seconds"] - b0))
 
     def _max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
+        self._segment = None
         if not (np.all(np.isfinite(u_c)) and np.all(np.isfinite(d))):
             self.stats["ccd_refused"] += 1
             return 0.0
@@ -378,12 +412,17 @@ class ContactPotential:
             scale = MAX_SWEEP * self.size / sweep
             self.stats["ccd_clipped"] += 1
         V1 = self.positions(u_c + scale * d)
-        cand = self._candidates(V0, V1, 0.0)
+        tb = time.perf_counter()
+        # inflated by d_hat / 2: the same candidates give every trial's collisions
+        cand = self._candidates(V0, V1, 0.5 * self.d_hat)
+        self.stats["broad_phase_seconds"] += time.perf_counter() - tb
+        self._segment = (u_c, d, scale, cand)
         if len(cand):
             near = self._ipc.NormalCollisions()
             near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
             if len(near):
                 self.stats["ccd_refused"] += 1
+                self._segment = None
                 return 0.0
         a = float(cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
         if self.ground is not None:
@@ -472,7 +511,7 @@ class ContactPotential:
                                np.array(state["contact_obstacles"], float))
             self._frame_start = self._frame_end
         self._prev_min_distance = None
-        self._cache = None
+        self._cache, self._segment = [], None
 
 
 def _edge_pair(c) -> tuple:
