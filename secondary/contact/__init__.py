@@ -5,6 +5,8 @@
 - :mod:`.barrier`: the barrier on squared distances and the ground plane's term and CCD;
 - :mod:`.potential`: ``ContactPotential`` (energy, gradient, Hessian, the collision-free
   step, the exclusion rule, the adaptive stiffness);
+- :mod:`.pairs`: primitive pairs of the broad phase (candidates less excluded pairs, the
+  pairs closer than a distance, the vertex-pair filter of rest neighbours);
 - :mod:`.deps`: the optional import, with the extra named.
 """
 

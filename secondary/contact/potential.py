@@ -31,6 +31,7 @@ import scipy.sparse as sp
 
 from .barrier import GroundPlane
 from .deps import require_ipctk
+from .pairs import block_filter, candidates, pairs_closer
 from .settings import ContactSettings
 from .surface import ContactSurface
 
@@ -116,18 +117,11 @@ class ContactPotential:
         if settings.self_contact:
             far = surface.rest.max(axis=0) + 10.0 * (np.ptp(surface.rest, axis=0).max() + 1.0)
             V = np.asfortranarray(np.vstack([surface.rest, np.tile(far, (no, 1))]))
-            ee, fv = self._pairs_closer(V, self.d_hat)
-            # the toolkit's filter on vertex pairs: a pair of primitives collides when any
-            # of its vertex pairs may, so blocking every vertex pair across each near pair
-            # drops those (and the pairs made only of such vertex pairs: near at rest too)
-            blocked = {}
-            for prims in ([(self.edges[a], self.edges[b]) for a, b in ee]
-                          + [(self.faces[f], (v,)) for f, v in fv]):
-                for i in prims[0]:
-                    for j in prims[1]:
-                        blocked[(int(min(i, j)), int(max(i, j)))] = False
-            if blocked:
-                self._base_filter = self._base_filter & ipctk.make_sparse_filter(blocked, True)
+            near = pairs_closer(ipctk, self.mesh, self.edges, self.faces, V, self.d_hat,
+                                self._candidates(V, None, 0.5 * self.d_hat))
+            block = block_filter(ipctk, self.edges, self.faces, near)
+            if block is not None:
+                self._base_filter = self._base_filter & block
                 self.mesh.can_collide = self._base_filter
         self.ground = None
         if settings.ground_normal is not None:
@@ -198,7 +192,9 @@ class ContactPotential:
         touching pairs and the edge-triangle pairs that intersect there are counted."""
         ipctk = self._ipc
         self._excluded = (frozenset(), frozenset())
-        touch = self._pairs_closer(V, CCD_START_FLOOR * self.d_hat)
+        touch = pairs_closer(ipctk, self.mesh, self.edges, self.faces, V,
+                             CCD_START_FLOOR * self.d_hat,
+                             self._candidates(V, None, 0.5 * self.d_hat))
         self._excluded = touch
         n_excluded = len(touch[0]) + len(touch[1])
         if ipctk.has_intersections(self.mesh, V):
@@ -210,37 +206,8 @@ class ContactPotential:
             n_excluded += int(below.sum())
         self.stats["excluded"] = max(self.stats["excluded"], n_excluded)
 
-    def _pairs_closer(self, V: np.ndarray, distance: float) -> tuple:
-        """``({(edge, edge)}, {(face, vertex)})``: the candidate pairs (less those already
-        excluded) closer than ``distance`` at ``V``."""
-        cand = self._candidates(V, None, 0.5 * self.d_hat)
-        near = self._ipc.NormalCollisions()  # the toolkit's distances first: mostly none
-        near.build(cand, self.mesh, V, distance)
-        if not len(near):
-            return frozenset(), frozenset()
-        d2 = distance * distance
-
-        def close(c):
-            return c.compute_distance(V[list(c.vertex_ids(self.edges, self.faces))].ravel()) < d2
-        return (frozenset(_edge_pair(c) for c in cand.ee_candidates if close(c)),
-                frozenset((c.face_id, c.vertex_id) for c in cand.fv_candidates if close(c)))
-
     def _candidates(self, V0: np.ndarray, V1: np.ndarray | None, inflation: float):
-        """The toolkit's broad-phase candidates at ``V0`` (or swept to ``V1``) without the
-        step's excluded pairs."""
-        cand = self._ipc.Candidates()
-        if V1 is None:
-            cand.build(self.mesh, V0, inflation)
-        else:
-            cand.build(self.mesh, V0, V1, inflation)
-        ee, fv = self._excluded
-        if ee:
-            cand.ee_candidates = [c for c in cand.ee_candidates
-                                  if _edge_pair(c) not in ee]
-        if fv:
-            cand.fv_candidates = [c for c in cand.fv_candidates
-                                  if (c.face_id, c.vertex_id) not in fv]
-        return cand
+        return candidates(self._ipc, self.mesh, V0, V1, inflation, self._excluded)
 
     def intersecting_pairs(self, V: np.ndarray) -> list:
         """``[(edge, face)]`` index pairs of edges crossing triangles at ``V``, among the
@@ -513,8 +480,3 @@ class ContactPotential:
         self._prev_min_distance = None
         self._cache, self._segment = [], None
 
-
-def _edge_pair(c) -> tuple:
-    """An edge-edge candidate's two edges, in order (the broad phases differ)."""
-    a, b = c.edge0_id, c.edge1_id
-    return (a, b) if a < b else (b, a)
