@@ -45,6 +45,7 @@ from .interventions import describe_failure, rig_cut_note
 from .leaking import leaking_weights
 from .linsolve import make_spd_solver
 from .newton import NewtonSettings, newton
+from .solver_state import SolverState
 from .stepping import StepResult, rig_displacement_of
 from .tolerances import BLOW_UP_LIMIT, DEFAULT_RIG_CUT, ZERO_DISPLACEMENT
 
@@ -187,7 +188,7 @@ class SolverSettings:
         return d
 
 
-class Solver:
+class Solver(SolverState):
     """Complementary dynamics of a tet mesh driven by a rig.
 
     Parameters
@@ -234,7 +235,18 @@ class Solver:
             element_mass=self.body.element_mass, rest_shape=settings.rest_shape)
         self.size = mesh.diameter
         self._factored_h = None  # the effective step of the kept factorisation
+        self.contact = None
         self.reset()
+
+    def attach_contact(self, contact) -> None:
+        """Add a contact term (:class:`secondary.contact.ContactPotential`) to every
+        step's energy: each step then starts from the largest collision-free fraction of
+        the last ``u_c`` and its line search from the largest collision-free step. Its
+        stiffness rule takes the body's size and mean mass per dof from here."""
+        self.contact = contact
+        self.potential.contact = contact
+        contact.mean_mass = float(np.mean(self.M.diagonal()))
+        contact.size = max(contact.size, self.size)
 
     @property
     def backend(self) -> str:
@@ -264,6 +276,8 @@ class Solver:
         self.h_prev = 0.0
         self._pending, self._pending_notes = [], []
         self.note_intervention(intervention, note)
+        if getattr(self, "contact", None) is not None:
+            self.contact.hold()
 
     def note_intervention(self, intervention: str | None, note: str | None = None) -> None:
         """Report ``intervention`` (a name, for :attr:`StepResult.interventions`) and
@@ -309,14 +323,21 @@ class Solver:
             ur = u_r0 + (s / substeps) * (u_r - u_r0)
             form = step_form(self.settings.integrator, h, self.h_prev)
             u_pred = form.prediction(self.u, self.v, self.u_prev, self.v_prev)
+            contact = self.contact
+            if contact is not None:
+                contact.begin_step(s / substeps, self.mesh.X.ravel(), ur)
             self.potential.begin_step(form.h, ur, u_pred, form.reference(self.u_c, self.u_c_prev))
+            x0 = self.u_c
+            if contact is not None:
+                x0, _ = contact.feasible_start(self.u_c)
+                contact.init_stiffness(self.potential.gradient(x0) - contact.gradient(x0), x0)
             if form.h != self._factored_h:
                 # a kept factorisation is of M + h_e^2 K at another effective step (BDF2
                 # after its backward-Euler start, or other substeps): its steps would
                 # contract slowly (BDF2 at 24 fps: 7 iterations a frame instead of 4)
                 self.kkt.ready = False
                 self._factored_h = form.h
-            res = newton(self.potential, self.u_c, self.kkt, self.size, self.settings.newton)
+            res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations
             factorizations += res.factorizations
             if res.decreases:
@@ -326,6 +347,10 @@ class Solver:
             # projection onto the constraint restores it to round-off and moves u_c by
             # no more than that residual
             u_c = self.constraint.project(res.x) if self.constraint.n_rows else res.x
+            if contact is not None and np.all(np.isfinite(u_c)):
+                if contact.max_step(res.x, u_c - res.x) < 1.0:
+                    u_c = res.x  # the projection's round-off would cross a collision
+                contact.end_step(u_c)
             if not np.all(np.isfinite(u_c)):
                 return iterations, factorizations, "not_finite", max_dE
             disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self._rig_size(ur)
@@ -362,6 +387,9 @@ class Solver:
         interventions, warnings = self._pending, self._pending_notes
         self._pending, self._pending_notes = [], []
         start = self._state()
+        if self.contact is not None:
+            self.contact.reset_stats()
+            kappa = (self.contact.kappa, self.contact.kappa_max)
         substeps = self.settings.frame_substeps
         total_iterations, factorizations = 0, 0
         while True:
@@ -372,6 +400,8 @@ class Solver:
                 break
             if 2 * substeps <= self.settings.max_substeps:
                 self._restore(start)
+                if self.contact is not None:
+                    self.contact.kappa, self.contact.kappa_max = kappa
                 warnings.append(f"{describe_failure(failure)} with {substeps} substep(s): "
                                 f"retried with {2 * substeps}")
                 if "substeps" not in interventions:
@@ -396,62 +426,5 @@ class Solver:
             secondary_displacement=disp, inverted=inverted,
             max_energy_change=float(max_dE) if np.isfinite(max_dE) else 0.0,
             seconds=time.perf_counter() - t0, warnings=warnings, factorizations=factorizations,
-            flattened=int(self.potential.flattened), interventions=interventions)
-
-    # -- checkpoints: the state one frame hands to the next ---------------------------
-
-    #: attributes that carry over from one frame to the next, each an (N,) float array
-    #: but ``h_prev``: total displacement ``u`` (m), velocity ``v`` (m/s), secondary
-    #: displacement ``u_c`` and rig displacement ``u_r`` (m) at the end of the last frame;
-    #: BDF2's previous step ``u_prev``, ``v_prev``, ``u_c_prev`` and its length
-    #: ``h_prev`` (s, a 0-d array; 0: none). An integrator that keeps earlier states adds
-    #: their names here, so that checkpoints carry them.
-    STATE_FIELDS = ("u", "v", "u_c", "u_r", "u_prev", "v_prev", "u_c_prev", "h_prev")
-    #: the fields that are scalars (0-d arrays in a state)
-    SCALAR_FIELDS = ("h_prev",)
-
-    def get_state(self) -> dict:
-        """Everything the next frame depends on, as plain arrays: ``{name: (N,) float}``
-        for each of :attr:`STATE_FIELDS` (copies; ``h_prev`` a 0-d array).
-
-        The factorised Hessian is not part of it: after :meth:`set_state` the next
-        Newton solve factorises afresh, and a run that is not resumed gets the same
-        numbers by calling :meth:`drop_factorization` where it saves a state.
-        """
-        return {name: np.array(getattr(self, name), dtype=float, copy=True)
-                for name in self.STATE_FIELDS}
-
-    def set_state(self, state: dict) -> None:
-        """Continue from a state of :meth:`get_state` (of a solver built the same way).
-
-        Drops the factorisation, so the next frame is the same as after
-        :meth:`drop_factorization` in the run that saved the state.
-
-        Raises
-        ------
-        ValueError
-            A field is missing, or has the wrong size or non-finite values.
-        """
-        N = self.mesh.n_dofs
-        missing = [k for k in self.STATE_FIELDS if k not in state]
-        if missing:
-            raise ValueError(f"solver state lacks {', '.join(missing)}")
-        arrays = {}
-        for name in self.STATE_FIELDS:
-            a = np.array(state[name], dtype=float, copy=True).reshape(-1)
-            n = 1 if name in self.SCALAR_FIELDS else N
-            if a.shape != (n,):
-                raise ValueError(f"solver state '{name}' has {a.size} values, expected {n}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"solver state '{name}' has NaN or infinite values")
-            arrays[name] = float(a[0]) if name in self.SCALAR_FIELDS else a
-        for name, a in arrays.items():
-            setattr(self, name, a)
-        self._pending, self._pending_notes = [], []
-        self.drop_factorization()
-
-    def drop_factorization(self) -> None:
-        """Forget the factorised Hessian kept for reuse: the next Newton iteration
-        factorises afresh (a deterministic point for checkpoints and resumes)."""
-        self.kkt.ready = False
-        self._factored_h = None
+            flattened=int(self.potential.flattened), interventions=interventions,
+            contact=None if self.contact is None else self.contact.frame_stats())

@@ -69,6 +69,9 @@ class StepResult:
         ``"unconverged"`` (the last iterate kept), or the name given to
         :meth:`Solver.reset` (``intervention=``) since the frame before. Each also has a
         warning.
+    contact : dict or None
+        The contact term's figures for the frame
+        (:meth:`secondary.contact.ContactPotential.frame_stats`); None without contact.
     """
 
     u_c: np.ndarray
@@ -84,6 +87,7 @@ class StepResult:
     flattened: int = 0
     warnings: list = field(default_factory=list)
     interventions: list = field(default_factory=list)
+    contact: dict | None = None
 
 
 @runtime_checkable

@@ -62,6 +62,9 @@ def check_config(shot) -> list[str]:
         # read from its cache when there, never written: a check writes nothing)
         solver, sub = make_solver(s, save_cache=False)
         lines += [x for w in setup_warnings(s, solver) for x in warning_lines(f"{s.prim}: ", w)]
+        if s.contact is not None:
+            lines += [x for w in s.contact.rig_warnings(s.frames)
+                      for x in warning_lines(f"{s.prim}: ", w)]
         if sub is not None:
             lines.append(f"{s.prim}: subspace {sub['type']}, {sub.get('modes')} modes, "
                          f"{sub.get('clusters')} clusters ({sub['cache']}, "

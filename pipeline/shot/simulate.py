@@ -81,6 +81,9 @@ class SimCharacter:
         dropped-rows warning); None: nothing to say.
     config_path : Path or None
         The shot config, named in the errors of the solver's setup (None in memory).
+    contact : ContactSetup or None
+        The character's contact (:mod:`pipeline.physics.contact`); None: no contact
+        term, and the solve is exactly the one without contact.
     """
 
     prim: str
@@ -107,7 +110,7 @@ class SimCharacter:
     #: precompute to save in the subspace's cache with it (the render points' embedding,
     #: :mod:`pipeline.physics.embedding_cache`): ``save()`` callables
     pending_saves: list = field(default_factory=list)
-
+    contact: object = None   # pipeline.physics.contact.ContactSetup; None: no contact
 
 @dataclass
 class Simulated:
@@ -252,6 +255,11 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         When a frame cannot be simulated even with the most substeps.
     """
     solver, subspace_info = make_solver(ch)
+    if ch.contact is not None:
+        try:
+            solver.attach_contact(ch.contact.potential(ch.render_size))
+        except ImportError as err:
+            raise InputError(str(err), key=f"{ch.prim}: contact") from None
     extra = {} if subspace_info is None else {"subspace": subspace_info}
     rep = CharacterReport(ch.prim, linear_solver=solver.backend,
                           constraint_rows=int(solver.constraint.Q.shape[1]),
@@ -296,6 +304,8 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         for i in range(start, F):
             t = ch.frames[i]
             try:
+                if ch.contact is not None:  # this frame's render surface and colliders
+                    solver.contact.set_frame(*ch.contact.frame(i))
                 u_r = _start_or_restart(solver, ch, i, first=i == 0)
                 res = solver.step(u_r)
             except SimulationError as err:
