@@ -279,3 +279,49 @@ def local_global_solve(Z0, H, sigma0, quat, rhs0, h2, A_inv, Q, g, horn, rot,
         else:
             Z[:, :] = G
     return Z, n_max, fixed, change
+
+
+@njit(cache=True)
+def rig_frame_terms(Hc, sigma0, s, floor):
+    """The cluster terms of a frame whose strain is measured from the rig's shape
+    (``rest_shape="rig"``), as :meth:`ClusteredEnergy.begin_step` forms them: per cluster
+    ``F_c = Sigma0_c / s_c``, its inverse ``G_c`` where ``|det F_c| > floor`` (else
+    flattened: ``G_c = 0``), ``Heff[k, 3 c + j] = sum_l Hc[c, k, l] G_c[l, j]`` and
+    ``lin = sum_c Hc[c] G_c``.
+
+    Returns (G (K, 3, 3), ok (K,) bool, Heff (q, 3K), lin (q, 3)).
+    """
+    K, q = Hc.shape[0], Hc.shape[1]
+    G = np.zeros((K, 3, 3))
+    ok = np.zeros(K, dtype=np.bool_)
+    Heff = np.zeros((q, 3 * K))
+    lin = np.zeros((q, 3))
+    for c in range(K):
+        a = sigma0[c, 0, 0] / s[c]
+        b = sigma0[c, 0, 1] / s[c]
+        d = sigma0[c, 0, 2] / s[c]
+        e = sigma0[c, 1, 0] / s[c]
+        f = sigma0[c, 1, 1] / s[c]
+        g = sigma0[c, 1, 2] / s[c]
+        h = sigma0[c, 2, 0] / s[c]
+        i = sigma0[c, 2, 1] / s[c]
+        k = sigma0[c, 2, 2] / s[c]
+        c00, c01, c02 = f * k - g * i, -(e * k - g * h), e * i - f * h
+        det = a * c00 + b * c01 + d * c02
+        if not abs(det) > floor:
+            continue
+        ok[c] = True
+        inv = 1.0 / det
+        G[c, 0, 0], G[c, 1, 0], G[c, 2, 0] = c00 * inv, c01 * inv, c02 * inv
+        G[c, 0, 1] = -(b * k - d * i) * inv
+        G[c, 1, 1] = (a * k - d * h) * inv
+        G[c, 2, 1] = -(a * i - b * h) * inv
+        G[c, 0, 2] = (b * g - d * f) * inv
+        G[c, 1, 2] = -(a * g - d * e) * inv
+        G[c, 2, 2] = (a * f - b * e) * inv
+        for r in range(q):
+            for j in range(3):
+                v = Hc[c, r, 0] * G[c, 0, j] + Hc[c, r, 1] * G[c, 1, j] + Hc[c, r, 2] * G[c, 2, j]
+                Heff[r, 3 * c + j] = v
+                lin[r, j] += v
+    return G, ok, Heff, lin

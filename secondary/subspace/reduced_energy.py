@@ -28,6 +28,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from secondary import ElasticEnergy
+from secondary.kernels import active_kernels
 from secondary.materials import ARAP
 from secondary.tolerances import FLATTENED_VOLUME_FRACTION
 
@@ -174,16 +175,24 @@ class ClusteredEnergy:
         self.Zp = self.bu + h * self.bv - self.mr
         self.Zn = self.Z
         if self.rest_shape == "rig":
-            Fr = sigma0 / cub.s[:, None, None]
-            det = np.linalg.det(Fr)
-            ok = np.abs(det) > FLATTENED_VOLUME_FRACTION  # det of a mean F: a volume ratio
-            Gref = np.zeros_like(Fr)
-            Gref[ok] = np.linalg.inv(Fr[ok])
+            # det of a mean F: a volume ratio; below the floor the cluster is flattened
+            if active_kernels() == "numba":
+                from ..kernels.local_global import rig_frame_terms
+
+                Gref, ok, self.Heff_flat, self.lin = rig_frame_terms(
+                    cub.Hc, np.ascontiguousarray(sigma0, dtype=float), cub.s,
+                    FLATTENED_VOLUME_FRACTION)
+            else:
+                Fr = sigma0 / cub.s[:, None, None]
+                ok = np.abs(np.linalg.det(Fr)) > FLATTENED_VOLUME_FRACTION
+                Gref = np.zeros_like(Fr)
+                Gref[ok] = np.linalg.inv(Fr[ok])
+                Heff = np.matmul(cub.Hc, Gref)  # (K, q, 3)
+                self.Heff_flat = np.ascontiguousarray(Heff.transpose(1, 0, 2)
+                                                      .reshape(self.q, -1))
+                self.lin = Heff.sum(axis=0)
             self.flattened = int(np.sum(~ok))
-            Heff = np.matmul(cub.Hc, Gref)  # (K, q, 3)
-            self.Heff_flat = np.ascontiguousarray(Heff.transpose(1, 0, 2).reshape(self.q, -1))
             self.sigma0 = np.where(ok[:, None, None], cub.s[:, None, None] * np.eye(3), 0.0)
-            self.lin = Heff.sum(axis=0)
             self.Lq = cub.rig_quadratic(Gref)
             self._D0 = None  # Newton's constant part, formed when a Hessian asks for it
             self._system = None
@@ -225,7 +234,7 @@ class ClusteredEnergy:
                 A = A - h * h * self.gap.dK
         elif self.K0r is not None:
             A = np.kron(A, np.eye(3)) + h * self.beta * self.K0r
-        return sla.cho_solve(sla.cho_factor(A), np.eye(len(A)))
+        return _spd_inverse(A)
 
     # ------------------------------------------------------------------ the gap
 
@@ -358,6 +367,25 @@ class ClusteredEnergy:
         if self._system.shape[0] == self.q:
             return self._system @ rhs
         return (self._system @ rhs.ravel()).reshape(self.q, 3)
+
+
+def _spd_inverse(A: np.ndarray) -> np.ndarray:
+    """The inverse of a symmetric positive definite ``A`` by its Cholesky factor
+    (LAPACK ``potrf`` and ``potri``: a third of a general inverse's work, and none of
+    the wrappers' overhead, which at 64 x 64 is most of the cost).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When ``A`` is not positive definite.
+    """
+    c, info = sla.lapack.dpotrf(A, lower=False, clean=True)
+    if info == 0:
+        inv, info = sla.lapack.dpotri(c, lower=False)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the reduced system is not positive definite "
+                                    f"(LAPACK info {info})")
+    return np.triu(inv) + np.triu(inv, 1).T
 
 
 def _is_arap(material) -> bool:
