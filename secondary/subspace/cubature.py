@@ -30,7 +30,7 @@ from .eigenmodes import weighted_laplacian
 
 __all__ = ["dirichlet_coefficient", "ClusterCubature", "MOMENT_LIMIT"]
 
-#: rest_shape="rig" stores K * 6 * q^2 moments; above this many values it refuses
+#: rest_shape="rig" stores K * 6 * q (q + 1) / 2 moments; above this many it refuses
 MOMENT_LIMIT = 60_000_000
 
 
@@ -153,11 +153,11 @@ class ClusterCubature:
         under a per-cluster change of reference shape (``rest_shape="rig"``)."""
         if self._moments is None:
             q = self._Y.shape[1]
-            size = 6 * self.K * q * q
+            size = 6 * self.K * (q * (q + 1) // 2)
             if size > MOMENT_LIMIT:
                 raise ValueError(f"rest_shape 'rig' in this subspace needs {size:.2e} stored "
-                                 f"values ({self.K} clusters x 6 x {q}^2): use fewer clusters "
-                                 "or modes")
+                                 f"values ({self.K} clusters x 6 x {q} x {q + 1} / 2): use "
+                                 "fewer clusters or modes")
             mesh, Y = self._mesh, self._Y
             H = np.einsum("taq,taj->tqj", Y[mesh.T], mesh.shape_gradients)  # (t, q, 3)
             Hw = H * np.sqrt(self.omega)[:, None, None]
