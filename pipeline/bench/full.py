@@ -15,6 +15,7 @@ iterations, and the errors of :mod:`pipeline.bench.measures`, plus the older
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
 import time
@@ -30,8 +31,8 @@ from .measures import frame_times, render_error
 from ..output.versions import versions
 from ..shot.simulate import SimCharacter, simulate
 
-__all__ = ["reference_solve", "tolerance_rows", "case_digest", "TOLERANCES",
-           "REFERENCE_MAX_ITERATIONS"]
+__all__ = ["reference_solve", "tolerance_rows", "case_digest", "sensitivity_solve",
+           "TOLERANCES", "REFERENCE_MAX_ITERATIONS", "SENSITIVITY"]
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,8 @@ def _prim_name(prim: str) -> str:
     return prim.strip("/").replace("/", "_") or "body"
 
 
-def reference_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=None) -> dict:
+def reference_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=None,
+                    name: str = "reference") -> dict:
     """The converged full-space solve of ``case``, computed once and cached.
 
     Returns
@@ -79,7 +81,7 @@ def reference_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=Non
     """
     ch = _reference_character(case.character, tolerance)
     key = case_digest(case, tolerance)
-    path = Path(cache_dir) / (f"reference_{case.target}_{_prim_name(ch.prim)}_{case.model}_"
+    path = Path(cache_dir) / (f"{name}_{case.target}_{_prim_name(ch.prim)}_{case.model}_"
                               f"{len(ch.frames)}f_{key}.npz")
     if path.is_file():
         try:
@@ -108,6 +110,34 @@ def reference_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=Non
     with atomic_file(path, "wb") as f:
         np.savez(f, key=np.array(key), **out)
     return out | {"cached": False, "path": str(path)}
+
+
+#: the change of the material's moduli of the sensitivity solve (0.1% stiffer)
+SENSITIVITY = 1e-3
+
+#: the moduli a material's dataclass may carry (scaled together: Poisson's ratio kept)
+_MODULI = ("k", "mu", "lam")
+
+
+def sensitivity_solve(case: BenchCase, tolerance: float, cache_dir: Path, echo=None):
+    """The reference of ``case`` with every modulus of its material ``1 + SENSITIVITY``
+    times larger (Young's modulus 0.1% up, Poisson's ratio kept), computed and cached as
+    the reference is (:func:`reference_solve`): how far any tiny change of the model moves
+    the converged motion, a scale for reading a subspace's error over a long shot. None
+    for a material without such moduli (a mass-spring surface)."""
+    material = case.character.material
+    if not dataclasses.is_dataclass(material):
+        return None
+    names = [f.name for f in dataclasses.fields(material) if f.name in _MODULI]
+    if not names:
+        return None
+    stiffer = dataclasses.replace(material, **{n: getattr(material, n) * (1.0 + SENSITIVITY)
+                                               for n in names})
+    perturbed = replace(case, character=replace(case.character, material=stiffer))
+    if echo:
+        echo(f"{case.label}: the reference with the moduli {SENSITIVITY:.1%} larger (the "
+             "full solve's own sensitivity)")
+    return reference_solve(perturbed, tolerance, cache_dir, None, name="sensitivity")
 
 
 def _map_ms(E, u_c: np.ndarray) -> tuple:

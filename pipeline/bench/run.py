@@ -34,10 +34,10 @@ from secondary.subspace import SUBSPACE_TYPES
 
 from .cases import BenchCase, scene_cases, shot_cases, target_name
 from .measures import ERROR_DEFINITION
-from .full import (FULL_HEADER, TOLERANCES, full_line, reference_row, reference_solve,
-                         tolerance_rows)
+from .full import (FULL_HEADER, SENSITIVITY, TOLERANCES, full_line, reference_row,
+                   reference_solve, sensitivity_solve, tolerance_rows)
 from .plot import MISSING_MATPLOTLIB, plot_cases
-from .measures import relative_error_shifted
+from .measures import relative_error_shifted, render_error
 from .subspace import (CONSTRAINTS, CORRECTIONS, METHODS, configurations, failure_row,
                        run_configuration, subspace_header, subspace_line)
 from ..errors import InputError
@@ -169,9 +169,23 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
                          "file": ref["path"],
                          "unconverged_frames": int(np.sum(~ref["converged"])),
                          "err_one_frame_later": relative_error_shifted(ref_render, 1)}
+    if settings.anatomy:
+        stiffer = sensitivity_solve(case, settings.reference_tolerance, Path(out) / "cache",
+                                    echo)
+        if stiffer is not None:
+            e = render_error(np.stack([ch.embedding @ u for u in stiffer["u_c"]]),
+                             ref_render, ch.render_size)
+            data["reference"]["sensitivity"] = {
+                "moduli_change": SENSITIVITY, "err": e["err"],
+                "err_first_10_frames": e["err_first_10_frames"]}
     if echo:
         echo(f"  the reference against itself one frame later: err "
              f"{data['reference']['err_one_frame_later']:.3f} (a scale for the errors below)")
+        sens = data["reference"].get("sensitivity")
+        if sens:
+            echo(f"  the reference with its moduli {SENSITIVITY:.1%} larger: err "
+                 f"{sens['err_first_10_frames']:.1e} after 10 frames, {sens['err']:.1e} over "
+                 "the shot (the full solve's own sensitivity)")
         echo(FULL_HEADER)
     rows = [reference_row(case, ref, settings.reference_tolerance)]
     if echo:

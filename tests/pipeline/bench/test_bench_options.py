@@ -97,6 +97,12 @@ def test_the_anatomy_columns_and_the_correction_rows(tmp_path):
         out=tmp_path / "bench", echo=None)
     case = res["sphere"]["cases"][0]
     assert case["reference"]["err_one_frame_later"] > 0
+    # the full solve's own sensitivity: 0.1% stiffer moves the motion, but by far less
+    # than a frame's shift
+    sens = case["reference"]["sensitivity"]
+    assert sens["moduli_change"] == 1e-3
+    assert 0 < sens["err_first_10_frames"] <= sens["err"] * 10
+    assert 0 < sens["err"] < 0.1 * case["reference"]["err_one_frame_later"]
     rows = {r["config"]: r for r in case["rows"] if r.get("type") == "skinning_eigenmodes"}
     assert {"eig 4x20", "eig 4x20 nogap", "eig 4x20 check4", "eig 4x20 nogap check4"} <= set(rows)
     plain = rows["eig 4x20"]
