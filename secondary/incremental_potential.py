@@ -25,7 +25,7 @@ import scipy.sparse as sp
 
 from .kernels import active_kernels
 from .linsolve import NotPositiveDefinite
-from .tolerances import FLOOR_TEST_MARGIN, MASS_FLOOR_MARGIN
+from .tolerances import FLOOR_TEST_MARGIN, MASS_EIGH_FRACTION, MASS_FLOOR_MARGIN
 
 __all__ = ["IncrementalPotential", "MASS_FLOOR_MARGIN"]
 
@@ -42,6 +42,20 @@ def candidate_elements(Ke: np.ndarray, floor: np.ndarray) -> np.ndarray:
         return np.flatnonzero(~above_floor(np.ascontiguousarray(Ke), np.ascontiguousarray(
             floor, dtype=float), FLOOR_TEST_MARGIN))
     return np.arange(len(Ke))
+
+
+def floor_candidates(Ke: np.ndarray, floor: np.ndarray):
+    """``(cand, w, V)``: the elements of :func:`candidate_elements` and, on the numpy
+    path (which decomposes every element to find them), their eigenvalues and
+    eigenvectors (None on the compiled path: not computed yet). Both paths give the
+    same candidates: those with an eigenvalue at most ``floor + FLOOR_TEST_MARGIN
+    |floor|``."""
+    cand = candidate_elements(Ke, floor)
+    if active_kernels() == "numba":
+        return cand, None, None
+    w, V = np.linalg.eigh(Ke)
+    cand = np.flatnonzero(w.min(axis=1) <= floor + FLOOR_TEST_MARGIN * np.abs(floor))
+    return cand, w[cand], V[cand]
 
 
 class IncrementalPotential:
@@ -102,6 +116,7 @@ class IncrementalPotential:
         self.h = None
         self._E_elem = None
         self._trial = None
+        self._exact = None
 
     def begin_step(self, h: float, u_r: np.ndarray, u_pred: np.ndarray, u_c_prev: np.ndarray):
         """Fix the step's time step ``h`` (s), rig displacement, prediction and the
@@ -123,6 +138,7 @@ class IncrementalPotential:
             self._Kd = self.elastic.assembler.assemble(Ke)
         self._E_elem = None
         self._trial = None  # (u_c, element energies, elastic gradient) of the last trial
+        self._exact = None  # (u_c, h^2 exact element Hessians) of the last exact Hessian
 
     # the damping metric D = alpha M + beta K_R, applied to a vector
     def _D(self, v: np.ndarray) -> np.ndarray:
@@ -177,6 +193,61 @@ class IncrementalPotential:
             g += h * self._D(u_c - self.u_c_prev)
         return g
 
+    def _exact_or_psd(self, u_c: np.ndarray, project: str) -> np.ndarray:
+        """(t, 12, 12) ``h^2`` times the exact or PSD-projected element Hessians; the
+        exact ones are kept for a ``"mass"`` projection at the same ``u_c`` (Newton
+        asks for it right after the exact Hessian fails)."""
+        h = self.h
+        Ke = self.elastic.element_hessians(self.X + self.u_r + u_c, project=project == "psd")
+        Ke *= h * h
+        if project == "none":  # assembly reads Ke, never writes it
+            self._exact = (u_c.copy(), Ke)
+        return Ke
+
+    def _mass_floored(self, u_c: np.ndarray) -> np.ndarray:
+        """(t, 12, 12) ``h^2`` element Hessians of the ``"mass"`` projection.
+
+        The elements whose stiffness plus mass share may not be positive definite (the
+        candidates of :func:`candidate_elements`) have their eigenvalues raised to the
+        floor ``-(1 - MASS_FLOOR_MARGIN) m_e (1 + h alpha)`` (a 12 x 12
+        eigendecomposition each). Where more than ``MASS_EIGH_FRACTION`` of the elements
+        are candidates (a soft body folded over: on the softer fish's hard frames three
+        in four elements, whose eigendecompositions took 0.3 s of a 0.5 s
+        factorisation), the candidates take the material's analytic PSD projection
+        instead (one compiled pass): positive semi-definite, so the sum with the mass is
+        positive definite as before; the other elements stay exact either way.
+        """
+        if not self.lumped or self.element_mass is None:
+            raise ValueError("mass-floored projection needs a lumped mass and element masses")
+        h = self.h
+        kept = self._exact
+        if kept is not None and np.array_equal(kept[0], u_c):
+            Ke = kept[1]
+            self._exact = None
+        else:
+            Ke = self.elastic.element_hessians(self.X + self.u_r + u_c, project=False)
+            Ke *= h * h
+        if not np.all(np.isfinite(Ke)):  # never hand eigh a NaN block
+            raise NotPositiveDefinite("element Hessians with non-finite entries")
+        floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
+        # only elements with an eigenvalue near or below the floor can change: with
+        # the compiled kernels a Cholesky test per element finds them (the others
+        # skip the eigendecomposition; the result is the same)
+        cand, w, V = floor_candidates(Ke, floor)
+        if len(cand) > MASS_EIGH_FRACTION * len(Ke):
+            Kp = self.elastic.element_hessians(self.X + self.u_r + u_c, project=True)
+            Ke[cand] = (h * h) * Kp[cand]
+            return Ke
+        if w is None:
+            w, V = np.linalg.eigh(Ke[cand])
+        low = w < floor[cand, None]
+        if np.any(low):
+            sel = np.flatnonzero(low.any(axis=1))
+            rows = cand[sel]
+            w = np.where(low, floor[cand, None], w)[sel]
+            Ke[rows] = np.einsum("tij,tj,tkj->tik", V[sel], w, V[sel])
+        return Ke
+
     def hessian(self, u_c: np.ndarray, project="psd") -> sp.csr_matrix:
         """(N, N) d2E/du_c^2.
 
@@ -191,33 +262,16 @@ class IncrementalPotential:
             ``-(1 - MASS_FLOOR_MARGIN)`` times its share of the mass term, so that every
             element's stiffness plus mass is positive definite: the sum is then positive
             definite while elements whose stiffness the mass can carry stay exact (in
-            practice only the badly inverted ones change).
+            practice only the badly inverted ones change); where more than
+            ``MASS_EIGH_FRACTION`` of the elements would change, those elements take the
+            PSD projection instead (:meth:`_mass_floored`).
         """
         if project is True:
             project = "psd"
         elif project is False:
             project = "none"
         h = self.h
-        x = self.X + self.u_r + u_c
-        Ke = self.elastic.element_hessians(x, project=project == "psd")
-        Ke *= h * h
-        if project == "mass":
-            if not self.lumped or self.element_mass is None:
-                raise ValueError("mass-floored projection needs a lumped mass and element masses")
-            if not np.all(np.isfinite(Ke)):  # never hand eigh a NaN block
-                raise NotPositiveDefinite("element Hessians with non-finite entries")
-            floor = -(1.0 - MASS_FLOOR_MARGIN) * self.element_mass * (1.0 + h * self.alpha)
-            # only elements with an eigenvalue near or below the floor can change: with
-            # the compiled kernels a Cholesky test per element finds them (the others
-            # skip the eigendecomposition; the result is the same)
-            cand = candidate_elements(Ke, floor)
-            w, V = np.linalg.eigh(Ke[cand])
-            low = w < floor[cand, None]
-            if np.any(low):
-                sel = np.flatnonzero(low.any(axis=1))
-                rows = cand[sel]
-                w = np.where(low, floor[cand, None], w)[sel]
-                Ke[rows] = np.einsum("tij,tj,tkj->tik", V[sel], w, V[sel])
+        Ke = self._mass_floored(u_c) if project == "mass" else self._exact_or_psd(u_c, project)
         diagonal, add = None, []
         if self.lumped:
             diagonal = self.m * (1.0 + h * self.alpha)

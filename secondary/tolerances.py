@@ -10,7 +10,7 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
-    "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
+    "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION", "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
     "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
     "BDF2_MAX_STEP_RATIO", "DEFAULT_RIG_CUT", "BLOW_UP_LIMIT",
@@ -100,6 +100,14 @@ RANK_TOLERANCE = 1e-13
 #: the "mass" projection keeps each element's stiffness plus mass at least this fraction
 #: of its mass (positive definite with room for round-off)
 MASS_FLOOR_MARGIN = 0.05
+#: the "mass" projection eigendecomposes its candidate elements (12 x 12) only while they
+#: are at most this fraction of the elements; past it the candidates take the material's
+#: analytic PSD projection (one compiled pass). On the softer fish's hard frames 75% of
+#: the 21,708 elements are candidates (eigendecompositions 0.3 s, the compiled pass 35 ms)
+#: and the two projections differ by at most the mass share of each element (a few
+#: percent of its stiffness): the same number of Newton iterations. Below it (a few
+#: inverted elements, the bundled shots) the projection is unchanged
+MASS_EIGH_FRACTION = 0.1
 #: the "mass" projection eigendecomposes only the elements whose Cholesky test at the
 #: floor plus this fraction of |floor| fails (compiled kernels): far above the
 #: eigensolver's round-off (1e-16 of the element's norm, at most 1e-12 of the floor
