@@ -103,10 +103,10 @@ MASS_FLOOR_MARGIN = 0.05
 #: the "mass" projection eigendecomposes its candidate elements (12 x 12) only while they
 #: are at most this fraction of the elements; past it the candidates take the material's
 #: analytic PSD projection (one compiled pass). On the softer fish's hard frames 75% of
-#: the 21,708 elements are candidates (eigendecompositions 0.3 s, the compiled pass 35 ms)
-#: and the two projections differ by at most the mass share of each element (a few
-#: percent of its stiffness): the same number of Newton iterations. Below it (a few
-#: inverted elements, the bundled shots) the projection is unchanged
+#: the 21,708 elements are candidates (their eigendecompositions 0.3 s, the compiled pass
+#: 35 ms); both projections leave the other elements exact and make the sum positive
+#: definite, and the whole shot took 5,404 Newton iterations instead of 5,678
+#: (bench/README.md). Below it (a few inverted elements: the bundled shots) the projection is unchanged
 MASS_EIGH_FRACTION = 0.1
 #: the "mass" projection eigendecomposes only the elements whose Cholesky test at the
 #: floor plus this fraction of |floor| fails (compiled kernels): far above the
