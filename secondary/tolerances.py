@@ -106,7 +106,8 @@ MASS_FLOOR_MARGIN = 0.05
 #: the 21,708 elements are candidates (their eigendecompositions 0.3 s, the compiled pass
 #: 35 ms); both projections leave the other elements exact and make the sum positive
 #: definite, and the whole shot took 5,404 Newton iterations instead of 5,678
-#: (bench/README.md). Below it (a few inverted elements: the bundled shots) the projection is unchanged
+#: (bench/README.md). Below it (a few inverted elements: the bundled shots) the
+#: projection is unchanged
 MASS_EIGH_FRACTION = 0.1
 #: the "mass" projection eigendecomposes only the elements whose Cholesky test at the
 #: floor plus this fraction of |floor| fails (compiled kernels): far above the
