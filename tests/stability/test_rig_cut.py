@@ -80,9 +80,14 @@ def test_the_cut_threshold_is_a_setting():
         SolverSettings(time_step=1 / 24, rig_cut=0.0)
 
 
-@pytest.mark.parametrize("start,how", [({}, "at rest on the rig"),
-                                       ({"initial_velocity": "rig"}, "moving with the rig"),
-                                       ({"preroll": 3}, "after a preroll of 3 frames")])
+@pytest.mark.parametrize("start,how", [
+    ({}, "at rest on the rig"), ({"initial_velocity": "rig"}, "moving with the rig"),
+    ({"preroll": 3}, "after a preroll of 3 frames"),
+    # the subspace's fast path: the jump read at its sample vertices, the restart from
+    # the rig's parameters (or, after a preroll, from the straight paths' displacements)
+    ({"subspace": {"modes": 4, "clusters": 20}}, "at rest on the rig"),
+    ({"subspace": {"modes": 4, "clusters": 20}, "preroll": 3}, "after a preroll of 3 frames")],
+    ids=["rest", "rig_velocity", "preroll", "subspace", "subspace_preroll"])
 def test_a_teleporting_usd_shot_exits_0_with_the_intervention_in_its_report(tmp_path, start,
                                                                            how):
     """Pass: ``secondary run`` on the demo character teleported by 10 body sizes at frame 6
