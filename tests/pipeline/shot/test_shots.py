@@ -739,3 +739,20 @@ def test_point_cache_translated_under_a_transform_has_no_secondary_motion(tmp_pa
     _, _, _, c = _point_cache_shot(tmp_path, _translate, handles=_tilted_handles(),
                                    stage_args={"parent_xform": _tilted_parent}, **NO_LEAK)
     assert max(c["secondary_displacement"]) < 1e-6
+
+
+def test_a_point_cache_in_a_subspace_runs_the_fast_path_from_its_displacements(tmp_path):
+    """A point cache has no skinning transforms: the subspace's fast path takes the
+    cache's displacement (squashing: outside the handles' affine span, so the solver's
+    O(n q) route), and the points written are still the cache's plus the reported
+    secondary motion."""
+    cache, out, rest, c = _point_cache_shot(
+        tmp_path, _squash, subspace={"modes": 4, "clusters": 20})
+    assert c["subspace"]["modes"] == 4 and max(c["secondary_displacement"]) > 1e-3
+    assert max(c["constraint_residual"]) < 1e-8
+    assert [i for i, v in enumerate(c["inverted_elements"]) if v is not None] == [9, 11]
+    got = usd.read_points(out, "/World/Blob", range(1, 13))
+    want = usd.read_points(cache, "/World/Blob", range(1, 13))
+    size = np.linalg.norm(rest.max(0) - rest.min(0))
+    d = np.linalg.norm(got - want, axis=2).max(axis=1) / size
+    np.testing.assert_allclose(d, c["secondary_displacement"], rtol=1e-3, atol=1e-6)
