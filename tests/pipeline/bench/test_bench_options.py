@@ -90,6 +90,7 @@ def test_a_sphere_run_with_both_constraints_and_fixed_iterations(tmp_path):
 
 
 def test_the_anatomy_columns_and_the_correction_rows(tmp_path):
+    require_asset("complementary-dynamics-cpp", "sphere", "sphere.json")
     from pipeline.bench.run import BenchSettings, run_bench
     res = run_bench(scenes=["sphere"], settings=BenchSettings(
         frames=8, types=("skinning_eigenmodes",), modes=(4,), clusters=(20,),
