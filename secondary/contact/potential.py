@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .barrier import GroundPlane
+from .candidate_cache import CACHE_RADIUS, CandidateCache
 from .deps import require_ipctk
 from .pairs import block_filter, candidates, pairs_closer
 from .settings import ContactSettings
@@ -123,6 +124,8 @@ class ContactPotential:
             if block is not None:
                 self._base_filter = self._base_filter & block
                 self.mesh.can_collide = self._base_filter
+        # one broad phase reused while the surface stays near it (candidate_cache.py)
+        self._broad = CandidateCache(ipctk, self.mesh, CACHE_RADIUS * self.d_hat)
         self.ground = None
         if settings.ground_normal is not None:
             self.ground = GroundPlane(settings.ground_normal, settings.ground_height)
@@ -196,6 +199,7 @@ class ContactPotential:
                              CCD_START_FLOOR * self.d_hat,
                              self._candidates(V, None, 0.5 * self.d_hat))
         self._excluded = touch
+        self._broad.reset(touch)
         n_excluded = len(touch[0]) + len(touch[1])
         if ipctk.has_intersections(self.mesh, V):
             n_excluded += len(self.intersecting_pairs(V))
@@ -247,7 +251,7 @@ class ContactPotential:
         t0 = time.perf_counter()
         V = self.positions(u_c)
         if candidates is None:
-            candidates = self._candidates(V, None, 0.5 * self.d_hat)
+            candidates = self._broad.query(V, None, 0.5 * self.d_hat)
         coll = self._ipc.NormalCollisions()
         coll.build(candidates, self.mesh, V, self.d_hat)
         self._cache = [(np.array(u_c, copy=True), V, coll)] + self._cache[:CACHED - 1]
@@ -381,7 +385,7 @@ class ContactPotential:
         V1 = self.positions(u_c + scale * d)
         tb = time.perf_counter()
         # inflated by d_hat / 2: the same candidates give every trial's collisions
-        cand = self._candidates(V0, V1, 0.5 * self.d_hat)
+        cand = self._broad.query(V0, V1, 0.5 * self.d_hat)
         self.stats["broad_phase_seconds"] += time.perf_counter() - tb
         self._segment = (u_c, d, scale, cand)
         if len(cand):
@@ -479,4 +483,5 @@ class ContactPotential:
             self._frame_start = self._frame_end
         self._prev_min_distance = None
         self._cache, self._segment = [], None
+        self._broad.reset(self._excluded)
 
