@@ -402,6 +402,7 @@ class Solver(SolverState):
                 self._restore(start)
                 if self.contact is not None:
                     self.contact.kappa, self.contact.kappa_max = kappa
+                    self.contact.forget_path()
                 warnings.append(f"{describe_failure(failure)} with {substeps} substep(s): "
                                 f"retried with {2 * substeps}")
                 if "substeps" not in interventions:

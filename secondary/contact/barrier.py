@@ -12,6 +12,7 @@ need no broad phase, and its exact CCD is one division per vertex).
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 __all__ = ["barrier", "barrier_d1", "barrier_d2", "GroundPlane"]
 
@@ -93,6 +94,16 @@ class GroundPlane:
         x = ho * ho
         w[active] = barrier_d2(x, d_hat * d_hat) * 4.0 * x + 2.0 * barrier_d1(x, d_hat * d_hat)
         return np.maximum(w, 0.0) if project else w
+
+    def hessian(self, V, active, d_hat, project: bool) -> sp.csr_matrix:
+        """(3k, 3k) block-diagonal Hessian of :meth:`energy`: ``w_i n n^T`` per point."""
+        w = self.hessian_weights(V, active, d_hat, project)
+        k, n = len(w), self.normal
+        blocks = w[:, None, None] * np.outer(n, n)[None]  # (k, 3, 3)
+        r = 3 * np.arange(k)[:, None, None] + np.arange(3)[None, :, None]
+        return sp.csr_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
+                              np.broadcast_to(r.transpose(0, 2, 1), blocks.shape).ravel())),
+                             shape=(3 * k, 3 * k))
 
     def active(self, V, d_hat) -> np.ndarray:
         """(k,) bool: points closer than ``d_hat`` to the plane."""

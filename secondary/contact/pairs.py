@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["edge_pair", "candidates", "pairs_closer", "block_filter"]
+__all__ = ["edge_pair", "candidates", "pairs_closer", "block_filter", "intersecting_pairs"]
 
 
 def edge_pair(c) -> tuple:
@@ -67,3 +67,24 @@ def block_filter(ipc, edges, faces, pairs: tuple):
             for j in B:
                 blocked[(int(min(i, j)), int(max(i, j)))] = False
     return ipc.make_sparse_filter(blocked, True) if blocked else None
+
+
+def intersecting_pairs(ipc, edges, faces, V: np.ndarray, nb: int, no: int,
+                       self_contact: bool) -> list:
+    """``[(edge, face)]`` index pairs of edges crossing triangles at ``V`` (nb body
+    vertices, then no obstacle vertices), sharing no vertex, between the body and the
+    obstacles (and within the body with ``self_contact``)."""
+    bp = ipc.HashGrid()
+    bp.build(np.asfortranarray(V), edges, faces, 0.0)
+    out = []
+    group = np.r_[np.zeros(nb, int), np.ones(no, int)]
+    for c in bp.detect_edge_face_candidates():
+        e, f = edges[c.edge_id], faces[c.face_id]
+        if e[0] in f or e[1] in f:
+            continue
+        ge, gf = group[e[0]], group[f[0]]
+        if ge == gf and (ge == 1 or not self_contact):
+            continue
+        if ipc.is_edge_intersecting_triangle(V[e[0]], V[e[1]], V[f[0]], V[f[1]], V[f[2]]):
+            out.append((int(c.edge_id), int(c.face_id)))
+    return out

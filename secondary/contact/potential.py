@@ -32,9 +32,9 @@ import scipy.sparse as sp
 from .barrier import GroundPlane
 from .candidate_cache import CACHE_RADIUS, CandidateCache
 from .deps import require_ipctk
-from .pairs import block_filter, candidates, pairs_closer
+from .pairs import block_filter, candidates, intersecting_pairs, pairs_closer
 from .settings import ContactSettings
-from .surface import ContactSurface
+from .surface import ContactSurface, Obstacles
 
 __all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS",
            "CCD_START_FLOOR", "MAX_SWEEP"]
@@ -56,20 +56,6 @@ MAX_SWEEP = 10.0
 #: collision sets kept (a line search's energies at the iterate and at its trial, which
 #: is the next iterate)
 CACHED = 3
-
-
-class Obstacles:
-    """Kinematic meshes (props, floors) as one triangle soup.
-
-    Parameters
-    ----------
-    faces : (f, 3) int
-        Triangles into the obstacle vertices (all obstacles concatenated).
-    """
-
-    def __init__(self, faces, n_vertices: int):
-        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
-        self.n_vertices = int(n_vertices)
 
 
 class ContactPotential:
@@ -147,6 +133,7 @@ class ContactPotential:
         self._ground_on = np.ones(self.nb, dtype=bool)
         self._cache, self._segment = [], None
         self._prev_min_distance = None
+        self._last = None  # (V, excluded, ground_on) where the last step ended
         self.reset_stats()
 
     # -- frames and steps --------------------------------------------------------------
@@ -164,6 +151,11 @@ class ContactPotential:
     def hold(self) -> None:
         """Start the next frame's substeps where the last frame set ends (a restart)."""
         self._frame_start = self._frame_end
+        self._last = None
+
+    def forget_path(self) -> None:
+        """The next start is checked from the rig's pose (a frame retried, a restart)."""
+        self._last = None
 
     def begin_step(self, fraction: float, X: np.ndarray, u_r: np.ndarray) -> None:
         """Fix the step's surface and obstacles (at ``fraction`` of the frame) and its
@@ -216,21 +208,8 @@ class ContactPotential:
     def intersecting_pairs(self, V: np.ndarray) -> list:
         """``[(edge, face)]`` index pairs of edges crossing triangles at ``V``, among the
         pairs the base filter lets collide (sharing no vertex)."""
-        ipctk = self._ipc
-        bp = ipctk.HashGrid()
-        bp.build(np.asfortranarray(V), self.edges, self.faces, 0.0)
-        out = []
-        group = np.r_[np.zeros(self.nb, int), np.ones(self.no, int)]
-        for c in bp.detect_edge_face_candidates():
-            e, f = self.edges[c.edge_id], self.faces[c.face_id]
-            if e[0] in f or e[1] in f:
-                continue
-            ge, gf = group[e[0]], group[f[0]]
-            if ge == gf and (ge == 1 or not self.settings.self_contact):
-                continue
-            if ipctk.is_edge_intersecting_triangle(V[e[0]], V[e[1]], V[f[0]], V[f[1]], V[f[2]]):
-                out.append((int(c.edge_id), int(c.face_id)))
-        return out
+        return intersecting_pairs(self._ipc, self.edges, self.faces, V, self.nb, self.no,
+                                  self.settings.self_contact)
 
     # -- the energy --------------------------------------------------------------------
 
@@ -314,13 +293,7 @@ class ContactPotential:
                 self._ipc.PSDProjectionMethod.NONE
             H = sp.csr_matrix(self.barrier.hessian(coll, self.mesh, V, method))[:nb3, :nb3]
         if n_ground:
-            w = self.ground.hessian_weights(V[:self.nb], act, self.d_hat, project)
-            n = self.ground.normal
-            blocks = w[:, None, None] * np.outer(n, n)[None]  # (nb, 3, 3)
-            r = 3 * np.arange(self.nb)[:, None, None] + np.arange(3)[None, :, None]
-            H = H + sp.csr_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
-                                   np.broadcast_to(r.transpose(0, 2, 1), blocks.shape).ravel())),
-                                  shape=(nb3, nb3))
+            H = H + self.ground.hessian(V[:self.nb], act, self.d_hat, project)
         out = self.kappa * sp.csr_matrix(self.ST @ H @ self.S)
         self.stats["barrier_seconds"] += time.perf_counter() - t0
         return out
@@ -388,13 +361,10 @@ class ContactPotential:
         cand = self._broad.query(V0, V1, 0.5 * self.d_hat)
         self.stats["broad_phase_seconds"] += time.perf_counter() - tb
         self._segment = (u_c, d, scale, cand)
-        if len(cand):
-            near = self._ipc.NormalCollisions()
-            near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
-            if len(near):
-                self.stats["ccd_refused"] += 1
-                self._segment = None
-                return 0.0
+        if len(cand) and self._touching(cand, V0):
+            self.stats["ccd_refused"] += 1
+            self._segment = None
+            return 0.0
         a = float(cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
@@ -404,18 +374,52 @@ class ContactPotential:
             self.stats["ccd_cuts"] += 1
         return a
 
+    def _touching(self, cand, V0) -> bool:
+        """Whether a pair of ``cand`` is closer than ``CCD_START_FLOOR * d_hat`` at ``V0``."""
+        near = self._ipc.NormalCollisions()
+        near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
+        return len(near) > 0
+
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c``
-        if the straight path from the rig's pose (``u_c = 0``, always feasible) to it is
-        collision free, else the largest collision-free fraction of it. Returns the
-        start and whether it was cut."""
+        """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
+        the straight path to it from where the last step ended is collision free (its
+        pairs all had a barrier there: no pair excluded then is kept now), or else the
+        path from the rig's pose (``u_c = 0``, always feasible); else the largest
+        collision-free fraction of the latter. A common translation of the whole path
+        changes no distance and is taken off first (the rig's hops cost no sweep).
+        Returns the start and whether it was cut."""
         if not np.any(u_c):
+            return u_c, False
+        if self._continues(u_c):
             return u_c, False
         a = self.max_step(np.zeros_like(u_c), u_c)
         if a >= 1.0:
             return u_c, False
         self.stats["start_cuts"] += 1
         return a * u_c, True
+
+    def _continues(self, u_c: np.ndarray) -> bool:
+        last, self._last = self._last, None
+        if last is None:
+            return False
+        V0, (ee, fv), ground_on = last
+        if not (ee <= self._excluded[0] and fv <= self._excluded[1]) \
+                or np.any(self._ground_on & ~ground_on) or V0.shape[0] != self.nb + self.no:
+            return False
+        t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
+        V1 = self.positions(u_c)
+        W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0) + 0.5 * (V1 - V0).min(axis=0))
+        ok = self.ground is None or self.ground.step_bound(
+            V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
+        if ok:
+            tb = time.perf_counter()
+            cand = self._broad.query(W0, V1, 0.5 * self.d_hat)
+            self.stats["broad_phase_seconds"] += time.perf_counter() - tb
+            ok = not len(cand) or (not self._touching(cand, W0) and float(
+                cand.compute_collision_free_stepsize(self.mesh, W0, V1, 0.0, self._ccd)) >= 1.0)
+        self.stats["ccd_seconds"] += (time.perf_counter() - t0
+                                      - (self.stats["broad_phase_seconds"] - b0))
+        return ok
 
     # -- stiffness ---------------------------------------------------------------------
 
@@ -455,6 +459,7 @@ class ContactPotential:
         """Record the step's active pairs and smallest distance at its result."""
         self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
         self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
+        self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
 
     def frame_stats(self) -> dict:
         s = dict(self.stats)
@@ -484,4 +489,5 @@ class ContactPotential:
         self._prev_min_distance = None
         self._cache, self._segment = [], None
         self._broad.reset(self._excluded)
+        self._last = None
 

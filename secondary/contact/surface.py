@@ -21,7 +21,7 @@ import scipy.sparse as sp
 
 from ..mesh.boundary import boundary_faces
 
-__all__ = ["ContactSurface"]
+__all__ = ["ContactSurface", "Obstacles"]
 
 
 @dataclass(frozen=True)
@@ -91,3 +91,17 @@ class ContactSurface:
                           shape=(len(verts), n))
         return cls(rest=np.asarray(mesh.X, float)[verts],
                    faces=np.ascontiguousarray(F, dtype=np.int32), W=W, sim_vertices=verts)
+
+
+class Obstacles:
+    """Kinematic meshes (props, floors) as one triangle soup.
+
+    Parameters
+    ----------
+    faces : (f, 3) int
+        Triangles into the obstacle vertices (all obstacles concatenated).
+    """
+
+    def __init__(self, faces, n_vertices: int):
+        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
+        self.n_vertices = int(n_vertices)
