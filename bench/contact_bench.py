@@ -1,10 +1,15 @@
 """Contact's cost: a shot with its ``contact`` and the same shot without it.
 
     python3 bench/contact_bench.py shots/demo_contact.yaml --frames 10:30 [--json out.json]
+        [--ipc-threads 1]
 
 Runs both through the shot runner (``secondary run``'s path) and prints ms per frame
 with and without contact, their ratio, and the time in contact split into broad phase,
-CCD and barrier (from each report's per-frame ``contact`` lists).
+CCD and barrier (from each report's per-frame ``contact`` lists). ``cpu_ms_per_frame``
+is the whole run's process CPU time over its frames (setup and writing included): on a
+machine shared with other work it moves far less than the wall times do, and with
+``--ipc-threads 1`` (the toolkit's TBB pool, 2 threads here by default) it counts one
+thread's work.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import argparse
 import json
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -34,16 +40,23 @@ def main(argv=None) -> int:
     ap.add_argument("shot")
     ap.add_argument("--frames", default=None, help="A:B")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--ipc-threads", type=int, default=None)
     a = ap.parse_args(argv)
+    if a.ipc_threads:
+        import ipctk
+        ipctk.set_num_threads(a.ipc_threads)
     shot = load_shot(a.shot)
     frames = None if a.frames is None else tuple(float(x) for x in a.frames.split(":"))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, s in (("without", _without_contact(shot)), ("with", shot)):
             s = s.with_overrides(frames=frames, output=Path(tmp) / f"{name}.usdc")
+            cpu = time.process_time()
             rep = run_shot(s)
+            cpu = time.process_time() - cpu
             c = rep["characters"][0]
             row = {"ms_per_frame": float(np.mean(c["ms_per_frame"])),
+                   "cpu_ms_per_frame": 1e3 * cpu / len(c["ms_per_frame"]),
                    "newton_iterations": float(np.mean(c["newton_iterations"]))}
             if "contact" in c:
                 k = c["contact"]
@@ -53,9 +66,10 @@ def main(argv=None) -> int:
                 row["ccd_cuts"] = int(sum(k["ccd_cuts"]))
             out[name] = row
     out["ratio"] = out["with"]["ms_per_frame"] / out["without"]["ms_per_frame"]
+    out["cpu_ratio"] = out["with"]["cpu_ms_per_frame"] / out["without"]["cpu_ms_per_frame"]
     for name in ("without", "with"):
         print(name, json.dumps(out[name]))
-    print(f"ratio {out['ratio']:.2f}")
+    print(f"ratio {out['ratio']:.2f} cpu_ratio {out['cpu_ratio']:.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))
     return 0
