@@ -186,16 +186,20 @@ class IncrementalPotential:
         return g
 
     def hessian(self, u_c: np.ndarray, project="psd") -> sp.csr_matrix:
-        """(N, N) d2E/du_c^2 (see :meth:`_hessian`), plus the contact term's Hessian
-        (projected to PSD per collision, so the whole is exact only where no pair is
-        active: ``hessian_exact``)."""
+        """(N, N) d2E/du_c^2 (see :meth:`_hessian`), plus the contact term's Hessian:
+        exact with ``project="none"`` (Newton tries it first and keeps it whenever the
+        whole Hessian factorises: the mass term usually carries the barrier's negative
+        curvature, and a clamped barrier Hessian made Newton linear at rate 0.96 over
+        100 iterations of a contact frame of the demo), projected to PSD per collision
+        otherwise, when the whole is no longer exact (``hessian_exact``)."""
         H = self._hessian(u_c, project)
         self.hessian_exact = True
         if self.contact is not None:
-            Hc = self.contact.hessian(u_c)
+            exact = project in ("none", False)
+            Hc = self.contact.hessian(u_c, project=not exact)
             if Hc is not None:
                 H = sp.csr_matrix(H + Hc)
-                self.hessian_exact = False
+                self.hessian_exact = exact
         return H
 
     def collision_free_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
