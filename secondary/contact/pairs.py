@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["edge_pair", "candidates", "pairs_closer", "block_filter", "intersecting_pairs"]
+__all__ = ["edge_pair", "candidates", "pairs_closer", "block_filter", "intersecting_pairs",
+           "pair_arrays", "pair_sets"]
 
 
 def edge_pair(c) -> tuple:
@@ -88,3 +89,15 @@ def intersecting_pairs(ipc, edges, faces, V: np.ndarray, nb: int, no: int,
         if ipc.is_edge_intersecting_triangle(V[e[0]], V[e[1]], V[f[0]], V[f[1]], V[f[2]]):
             out.append((int(c.edge_id), int(c.face_id)))
     return out
+
+
+def pair_arrays(pairs: tuple) -> tuple:
+    """``({(edge, edge)}, {(face, vertex)})`` as two sorted (k, 2) int arrays (a
+    checkpoint's)."""
+    return tuple(np.array(sorted(p), dtype=np.int64).reshape(-1, 2) for p in pairs)
+
+
+def pair_sets(ee, fv) -> tuple:
+    """The pair sets of :func:`pair_arrays`' two arrays."""
+    return tuple(frozenset(map(tuple, np.asarray(a, dtype=np.int64).reshape(-1, 2).tolist()))
+                 for a in (ee, fv))

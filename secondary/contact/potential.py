@@ -5,8 +5,8 @@
 over the toolkit's point-triangle and edge-edge collisions of the collision vertices
 ``V(u_c) = base + W u_c`` (:mod:`secondary.contact.surface`) with themselves (``self``)
 and with kinematic obstacles, and the heights ``h_i`` of the vertices above a ground
-plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``);
-the toolkit's Hessian is projected to PSD per collision.
+plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``),
+exact or with the toolkit's per-collision PSD projection (:meth:`hessian`).
 
 The rule for what the rig itself does (:meth:`begin_step`): at the start of each step,
 with no secondary motion (``u_c = 0``: the rig's pose and the obstacles where they are in
@@ -32,7 +32,8 @@ import scipy.sparse as sp
 from .barrier import GroundPlane
 from .candidate_cache import CACHE_RADIUS, CandidateCache
 from .deps import require_ipctk
-from .pairs import block_filter, candidates, intersecting_pairs, pairs_closer
+from .pairs import (block_filter, candidates, intersecting_pairs, pair_arrays, pair_sets,
+                    pairs_closer)
 from .settings import ContactSettings
 from .surface import ContactSurface, Obstacles
 
@@ -53,8 +54,7 @@ CCD_START_FLOOR = 1e-9
 #: first (a hash grid's cells grow with the mean displacement, and its candidates with
 #: them, to every pair of the mesh)
 MAX_SWEEP = 10.0
-#: collision sets kept (a line search's energies at the iterate and at its trial, which
-#: is the next iterate)
+#: collision sets kept (a line search's energies at the iterate and at its trial)
 CACHED = 3
 
 
@@ -150,8 +150,7 @@ class ContactPotential:
 
     def hold(self) -> None:
         """Start the next frame's substeps where the last frame set ends (a restart)."""
-        self._frame_start = self._frame_end
-        self._last = None
+        self._frame_start, self._last = self._frame_end, None
 
     def forget_path(self) -> None:
         """The next start is checked from the rig's pose (a frame retried, a restart)."""
@@ -382,12 +381,11 @@ class ContactPotential:
 
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
         """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
-        the straight path to it from where the last step ended is collision free (its
-        pairs all had a barrier there: no pair excluded then is kept now), or else the
-        path from the rig's pose (``u_c = 0``, always feasible); else the largest
-        collision-free fraction of the latter. A common translation of the whole path
-        changes no distance and is taken off first (the rig's hops cost no sweep).
-        Returns the start and whether it was cut."""
+        the straight path to it from where the last step ended (less a common
+        translation, which changes no distance) is collision free and no pair excluded
+        then is kept now, or else the path from the rig's pose (``u_c = 0``, always
+        feasible); else the largest collision-free fraction of the latter. Returns the
+        start and whether it was cut."""
         if not np.any(u_c):
             return u_c, False
         if self._continues(u_c):
@@ -468,7 +466,8 @@ class ContactPotential:
         return s
 
     def get_state(self) -> dict:
-        """The barrier stiffness, its cap, and the last frame's positions."""
+        """The barrier stiffness, its cap, the last frame's positions and where its last
+        step ended."""
         state = {"contact_kappa": np.array(self.kappa), "contact_kappa_max":
                  np.array(self.kappa_max)}
         if self._frame_end is not None:
@@ -476,6 +475,11 @@ class ContactPotential:
             if b is not None:
                 state["contact_base"] = np.array(b)
             state["contact_obstacles"] = np.array(o)
+        if self._last is not None:  # where the last step ended (the next start's path)
+            V, pairs, g = self._last
+            ee, fv = pair_arrays(pairs)
+            state.update(contact_last=np.array(V), contact_last_ground=g.copy(),
+                         contact_last_ee=ee, contact_last_fv=fv)
         return state
 
     def set_state(self, state: dict) -> None:
@@ -487,7 +491,10 @@ class ContactPotential:
                                np.array(state["contact_obstacles"], float))
             self._frame_start = self._frame_end
         self._prev_min_distance = None
-        self._cache, self._segment = [], None
+        self._cache, self._segment, self._last = [], None, None
         self._broad.reset(self._excluded)
-        self._last = None
+        if "contact_last" in state:
+            self._last = (np.asfortranarray(state["contact_last"], dtype=float),
+                          pair_sets(state["contact_last_ee"], state["contact_last_fv"]),
+                          np.array(state["contact_last_ground"], dtype=bool))
 
