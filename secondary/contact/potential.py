@@ -136,8 +136,6 @@ class ContactPotential:
         self._last = None  # (V, excluded, ground_on) where the last step ended
         self.reset_stats()
 
-    # -- frames and steps --------------------------------------------------------------
-
     def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
         """This frame's surface with no secondary motion (k, 3) (None: ``X + u_r`` of a
         sim boundary) and obstacle vertices (no, 3), metres. The frame before is kept
@@ -360,11 +358,15 @@ class ContactPotential:
         cand = self._broad.query(V0, V1, 0.5 * self.d_hat)
         self.stats["broad_phase_seconds"] += time.perf_counter() - tb
         self._segment = (u_c, d, scale, cand)
-        if len(cand) and self._touching(cand, V0):
+        # pairs farther apart than twice the longest vertex move cannot meet (CCD skipped)
+        reach = 2.000001 * float(np.sqrt(np.max(np.sum((V1 - V0) ** 2, axis=1), initial=0.0)))
+        near = self._nearest(cand, V0, reach)
+        if near < CCD_START_FLOOR * self.d_hat:
             self.stats["ccd_refused"] += 1
             self._segment = None
             return 0.0
-        a = float(cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
+        a = 1.0 if near == np.inf else float(
+            cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
                                               self.settings.ccd_rescale))
@@ -373,11 +375,12 @@ class ContactPotential:
             self.stats["ccd_cuts"] += 1
         return a
 
-    def _touching(self, cand, V0) -> bool:
-        """Whether a pair of ``cand`` is closer than ``CCD_START_FLOOR * d_hat`` at ``V0``."""
+    def _nearest(self, cand, V0, reach: float) -> float:
+        """The least distance at ``V0`` of ``cand``'s pairs closer than ``reach`` (or the
+        CCD floor), inf when none is."""
         near = self._ipc.NormalCollisions()
-        near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
-        return len(near) > 0
+        near.build(cand, self.mesh, V0, max(reach, CCD_START_FLOOR * self.d_hat))
+        return float(np.sqrt(near.compute_minimum_distance(self.mesh, V0))) if len(near) else np.inf
 
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
         """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
@@ -413,13 +416,11 @@ class ContactPotential:
             tb = time.perf_counter()
             cand = self._broad.query(W0, V1, 0.5 * self.d_hat)
             self.stats["broad_phase_seconds"] += time.perf_counter() - tb
-            ok = not len(cand) or (not self._touching(cand, W0) and float(
+            ok = not len(cand) or (self._nearest(cand, W0, 0.0) == np.inf and float(
                 cand.compute_collision_free_stepsize(self.mesh, W0, V1, 0.0, self._ccd)) >= 1.0)
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok
-
-    # -- stiffness ---------------------------------------------------------------------
 
     def init_stiffness(self, g_rest: np.ndarray, u_c: np.ndarray) -> None:
         """The toolkit's initial ``kappa`` (and its cap) balancing the barrier's gradient
@@ -443,8 +444,6 @@ class ContactPotential:
             self.kappa = float(self._ipc.update_barrier_stiffness(
                 self._prev_min_distance, d2, self.kappa_max, self.kappa, self.size))
         self._prev_min_distance = d2
-
-    # -- per-frame numbers and checkpoints ---------------------------------------------
 
     def reset_stats(self) -> None:
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
