@@ -5,8 +5,8 @@
 over the toolkit's point-triangle and edge-edge collisions of the collision vertices
 ``V(u_c) = base + W u_c`` (:mod:`secondary.contact.surface`) with themselves (``self``)
 and with kinematic obstacles, and the heights ``h_i`` of the vertices above a ground
-plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``);
-the toolkit's Hessian is projected to PSD per collision.
+plane. Its gradient is ``S^T dE/dV`` and its Hessian ``S^T H_V S`` (``S = W (x) I_3``),
+exact or with the toolkit's per-collision PSD projection (:meth:`hessian`).
 
 The rule for what the rig itself does (:meth:`begin_step`): at the start of each step,
 with no secondary motion (``u_c = 0``: the rig's pose and the obstacles where they are in
@@ -30,10 +30,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from .barrier import GroundPlane
+from .candidate_cache import CACHE_RADIUS, CandidateCache
 from .deps import require_ipctk
-from .pairs import block_filter, candidates, pairs_closer
+from .pairs import (block_filter, candidates, intersecting_pairs, pair_arrays, pair_sets,
+                    pairs_closer)
 from .settings import ContactSettings
-from .surface import ContactSurface
+from .surface import ContactSurface, Obstacles
 
 __all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS",
            "CCD_START_FLOOR", "MAX_SWEEP"]
@@ -52,23 +54,8 @@ CCD_START_FLOOR = 1e-9
 #: first (a hash grid's cells grow with the mean displacement, and its candidates with
 #: them, to every pair of the mesh)
 MAX_SWEEP = 10.0
-#: collision sets kept (a line search's energies at the iterate and at its trial, which
-#: is the next iterate)
+#: collision sets kept (a line search's energies at the iterate and at its trial)
 CACHED = 3
-
-
-class Obstacles:
-    """Kinematic meshes (props, floors) as one triangle soup.
-
-    Parameters
-    ----------
-    faces : (f, 3) int
-        Triangles into the obstacle vertices (all obstacles concatenated).
-    """
-
-    def __init__(self, faces, n_vertices: int):
-        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
-        self.n_vertices = int(n_vertices)
 
 
 class ContactPotential:
@@ -123,6 +110,8 @@ class ContactPotential:
             if block is not None:
                 self._base_filter = self._base_filter & block
                 self.mesh.can_collide = self._base_filter
+        # one broad phase reused while the surface stays near it (candidate_cache.py)
+        self._broad = CandidateCache(ipctk, self.mesh, CACHE_RADIUS * self.d_hat)
         self.ground = None
         if settings.ground_normal is not None:
             self.ground = GroundPlane(settings.ground_normal, settings.ground_height)
@@ -144,9 +133,8 @@ class ContactPotential:
         self._ground_on = np.ones(self.nb, dtype=bool)
         self._cache, self._segment = [], None
         self._prev_min_distance = None
+        self._last = None  # (V, excluded, ground_on) where the last step ended
         self.reset_stats()
-
-    # -- frames and steps --------------------------------------------------------------
 
     def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
         """This frame's surface with no secondary motion (k, 3) (None: ``X + u_r`` of a
@@ -160,7 +148,11 @@ class ContactPotential:
 
     def hold(self) -> None:
         """Start the next frame's substeps where the last frame set ends (a restart)."""
-        self._frame_start = self._frame_end
+        self._frame_start, self._last = self._frame_end, None
+
+    def forget_path(self) -> None:
+        """The next start is checked from the rig's pose (a frame retried, a restart)."""
+        self._last = None
 
     def begin_step(self, fraction: float, X: np.ndarray, u_r: np.ndarray) -> None:
         """Fix the step's surface and obstacles (at ``fraction`` of the frame) and its
@@ -196,6 +188,7 @@ class ContactPotential:
                              CCD_START_FLOOR * self.d_hat,
                              self._candidates(V, None, 0.5 * self.d_hat))
         self._excluded = touch
+        self._broad.reset(touch)
         n_excluded = len(touch[0]) + len(touch[1])
         if ipctk.has_intersections(self.mesh, V):
             n_excluded += len(self.intersecting_pairs(V))
@@ -212,21 +205,8 @@ class ContactPotential:
     def intersecting_pairs(self, V: np.ndarray) -> list:
         """``[(edge, face)]`` index pairs of edges crossing triangles at ``V``, among the
         pairs the base filter lets collide (sharing no vertex)."""
-        ipctk = self._ipc
-        bp = ipctk.HashGrid()
-        bp.build(np.asfortranarray(V), self.edges, self.faces, 0.0)
-        out = []
-        group = np.r_[np.zeros(self.nb, int), np.ones(self.no, int)]
-        for c in bp.detect_edge_face_candidates():
-            e, f = self.edges[c.edge_id], self.faces[c.face_id]
-            if e[0] in f or e[1] in f:
-                continue
-            ge, gf = group[e[0]], group[f[0]]
-            if ge == gf and (ge == 1 or not self.settings.self_contact):
-                continue
-            if ipctk.is_edge_intersecting_triangle(V[e[0]], V[e[1]], V[f[0]], V[f[1]], V[f[2]]):
-                out.append((int(c.edge_id), int(c.face_id)))
-        return out
+        return intersecting_pairs(self._ipc, self.edges, self.faces, V, self.nb, self.no,
+                                  self.settings.self_contact)
 
     # -- the energy --------------------------------------------------------------------
 
@@ -247,7 +227,7 @@ class ContactPotential:
         t0 = time.perf_counter()
         V = self.positions(u_c)
         if candidates is None:
-            candidates = self._candidates(V, None, 0.5 * self.d_hat)
+            candidates = self._broad.query(V, None, 0.5 * self.d_hat)
         coll = self._ipc.NormalCollisions()
         coll.build(candidates, self.mesh, V, self.d_hat)
         self._cache = [(np.array(u_c, copy=True), V, coll)] + self._cache[:CACHED - 1]
@@ -310,13 +290,7 @@ class ContactPotential:
                 self._ipc.PSDProjectionMethod.NONE
             H = sp.csr_matrix(self.barrier.hessian(coll, self.mesh, V, method))[:nb3, :nb3]
         if n_ground:
-            w = self.ground.hessian_weights(V[:self.nb], act, self.d_hat, project)
-            n = self.ground.normal
-            blocks = w[:, None, None] * np.outer(n, n)[None]  # (nb, 3, 3)
-            r = 3 * np.arange(self.nb)[:, None, None] + np.arange(3)[None, :, None]
-            H = H + sp.csr_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
-                                   np.broadcast_to(r.transpose(0, 2, 1), blocks.shape).ravel())),
-                                  shape=(nb3, nb3))
+            H = H + self.ground.hessian(V[:self.nb], act, self.d_hat, project)
         out = self.kappa * sp.csr_matrix(self.ST @ H @ self.S)
         self.stats["barrier_seconds"] += time.perf_counter() - t0
         return out
@@ -381,17 +355,18 @@ class ContactPotential:
         V1 = self.positions(u_c + scale * d)
         tb = time.perf_counter()
         # inflated by d_hat / 2: the same candidates give every trial's collisions
-        cand = self._candidates(V0, V1, 0.5 * self.d_hat)
+        cand = self._broad.query(V0, V1, 0.5 * self.d_hat)
         self.stats["broad_phase_seconds"] += time.perf_counter() - tb
         self._segment = (u_c, d, scale, cand)
-        if len(cand):
-            near = self._ipc.NormalCollisions()
-            near.build(cand, self.mesh, V0, CCD_START_FLOOR * self.d_hat)
-            if len(near):
-                self.stats["ccd_refused"] += 1
-                self._segment = None
-                return 0.0
-        a = float(cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
+        # pairs farther apart than twice the longest vertex move cannot meet (CCD skipped)
+        reach = 2.000001 * float(np.sqrt(np.max(np.sum((V1 - V0) ** 2, axis=1), initial=0.0)))
+        near = self._nearest(cand, V0, reach)
+        if near < CCD_START_FLOOR * self.d_hat:
+            self.stats["ccd_refused"] += 1
+            self._segment = None
+            return 0.0
+        a = 1.0 if near == np.inf else float(
+            cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
                                               self.settings.ccd_rescale))
@@ -400,12 +375,23 @@ class ContactPotential:
             self.stats["ccd_cuts"] += 1
         return a
 
+    def _nearest(self, cand, V0, reach: float) -> float:
+        """The least distance at ``V0`` of ``cand``'s pairs closer than ``reach`` (or the
+        CCD floor), inf when none is."""
+        near = self._ipc.NormalCollisions()
+        near.build(cand, self.mesh, V0, max(reach, CCD_START_FLOOR * self.d_hat))
+        return float(np.sqrt(near.compute_minimum_distance(self.mesh, V0))) if len(near) else np.inf
+
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c``
-        if the straight path from the rig's pose (``u_c = 0``, always feasible) to it is
-        collision free, else the largest collision-free fraction of it. Returns the
+        """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
+        the straight path to it from where the last step ended (less a common
+        translation, which changes no distance) is collision free and no pair excluded
+        then is kept now, or else the path from the rig's pose (``u_c = 0``, always
+        feasible); else the largest collision-free fraction of the latter. Returns the
         start and whether it was cut."""
         if not np.any(u_c):
+            return u_c, False
+        if self._continues(u_c):
             return u_c, False
         a = self.max_step(np.zeros_like(u_c), u_c)
         if a >= 1.0:
@@ -413,7 +399,28 @@ class ContactPotential:
         self.stats["start_cuts"] += 1
         return a * u_c, True
 
-    # -- stiffness ---------------------------------------------------------------------
+    def _continues(self, u_c: np.ndarray) -> bool:
+        last, self._last = self._last, None
+        if last is None:
+            return False
+        V0, (ee, fv), ground_on = last
+        if not (ee <= self._excluded[0] and fv <= self._excluded[1]) \
+                or np.any(self._ground_on & ~ground_on) or V0.shape[0] != self.nb + self.no:
+            return False
+        t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
+        V1 = self.positions(u_c)
+        W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0) + 0.5 * (V1 - V0).min(axis=0))
+        ok = self.ground is None or self.ground.step_bound(
+            V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
+        if ok:
+            tb = time.perf_counter()
+            cand = self._broad.query(W0, V1, 0.5 * self.d_hat)
+            self.stats["broad_phase_seconds"] += time.perf_counter() - tb
+            ok = not len(cand) or (self._nearest(cand, W0, 0.0) == np.inf and float(
+                cand.compute_collision_free_stepsize(self.mesh, W0, V1, 0.0, self._ccd)) >= 1.0)
+        self.stats["ccd_seconds"] += (time.perf_counter() - t0
+                                      - (self.stats["broad_phase_seconds"] - b0))
+        return ok
 
     def init_stiffness(self, g_rest: np.ndarray, u_c: np.ndarray) -> None:
         """The toolkit's initial ``kappa`` (and its cap) balancing the barrier's gradient
@@ -438,8 +445,6 @@ class ContactPotential:
                 self._prev_min_distance, d2, self.kappa_max, self.kappa, self.size))
         self._prev_min_distance = d2
 
-    # -- per-frame numbers and checkpoints ---------------------------------------------
-
     def reset_stats(self) -> None:
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
                       "ccd_cuts": 0, "start_cuts": 0, "ccd_refused": 0, "ccd_clipped": 0,
@@ -451,6 +456,7 @@ class ContactPotential:
         """Record the step's active pairs and smallest distance at its result."""
         self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
         self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
+        self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
 
     def frame_stats(self) -> dict:
         s = dict(self.stats)
@@ -459,7 +465,8 @@ class ContactPotential:
         return s
 
     def get_state(self) -> dict:
-        """The barrier stiffness, its cap, and the last frame's positions."""
+        """The barrier stiffness, its cap, the last frame's positions and where its last
+        step ended."""
         state = {"contact_kappa": np.array(self.kappa), "contact_kappa_max":
                  np.array(self.kappa_max)}
         if self._frame_end is not None:
@@ -467,6 +474,11 @@ class ContactPotential:
             if b is not None:
                 state["contact_base"] = np.array(b)
             state["contact_obstacles"] = np.array(o)
+        if self._last is not None:  # where the last step ended (the next start's path)
+            V, pairs, g = self._last
+            ee, fv = pair_arrays(pairs)
+            state.update(contact_last=np.array(V), contact_last_ground=g.copy(),
+                         contact_last_ee=ee, contact_last_fv=fv)
         return state
 
     def set_state(self, state: dict) -> None:
@@ -478,5 +490,10 @@ class ContactPotential:
                                np.array(state["contact_obstacles"], float))
             self._frame_start = self._frame_end
         self._prev_min_distance = None
-        self._cache, self._segment = [], None
+        self._cache, self._segment, self._last = [], None, None
+        self._broad.reset(self._excluded)
+        if "contact_last" in state:
+            self._last = (np.asfortranarray(state["contact_last"], dtype=float),
+                          pair_sets(state["contact_last_ee"], state["contact_last_fv"]),
+                          np.array(state["contact_last_ground"], dtype=bool))
 
