@@ -24,7 +24,9 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["local_global_solve"]
+from .svd3 import svd_rv3
+
+__all__ = ["local_global_solve", "rig_frame_terms", "polar_rotation"]
 
 
 #: vectorisable sums (reassociation and fused multiply-adds) without assuming away NaN
@@ -325,3 +327,18 @@ def rig_frame_terms(Hc, sigma0, s, floor):
                 Heff[r, 3 * c + j] = v
                 lin[r, j] += v
     return G, ok, Heff, lin
+
+
+@njit(cache=True)
+def polar_rotation(F):
+    """(3, 3) the rotation of the polar decomposition of ``F`` (3, 3): ``U V^T`` of the
+    rotation-variant SVD (a proper rotation, the closest one to ``F``), as
+    :func:`secondary.subspace.cubature_gap.body_rotation` takes it, without numpy's
+    per-call cost (a frame asks for one)."""
+    U, S, Vt = np.empty((3, 3)), np.empty(3), np.empty((3, 3))
+    svd_rv3(np.ascontiguousarray(F), U, S, Vt, np.empty((3, 3)), np.empty((3, 3)))
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = U[i, 0] * Vt[0, j] + U[i, 1] * Vt[1, j] + U[i, 2] * Vt[2, j]
+    return R

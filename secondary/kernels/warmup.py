@@ -55,9 +55,10 @@ def warm_up_reduced() -> float:
     x = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
     inverted_mask(x, np.array([[0, 1, 2, 3]], dtype=np.int64), x, np.zeros(1))
     Z, H = np.zeros((1, 3)), np.zeros((1, 3))
-    from .local_global import rig_frame_terms
+    from .local_global import polar_rotation, rig_frame_terms
 
     rig_frame_terms(np.zeros((1, 1, 3)), np.eye(3)[None].copy(), np.ones(1), 1e-3)
+    polar_rotation(np.eye(3))
     local_global_solve(Z, H, np.eye(3)[None].copy(), np.array([[1.0, 0, 0, 0]]), Z.copy(),
                        1.0, np.eye(1), np.eye(3), Z.copy(), HORN_MAP, ROTATION_MAP, 2, 1e-6,
                        False, 2, 1.0)

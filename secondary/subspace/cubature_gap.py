@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..kernels import active_kernels
 from .cubature import _cluster_material
 
 __all__ = ["CubatureGap", "GAP_CHUNK"]
@@ -176,8 +177,9 @@ class CubatureGap:
 
     def rig_term(self, p: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """(3q,) the gap's linear term in the body's frame for rig parameters ``p``."""
-        Tp = self.T @ p  # (3q, 3, 3) [(k, i), a, r]
-        return np.einsum("kar,ra->k", Tp, Q) - self.g0
+        P = self.T.shape[-1]
+        Tp = self.T.reshape(-1, P) @ p  # (3q * 9,) [(k, i), a, r]: one matrix-vector
+        return Tp.reshape(len(self.g0), 9) @ Q.T.ravel() - self.g0  # sum_ar Tp Q[r, a]
 
 
     def rig_term_from_positions(self, x: np.ndarray, sigma0: np.ndarray,
@@ -219,6 +221,10 @@ class CubatureGap:
 def body_rotation(sigma0: np.ndarray) -> np.ndarray:
     """(3, 3) the rotation of the summed cluster deformation gradients (K, 3, 3)."""
     S = np.sum(sigma0, axis=0)
+    if active_kernels() == "numba":
+        from ..kernels.local_global import polar_rotation
+
+        return polar_rotation(S)
     U, _, Vt = np.linalg.svd(S)
     if np.linalg.det(U @ Vt) < 0:
         U[:, -1] = -U[:, -1]
