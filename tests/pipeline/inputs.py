@@ -27,6 +27,19 @@ def write_demo(path: Path, **over) -> Path:
     return Path(path)
 
 
+#: a sim mesh of a few cells: enough to build everything, fast to simulate
+COARSE = {"sim_mesh": {"type": "voxel", "resolution": 4}}
+
+
+def coarse_demo_shot(tmp_path: Path, demo: Path, **defaults) -> Path:
+    """A shot config of the demo cache ``demo``, frames 1-3, on the :data:`COARSE` sim mesh
+    with ``defaults`` over it, output under ``tmp_path / "out"``."""
+    from tests.conftest import write_shot
+
+    return write_shot(tmp_path / "shot.yaml", input=demo, output=tmp_path / "out" / "o.usdc",
+                      frames=[1, 3], defaults=COARSE | defaults)
+
+
 def zero_weights() -> dict:
     """``over`` for a demo whose skinning weights are all zero."""
     return {"joint_weights": np.zeros_like(np.asarray(build_demo_character().joint_weights,

@@ -18,11 +18,9 @@ import pytest
 from pipeline.cli import main
 from pipeline.output.report import report_path
 from tests.conftest import assert_refused, write_shot
-from tests.pipeline.inputs import (DEMO_PRIM, coincident_points, opening_stage, sphere_copy,
-                                   with_time_codes_per_second, write_demo, zero_weights)
-
-#: a sim mesh of a few cells: enough to build everything, fast to simulate
-COARSE = {"sim_mesh": {"type": "voxel", "resolution": 4}}
+from tests.pipeline.inputs import (COARSE, DEMO_PRIM, coincident_points, opening_stage,
+                                   sphere_copy, with_time_codes_per_second, write_demo,
+                                   zero_weights)
 
 
 @pytest.fixture(scope="module")

@@ -9,20 +9,15 @@ import pytest
 
 from pipeline.shot.check import check_shot
 from secondary.solver import SolverSettings
-from tests.conftest import assert_refused, write_shot
-from tests.pipeline.inputs import DEMO_PRIM, write_demo
-
-COARSE = {"sim_mesh": {"type": "voxel", "resolution": 4}}
-
+from tests.conftest import assert_refused
+from tests.pipeline.inputs import DEMO_PRIM, coarse_demo_shot, write_demo
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
     return write_demo(tmp_path_factory.mktemp("demo") / "anim.usdc")
 
 
-def _shot(tmp_path, demo, **defaults) -> Path:
-    return write_shot(tmp_path / "shot.yaml", input=demo, output=tmp_path / "out" / "o.usdc",
-                      frames=[1, 3], defaults=COARSE | defaults)
+_shot = coarse_demo_shot
 
 
 @pytest.mark.parametrize("command", ["run", "check"])
