@@ -33,13 +33,13 @@ import numpy as np
 
 
 def _one_run(shot_path: Path, out: Path) -> dict:
-    import pipeline.shot.fast_path as fast_path
+    import pipeline.shot.simulate as simulate_module
     from pipeline.config import load_shot
     from pipeline.shot.run import run_shot
     from secondary.subspace.fast_frames import FastFrames
 
     cpu, marks = [], {}
-    step, simulate_fast = FastFrames.step, fast_path.simulate_fast
+    step, simulate_fast = FastFrames.step, simulate_module.simulate_fast
 
     def timed_step(self, *args, **kw):
         c0 = time.process_time()
@@ -47,24 +47,20 @@ def _one_run(shot_path: Path, out: Path) -> dict:
         cpu.append(1e3 * (time.process_time() - c0))
         return res
 
-    def timed_simulate(*args, **kw):
+    def timed_simulate(*args, **kw):  # the frame loop (simulate calls it by this name)
         marks["frames_start"] = time.perf_counter()
         res = simulate_fast(*args, **kw)
         marks["frames_end"] = time.perf_counter()
         return res
 
-    FastFrames.step = timed_step
-    fast_path.simulate_fast = timed_simulate
-    import pipeline.shot.simulate as simulate_module
-    simulate_module.simulate_fast = timed_simulate
+    FastFrames.step, simulate_module.simulate_fast = timed_step, timed_simulate
     try:
         shot = load_shot(shot_path).with_overrides(output=out)
         t0 = time.perf_counter()
         report = run_shot(shot)
         t1 = time.perf_counter()
     finally:
-        FastFrames.step = step
-        fast_path.simulate_fast = simulate_module.simulate_fast = simulate_fast
+        FastFrames.step, simulate_module.simulate_fast = step, simulate_fast
     c = report["characters"][0]
     if "frames_start" not in marks:
         raise SystemExit(f"{shot_path}: its first character did not run the fast path (a "
