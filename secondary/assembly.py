@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .kernels.selection import active_kernels
 from .tolerances import ELEMENT_BLOCK
 
 __all__ = ["SparseAssembler", "tet_element_hessians", "tet_element_forces", "tet_gradient_blocks"]
@@ -45,7 +46,7 @@ class SparseAssembler:
         all_keys = np.concatenate([keys] + extra)
         unique, inverse = np.unique(all_keys, return_inverse=True)
         inverse = inverse.ravel()
-        self._map = inverse[: len(keys)]
+        self._map = np.ascontiguousarray(inverse[: len(keys)], dtype=np.int64)
         self._diag = inverse[len(keys): len(keys) + self.n_dofs]
         # summing element entries into the pattern is a sparse mat-vec (faster than
         # np.bincount with weights)
@@ -85,6 +86,11 @@ class SparseAssembler:
         """
         if Ke is None:
             data = np.zeros(self.nnz)
+        elif active_kernels() == "numba" and len(self._map) == np.size(Ke):
+            from .kernels.tets import scatter_sum
+
+            data = scatter_sum(self._map, np.ascontiguousarray(Ke, dtype=np.float64).ravel(),
+                               self.nnz)
         else:
             data = self._scatter @ np.asarray(Ke, dtype=np.float64).ravel()
         if diagonal is not None:

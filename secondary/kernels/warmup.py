@@ -20,7 +20,7 @@ def warm_up(threads: int = 1) -> float:
     on a fresh machine, the cache load otherwise); 0 where the numpy kernels are active."""
     if active_kernels() != "numba":
         return 0.0
-    from .tets import element_hessians, energies, energies_forces, step_cubics
+    from .tets import element_hessians, energies, energies_forces, scatter_sum, step_cubics
 
     t0 = time.perf_counter()
     x = np.array([[0.0, 0, 0], [1.01, 0, 0], [0, 1.01, 0], [0, 0, 1.01]])
@@ -37,6 +37,7 @@ def warm_up(threads: int = 1) -> float:
     finally:
         set_threads(before)
     step_cubics(x, x, T, G, np.zeros(1, dtype=np.bool_), 0.1)  # the inversion-free step
+    scatter_sum(np.zeros(1, dtype=np.int64), np.ones(1), 1)  # the Hessian's assembly
     warm_up_reduced()
     return time.perf_counter() - t0
 
