@@ -68,7 +68,7 @@ class ElasticEnergy:
         self._G = G
         self._vol = weight
         self._kernel_arrays = None  # writable (T, G, vol) for the compiled loops
-        self._D = tet_gradient_blocks(G, weight)
+        self._D_blocks = None  # the numpy path's (t, 9, 12) maps, formed when it needs them
         return 0 if self._flat is None else int(np.sum(self._flat))
 
     def _compiled(self):
@@ -140,7 +140,11 @@ class ElasticEnergy:
             tets, args = self._kernel_args(x)
             return tets.element_hessians(*args, bool(project))
         H = self.material.hessian(self.deformation_gradients(x), project=project)
-        return tet_element_hessians(H, self._G, self._vol, self._D)
+        if self._D_blocks is None:
+            # (t, 9, 12) per element: formed here, not per reference shape (with the
+            # rig's shape as the reference, every step; the compiled loops never read it)
+            self._D_blocks = tet_gradient_blocks(self._G, self._vol)
+        return tet_element_hessians(H, self._G, self._vol, self._D_blocks)
 
     def hessian(self, x: np.ndarray, project: bool = True, diagonal=None) -> sp.csr_matrix:
         """(3n, 3n) Hessian (N/m); ``diagonal`` (3n,) is added in place (a lumped mass)."""
@@ -222,11 +226,16 @@ def reference_gradients(mesh: TetMesh, x_ref: np.ndarray | None = None):
     if x_ref is None:
         return G, None
     P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[mesh.T]
-    Dr = np.transpose(P[:, 1:, :] - P[:, :1, :], (0, 2, 1))
-    ok = np.abs(np.linalg.det(Dr)) > FLATTENED_VOLUME_FRACTION * 6.0 * mesh.volumes
+    E = P[:, 1:, :] - P[:, :1, :]  # (t, 3, 3): row k is edge k, the columns of Dr
+    # Dr^-1 from the cofactors: its row k is (e_k+1 x e_k+2) / det (a batched LAPACK
+    # inverse took 70 ms a step on 37k tets with the rig's shape as the reference)
+    C = np.stack([np.cross(E[:, 1], E[:, 2]), np.cross(E[:, 2], E[:, 0]),
+                  np.cross(E[:, 0], E[:, 1])], axis=1)
+    det = np.einsum("ti,ti->t", E[:, 0], C[:, 0])
+    ok = np.abs(det) > FLATTENED_VOLUME_FRACTION * 6.0 * mesh.volumes
     G = G.copy()
     if np.any(ok):
-        Dinv = np.linalg.inv(Dr[ok])
+        Dinv = C[ok] / det[ok, None, None]
         G[ok, 1:, :] = Dinv
         G[ok, 0, :] = -Dinv.sum(axis=1)
     return G, (None if np.all(ok) else ~ok)
