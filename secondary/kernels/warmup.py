@@ -59,7 +59,8 @@ def warm_up_reduced() -> float:
     rig_frame_terms(np.zeros((1, 1, 3)), np.eye(3)[None].copy(), np.ones(1), 1e-3)
     polar_rotation(np.eye(3))
     for system in (np.eye(1), np.eye(1, dtype=np.float32)):  # SYSTEM_SINGLE_ABOVE's two
-        local_global_solve(Z, H, np.eye(3)[None].copy(), np.array([[1.0, 0, 0, 0]]),
+        Hs = H.astype(system.dtype)  # the cluster matrix in the system's precision
+        local_global_solve(Z, Hs, np.eye(3)[None].copy(), np.array([[1.0, 0, 0, 0]]),
                            Z.copy(), 1.0, system, np.eye(3), Z.copy(), HORN_MAP,
                            ROTATION_MAP, 2, 1e-6, False, 2, 1.0)
     return time.perf_counter() - t0

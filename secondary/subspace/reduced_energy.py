@@ -99,6 +99,7 @@ class ClusteredEnergy:
         self._h = None
         self._body_rotation_of = None  # (sigma0, its body rotation)
         self._system32 = None  # (the float64 inverse, its float32 copy) of the loop
+        self._H32 = None  # (Heff_flat, its float32 copy) of the loop
         self.reset()
 
     # ------------------------------------------------------------------ rig terms
@@ -349,8 +350,23 @@ class ClusteredEnergy:
         if not self.quat.flags.c_contiguous:
             self.quat = np.ascontiguousarray(self.quat)
         c = np.ascontiguousarray
-        return (c(self.Heff_flat), c(self.sigma0, dtype=float), self.quat, c(self.rhs0),
-                float(h2), self._kernel_system(), c(Q), c(g))
+        system = self._kernel_system()
+        return (self._kernel_H(system.dtype), c(self.sigma0, dtype=float), self.quat,
+                c(self.rhs0), float(h2), system, c(Q), c(g))
+
+    def _kernel_H(self, dtype) -> np.ndarray:
+        """``Heff_flat`` as the compiled loop reads it: in float32 with a float32 system
+        (past ``SYSTEM_SINGLE_ABOVE`` rows), float64 otherwise. The loop reads it twice an
+        iteration (the cluster sums and the right-hand side: 1.9 MB of float64 each at 64
+        modes and 300 clusters, out of cache); its products are summed in float64, and
+        its rounding (6e-8 of each entry) moves the cluster sums and the right-hand side
+        by that much, well below the loop's tolerance."""
+        H = self.Heff_flat
+        if dtype != np.float32:
+            return np.ascontiguousarray(H)
+        if self._H32 is None or self._H32[0] is not H:
+            self._H32 = (H, np.ascontiguousarray(H, dtype=np.float32))
+        return self._H32[1]
 
     def _kernel_system(self) -> np.ndarray:
         """The system inverse as the compiled loop reads it: float32 past

@@ -66,6 +66,36 @@ def test_the_compiled_local_global_loop_gives_the_numpy_frames(rest_shape, dampi
     assert abs(sum(ka) - sum(kb)) <= len(ka)  # the same iterations, give or take round-off
 
 
+
+#: the single-precision loop (system and cluster matrix in float32) against numpy's
+#: float64 frames, in body sizes: float32's rounding (6e-8) of entries of size ~1
+SINGLE_TOL = 1e-5
+
+
+@pytest.mark.parametrize("gap", [True, False])
+def test_the_single_precision_loop_gives_the_numpy_frames(monkeypatch, gap):
+    """Past ``SYSTEM_SINGLE_ABOVE`` rows the compiled loop reads the system's inverse and
+    the cluster matrix in float32 (forced here on a small problem): its frames stay
+    within float32's rounding of the float64 ones, in as many iterations."""
+    import secondary.subspace.reduced_energy as reduced_energy
+
+    za, ka, size = _run("numpy", gap=gap, tolerance=1e-7)
+    monkeypatch.setattr(reduced_energy, "SYSTEM_SINGLE_ABOVE", 0)
+    seen = []
+    kernel_arguments = reduced_energy.ClusteredEnergy.kernel_arguments
+
+    def spy(self):
+        args = kernel_arguments(self)
+        seen.append((args[0].dtype, args[5].dtype))
+        return args
+
+    monkeypatch.setattr(reduced_energy.ClusteredEnergy, "kernel_arguments", spy)
+    zb, kb, _ = _run("numba", gap=gap, tolerance=1e-7)
+    assert seen and all(d == (np.float32, np.float32) for d in seen)
+    assert np.max(np.abs(za)) > 1e-4 * size
+    assert np.max(np.abs(za - zb)) <= SINGLE_TOL * size
+    assert abs(sum(ka) - sum(kb)) <= len(ka)
+
 @pytest.mark.parametrize("reduced", [{"iterations": 4}, {"acceleration": 0},
                                      {"acceleration": 2, "tolerance": 1e-6}])
 def test_the_compiled_loop_keeps_the_iteration_policy(reduced):
