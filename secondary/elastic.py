@@ -62,6 +62,7 @@ class ElasticEnergy:
         Returns the number of flattened elements.
         """
         G, self._flat = reference_gradients(self.mesh, x_ref)
+        self._x_ref = None if x_ref is None else np.array(x_ref, dtype=float)
         weight = self.mesh.volumes
         if self._flat is not None:
             weight = np.where(self._flat, 0.0, weight)
@@ -156,6 +157,10 @@ class ElasticEnergy:
         :meth:`set_reference`, so that an element the rig itself turns inside out is
         not counted: only what the physics inverts is). Flattened elements (no reference
         shape) are not counted."""
+        if self._compiled() is not None:
+            # the signs of the edge determinants, one compiled pass (the numpy path's
+            # deformation gradients and determinants took 6 ms a frame on the fish)
+            return inverted_elements(self.mesh, x, self._x_ref)
         return _inverted(self.deformation_gradients(x), self._flat)
 
     def max_feasible_step(self, x: np.ndarray, dx: np.ndarray, eta: float = 0.1) -> float:

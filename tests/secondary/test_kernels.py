@@ -138,6 +138,27 @@ def test_elastic_energy_paths_agree(rng, name, numpy_then_restore):
     assert np.array_equal(Ef, out["numba"][0]) and np.array_equal(g, out["numba"][1])
 
 
+
+def test_inverted_elements_paths_agree(rng, numpy_then_restore):
+    """ElasticEnergy.inverted (the frame's count) compiled against numpy: from the rest
+    shape, then from a reference shape that flattens some tets (not counted) and turns
+    others inside out (counted from it, so the rig's own inversion is not)."""
+    mesh, x = _mesh_and_shape(rng)
+    E = ElasticEnergy(mesh, MATERIALS["arap"]())
+    ref = mesh.X.copy()
+    ref[1] = ref[mesh.T[np.flatnonzero((mesh.T == 1).any(axis=1))[0]][0]]  # flattens
+    ref[5] = 2.0 * ref[5] - ref[6]  # pulls vertex 5 through its neighbours
+    for reference in (None, ref.ravel()):
+        flattened = E.set_reference(reference)
+        assert flattened == (0 if reference is None else flattened) and (
+            reference is None or flattened > 0)
+        got = {}
+        for path in ("numba", "numpy"):
+            kernels.use_kernels(path)
+            got[path] = E.inverted(x)
+        assert len(got["numpy"]) > 0
+        assert np.array_equal(got["numba"], got["numpy"])
+
 def test_the_inversion_free_step_paths_agree(rng, numpy_then_restore):
     """The largest step that inverts no element, compiled against numpy: with inverted
     elements (not constrained), a reference shape that flattens some (not counted) and
