@@ -4,12 +4,18 @@ A stale Hessian still gives feasible descent steps (the constraint's Schur compl
 comes from the same matrix), so the minimiser and each step's energy decrease are
 unchanged; only the number of factorisations drops. The policy keeps a factorisation
 while the steps it gives contract by at least ``rate_limit`` per iteration, and asks for
-a fresh one as soon as they do not (or a stale step fails).
+a fresh one as soon as they do not (or a stale step fails). :class:`SecantCorrection`
+corrects a stale Hessian's steps by the secant pairs gathered since it was formed
+(L-BFGS with it as the initial Hessian), so that its steps keep shrinking for longer.
 """
 
 from __future__ import annotations
 
-__all__ = ["FactorizationReuse"]
+import numpy as np
+
+from .tolerances import SECANT_CURVATURE
+
+__all__ = ["FactorizationReuse", "SecantCorrection"]
 
 
 class FactorizationReuse:
@@ -56,3 +62,52 @@ class FactorizationReuse:
             self._previous = step
         else:
             self.refresh()
+
+
+class SecantCorrection:
+    """The secant pairs ``(s, y)`` gathered while a factorisation is kept, and the
+    L-BFGS step they give with the kept Hessian as the initial one."""
+
+    def __init__(self, memory: int, shortest: float):
+        self.memory = memory
+        self.shortest = shortest  # a step at most this long carries no curvature
+        self.pairs = []  # (s, y, 1 / s.y), oldest first
+        self._last = None  # (x, g) of the last iteration
+
+    def clear(self) -> None:
+        self.pairs = []
+
+    def observe(self, x: np.ndarray, g: np.ndarray, stale: bool) -> None:
+        """Record the pair from the last iterate to ``x``: kept where ``s.y > 0`` (the
+        corrected inverse then stays positive definite, its step a descent direction) and
+        the step is longer than the convergence tolerance (a step at round-off, from an
+        iterate already at the minimiser, has a ``y`` of round-off: its pair would be
+        noise scaled by ``1 / s.y``)."""
+        last, self._last = self._last, (x, g)
+        if not self.memory or last is None or not stale:
+            return
+        s, y = x - last[0], g - last[1]
+        if not np.max(np.abs(s), initial=0.0) > self.shortest:
+            return
+        sy = float(s @ y)
+        if sy > SECANT_CURVATURE * float(np.linalg.norm(s) * np.linalg.norm(y)):
+            self.pairs.append((s, y, 1.0 / sy))
+            if len(self.pairs) > self.memory:
+                self.pairs.pop(0)
+
+    def step(self, kkt, g: np.ndarray, r) -> np.ndarray:
+        """The constrained step ``-H^-1 g`` with the kept factorisation's inverse
+        corrected by the pairs (the two-loop recursion; every ``s`` is a step between
+        feasible iterates, so ``Q^T d = -r`` holds as for the plain step)."""
+        if not self.pairs:
+            return kkt.solve(g, r)
+        q = g.copy()
+        coef = []
+        for s, y, rho in reversed(self.pairs):
+            a = rho * float(s @ q)
+            q -= a * y
+            coef.append(a)
+        z = -kkt.solve(q, r)
+        for (s, y, rho), a in zip(self.pairs, reversed(coef)):
+            z += (a - rho * float(y @ z)) * s
+        return -z

@@ -19,6 +19,13 @@ step predicts is below the round-off of the energy itself, at the iteration cap,
 early when the observed rate says the cap cannot be reached (a solve that is not
 converging goes back to the caller, which retries with substeps, without spending the
 whole cap). Every accepted step lowers the energy.
+
+A kept (stale) factorisation's steps are corrected by the secant pairs ``(s, y)`` of the
+iterations since it was formed (L-BFGS with the stale Hessian as the initial one, the
+two-loop recursion; pairs with ``s.y <= 0`` are skipped, so the direction stays a descent
+direction): on the reference fish the chord steps of a factorisation from the frame
+before grew at the third iteration and forced a new factorisation almost every frame;
+with the correction they keep shrinking and one factorisation lasts several frames.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .factor_reuse import FactorizationReuse
+from .factor_reuse import FactorizationReuse, SecantCorrection
 from .line_search import accepts_full_step, backtracking
 from .linsolve import NotPositiveDefinite
 from .tolerances import (DEFAULT_MAX_ITERATIONS, ENERGY_ROUND_OFF, MIN_SAFE_STEP,
@@ -80,12 +87,16 @@ class NewtonSettings:
         decrease are unchanged; only the number of factorisations drops.
     reuse_rate : float
         Refactorise when a step with a stale Hessian is more than this fraction of the
-        step before it. 0.8 (it was 0.5): with the compiled kernels an iteration costs
-        about a fifth of a factorisation, so a slower contraction still pays (on the
-        softer fish's hardest frames, 60 to 72: 85 factorisations instead of 110 for
-        325 iterations instead of 309, 17% less CPU time). With a stale Hessian the convergence test asks for
+        step before it. 1.0 (it was 0.8, and 0.5 before that): with the secant
+        correction (``secant_memory``) a stale Hessian's steps keep shrinking, if slowly,
+        while an iteration costs about a tenth of a factorisation, so only a growing
+        step refactorises (the reference fish's first 12 frames: 9 factorisations at
+        0.8 and 0.9 against 3 at 1.0). With a stale Hessian the convergence test asks for
         ``step <= tolerance * (1 - rate)`` (the distance left to the minimiser of a
         contraction with that rate is at most ``step * rate / (1 - rate)``).
+    secant_memory : int
+        Secant pairs (at most) correcting a stale Hessian's steps, L-BFGS style; 0: the
+        plain stale (chord) step. 8 by default (3, 5 and 8 measured alike on the fish).
     """
 
     tolerance: float = 1e-6
@@ -95,7 +106,8 @@ class NewtonSettings:
     inversion_aware: bool = False
     projection: str = "auto"
     reuse_factorization: bool = True
-    reuse_rate: float = 0.8
+    reuse_rate: float = 1.0
+    secant_memory: int = 8
 
     def __post_init__(self):
         if not self.tolerance > 0:
@@ -104,6 +116,10 @@ class NewtonSettings:
             raise ValueError(f"projection must be 'auto' or 'always', got {self.projection!r}")
         if self.max_iterations < 1:
             raise ValueError(f"max_iterations must be at least 1, got {self.max_iterations}")
+        if isinstance(self.secant_memory, bool) or not isinstance(self.secant_memory, int) \
+                or self.secant_memory < 0:
+            raise ValueError(f"secant_memory must be a whole number >= 0, got "
+                             f"{self.secant_memory!r}")
 
 
 @dataclass
@@ -165,6 +181,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     reuse = FactorizationReuse(settings.reuse_factorization, settings.reuse_rate, kkt.ready)
     mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
     begin_iteration = getattr(problem, "begin_iteration", None)  # contact's stiffness
+    secants = SecantCorrection(settings.secant_memory, tol)
     for it in range(settings.max_iterations):
         if begin_iteration is not None:
             begin_iteration(x)
@@ -172,7 +189,9 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
+        secants.observe(x, g, reuse.stale)
         if not reuse.stale:
+            secants.clear()  # the pairs corrected the factorisation being replaced
             mode = _factor(problem, x, kkt, settings)
             if mode is None:
                 result.reason = "not_positive_definite"
@@ -182,7 +201,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 result.projected += 1
         result.iterations = it + 1
         r = Q.T @ x if Q.shape[1] else None
-        d = kkt.solve(g, r)
+        d = secants.step(kkt, g, r) if reuse.stale else kkt.solve(g, r)
         if not np.all(np.isfinite(d)):
             if reuse.stale:  # try again with a fresh Hessian
                 reuse.refresh()

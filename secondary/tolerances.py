@@ -10,7 +10,7 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
-    "RANK_TOLERANCE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION", "SYSTEM_SINGLE_ABOVE",
+    "RANK_TOLERANCE", "SECANT_CURVATURE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION", "SYSTEM_SINGLE_ABOVE",
     "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
     "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
@@ -173,3 +173,8 @@ CONSISTENT_MODE_ITERATIONS = 50
 #: (block, 9, 9) and (block, 12, 12) temporaries stay in cache (2.5x faster than one
 #: pass over 20k elements here)
 ELEMENT_BLOCK = 2048
+
+#: a secant pair ``(s, y)`` corrects a kept factorisation (``NewtonSettings.secant_memory``)
+#: only where ``s.y > SECANT_CURVATURE |s| |y|``: positive curvature along the step, so the
+#: corrected inverse stays positive definite (pairs across negative curvature are skipped)
+SECANT_CURVATURE = 1e-12
