@@ -201,7 +201,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 result.projected += 1
         result.iterations = it + 1
         r = Q.T @ x if Q.shape[1] else None
-        d = secants.step(kkt, g, r) if reuse.stale else kkt.solve(g, r)
+        d = secants.step(kkt, g, r)  # no pairs (a fresh factorisation): the plain step
         if not np.all(np.isfinite(d)):
             if reuse.stale:  # try again with a fresh Hessian
                 reuse.refresh()

@@ -10,7 +10,8 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
-    "RANK_TOLERANCE", "SECANT_CURVATURE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION", "SYSTEM_SINGLE_ABOVE",
+    "RANK_TOLERANCE", "SECANT_CURVATURE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION",
+    "SYSTEM_SINGLE_ABOVE",
     "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
     "COLLAPSED_LENGTH", "ZERO_REST_LENGTH", "COLLAPSED_REFERENCE_LENGTH", "PAIR_SUM_FLOOR",
@@ -98,8 +99,9 @@ RANK_TOLERANCE = 1e-13
 
 # -- the incremental potential and elastic energy ---------------------------------------
 
-#: the compiled local-global loop reads the reduced system's inverse in float32 past this
-#: many rows (float64 below: it stays in cache); see ``ClusteredEnergy._kernel_system``
+#: the compiled local-global loop reads the reduced system's inverse and the cluster
+#: matrix in float32 past this many rows of the system (float64 below: they stay in
+#: cache); see ``ClusteredEnergy.kernel_arguments``
 SYSTEM_SINGLE_ABOVE = 256
 
 #: the "mass" projection keeps each element's stiffness plus mass at least this fraction

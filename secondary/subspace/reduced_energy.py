@@ -98,8 +98,7 @@ class ClusteredEnergy:
             cub.moments()  # the per-cluster moments, once (not in the first frame)
         self._h = None
         self._body_rotation_of = None  # (sigma0, its body rotation)
-        self._system32 = None  # (the float64 inverse, its float32 copy) of the loop
-        self._H32 = None  # (Heff_flat, its float32 copy) of the loop
+        self._singles = {}  # name -> (the float64 array, its float32 copy) of the loop
         self.reset()
 
     # ------------------------------------------------------------------ rig terms
@@ -350,37 +349,26 @@ class ClusteredEnergy:
         if not self.quat.flags.c_contiguous:
             self.quat = np.ascontiguousarray(self.quat)
         c = np.ascontiguousarray
-        system = self._kernel_system()
-        return (self._kernel_H(system.dtype), c(self.sigma0, dtype=float), self.quat,
-                c(self.rhs0), float(h2), system, c(Q), c(g))
+        # past SYSTEM_SINGLE_ABOVE rows the loop reads the system's inverse and the
+        # cluster matrix in float32 (its products are summed in float64): the gap's 3q x 3q
+        # inverse at 64 modes is 4.7 MB of float64 read every iteration, Heff_flat 1.9 MB
+        # read twice at 300 clusters, both out of cache; their rounding, 6e-8 of each
+        # entry, is that of a nearby system, so the loop converges as before, to a fixed
+        # point that moves by that much relative to the step
+        single = self._system.shape[0] > SYSTEM_SINGLE_ABOVE
+        return (self._single("Heff_flat", single), c(self.sigma0, dtype=float), self.quat,
+                c(self.rhs0), float(h2), self._single("_system", single), c(Q), c(g))
 
-    def _kernel_H(self, dtype) -> np.ndarray:
-        """``Heff_flat`` as the compiled loop reads it: in float32 with a float32 system
-        (past ``SYSTEM_SINGLE_ABOVE`` rows), float64 otherwise. The loop reads it twice an
-        iteration (the cluster sums and the right-hand side: 1.9 MB of float64 each at 64
-        modes and 300 clusters, out of cache); its products are summed in float64, and
-        its rounding (6e-8 of each entry) moves the cluster sums and the right-hand side
-        by that much, well below the loop's tolerance."""
-        H = self.Heff_flat
-        if dtype != np.float32:
-            return np.ascontiguousarray(H)
-        if self._H32 is None or self._H32[0] is not H:
-            self._H32 = (H, np.ascontiguousarray(H, dtype=np.float32))
-        return self._H32[1]
-
-    def _kernel_system(self) -> np.ndarray:
-        """The system inverse as the compiled loop reads it: float32 past
-        ``SYSTEM_SINGLE_ABOVE`` rows (the gap's ``3q x 3q`` at 64 modes: 4.7 MB of float64
-        read every iteration, 60% of an iteration's memory traffic; in float32 the
-        product's time halves), float64 below (it stays in cache). Its rounding, 6e-8 of
-        each entry, is that of a nearby symmetric positive definite system, so the loop
-        still converges, to a fixed point that moves by that much relative to the step."""
-        A = self._system
-        if A.shape[0] <= SYSTEM_SINGLE_ABOVE:
+    def _single(self, name: str, single: bool) -> np.ndarray:
+        """The array ``self.<name>`` as the compiled loop reads it: its float32 copy
+        (kept while the array is the same) when ``single``, else contiguous float64."""
+        A = getattr(self, name)
+        if not single:
             return np.ascontiguousarray(A)
-        if self._system32 is None or self._system32[0] is not A:
-            self._system32 = (A, np.ascontiguousarray(A, dtype=np.float32))
-        return self._system32[1]
+        kept = self._singles.get(name)
+        if kept is None or kept[0] is not A:
+            kept = self._singles[name] = (A, np.ascontiguousarray(A, dtype=np.float32))
+        return kept[1]
 
     def local_global(self, Z, exact_rotations=False):
         """One local-global iteration (ARAP): cluster rotations (exact, or one warm-started

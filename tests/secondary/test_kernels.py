@@ -150,8 +150,7 @@ def test_inverted_elements_paths_agree(rng, numpy_then_restore):
     ref[5] = 2.0 * ref[5] - ref[6]  # pulls vertex 5 through its neighbours
     for reference in (None, ref.ravel()):
         flattened = E.set_reference(reference)
-        assert flattened == (0 if reference is None else flattened) and (
-            reference is None or flattened > 0)
+        assert (flattened == 0) if reference is None else (flattened > 0)
         got = {}
         for path in ("numba", "numpy"):
             kernels.use_kernels(path)
