@@ -21,7 +21,7 @@ from typing import Callable
 from pipeline.errors import SecondaryError
 from pipeline.output.provenance import up_to_date
 from pipeline.output.report import report_path
-from pipeline.output.signals import Terminated
+from pipeline.output.signals import Terminated, signals_unwrapped
 
 from .plan import entry, ms_per_frame, shot_from_job
 
@@ -131,7 +131,8 @@ def run_shot_job(job: dict, emit: Callable | None = None, attempt: int = 1) -> d
                          job["label"])
                 report = json.loads(report_path(shot.output).read_text())
             else:
-                report = run_shot(shot, progress_factory=_JobProgress(job, emit))
+                with signals_unwrapped():  # a kernel's call cut by SIGTERM is SIGTERM
+                    report = run_shot(shot, progress_factory=_JobProgress(job, emit))
         except SecondaryError as err:
             log.error("%s: failed: %s", job["label"], err)
             return entry(job["shot"], "failed", out, message=str(err), log=job["log"],
@@ -160,7 +161,8 @@ def run_preview_job(job: dict, emit: Callable | None = None) -> dict:
 
     with shot_log(job["log"]):
         try:
-            path = contact_sheet(job["cache"], job["out"])
+            with signals_unwrapped():
+                path = contact_sheet(job["cache"], job["out"])
         except SecondaryError as err:
             log.error("%s: preview failed: %s", job["label"], err)
             return {"preview": None, "preview_status": "failed", "preview_message": str(err)}

@@ -27,7 +27,7 @@ from secondary.tetmesh import TetMesh
 from ..config.shot import CharacterConfig, MaterialConfig, ShotConfig
 from ..errors import InputError, NumericalError, problems_error
 from ..output.report import CharacterReport
-from ..output.signals import Terminated
+from ..output.signals import Terminated, signals_unwrapped
 from . import initial_state as startup
 from .fast_path import simulate_fast, uses_fast_path
 from .initial_state import ShotSolverSettings
@@ -281,8 +281,9 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
             rep.restore_frames(restored.report)
         current = [ch.frames[0]]
         try:
-            render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored,
-                                      current)
+            with signals_unwrapped():
+                render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored,
+                                          current)
         except Terminated:
             _log_terminated(ch, current[0], checkpoint)
             raise
@@ -301,29 +302,30 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
             progress(start, F)
     t = ch.frames[start] if start < F else None
     try:
-        for i in range(start, F):
-            t = ch.frames[i]
-            try:
-                if ch.contact is not None:  # this frame's render surface and colliders
-                    solver.contact.set_frame(*ch.contact.frame(i))
-                u_r = _start_or_restart(solver, ch, i, first=i == 0)
-                res = solver.step(u_r)
-            except SimulationError as err:
-                raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
-            u = res.u_c.reshape(n, 3)
-            render_u = ch.embedding @ u
-            disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
-                if len(render_u) else 0.0
-            rep.add(t, res, disp)
-            out[i] = u
-            done = i + 1
-            if checkpoint is not None and (checkpoint.due(done) or done == F):
-                checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
-                                solver.get_state())
-                if done < F:
-                    solver.drop_factorization()
-            if progress is not None:
-                progress(done, F)
+        with signals_unwrapped():
+            for i in range(start, F):
+                t = ch.frames[i]
+                try:
+                    if ch.contact is not None:  # this frame's render surface and colliders
+                        solver.contact.set_frame(*ch.contact.frame(i))
+                    u_r = _start_or_restart(solver, ch, i, first=i == 0)
+                    res = solver.step(u_r)
+                except SimulationError as err:
+                    raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
+                u = res.u_c.reshape(n, 3)
+                render_u = ch.embedding @ u
+                disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
+                    if len(render_u) else 0.0
+                rep.add(t, res, disp)
+                out[i] = u
+                done = i + 1
+                if checkpoint is not None and (checkpoint.due(done) or done == F):
+                    checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
+                                    solver.get_state())
+                    if done < F:
+                        solver.drop_factorization()
+                if progress is not None:
+                    progress(done, F)
     except Terminated:
         _log_terminated(ch, t, checkpoint)
         raise

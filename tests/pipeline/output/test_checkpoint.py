@@ -19,6 +19,7 @@ from pipeline.shot.run import run_shot
 from pipeline.output.signals import Terminated
 from secondary.solver import Solver
 from tests.conftest import require_asset
+from tests.pipeline.output.test_signals import wrapped_in_kernel
 
 from tests.pipeline.batch.helpers import demo_cache, sha, shot_data, temporaries, write_yaml
 
@@ -34,14 +35,16 @@ def _shot(tmp_path, cache, every=4, frames=None, **extra):
         frames=frames, checkpoint_every=every)
 
 
-def _stop_at(monkeypatch, call):
-    """Solver.step raises Terminated (as SIGTERM would) at its ``call``-th call."""
+def _stop_at(monkeypatch, call, in_kernel=False):
+    """Solver.step raises Terminated (as SIGTERM would) at its ``call``-th call; with
+    ``in_kernel`` wrapped in SystemErrors, as a compiled kernel's call gives it."""
     real, n = Solver.step, [0]
 
     def step(self, u_r):
         n[0] += 1
         if n[0] == call:
-            raise Terminated("terminated by signal SIGTERM")
+            stop = Terminated("terminated by signal SIGTERM")
+            raise wrapped_in_kernel(stop) if in_kernel else stop
         return real(self, u_r)
 
     monkeypatch.setattr(Solver, "step", step)
@@ -56,7 +59,7 @@ def test_a_stopped_shot_resumes_to_the_same_bytes(tmp_path, cache, monkeypatch, 
     assert not checkpoint_path(out).exists()                 # removed: the shot is complete
     previous = (out.read_bytes(), report_path(out).read_bytes())
 
-    _stop_at(monkeypatch, 11)                                # in frame 11: saved after 8
+    _stop_at(monkeypatch, 11, in_kernel=integrator == "bdf2")  # frame 11: saved after 8
     with pytest.raises(Terminated):
         run_shot(shot)
     assert (out.read_bytes(), report_path(out).read_bytes()) == previous
