@@ -97,8 +97,10 @@ class SecantCorrection:
 
     def step(self, kkt, g: np.ndarray, r) -> np.ndarray:
         """The constrained step ``-H^-1 g`` with the kept factorisation's inverse
-        corrected by the pairs (the two-loop recursion; every ``s`` is a step between
-        feasible iterates, so ``Q^T d = -r`` holds as for the plain step)."""
+        corrected by the pairs (the two-loop recursion). Every ``s`` is a step between
+        feasible iterates, so ``Q^T d = -r`` holds as for the plain step, to the
+        round-off the pairs' coefficients carry (a residual Newton's next ``r`` and the
+        solver's final projection take back)."""
         if not self.pairs:
             return kkt.solve(g, r)
         q = g.copy()

@@ -10,6 +10,7 @@ render points ``primary + embedding @ u_c``.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 from dataclasses import dataclass, field
@@ -280,13 +281,9 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         if restored is not None:
             rep.restore_frames(restored.report)
         current = [ch.frames[0]]
-        try:
-            with signals_unwrapped():
-                render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored,
-                                          current)
-        except Terminated:
-            _log_terminated(ch, current[0], checkpoint)
-            raise
+        with _stop_logged(ch, checkpoint, lambda: current[0]):
+            render, _ = simulate_fast(ch, solver, rep, progress, checkpoint, restored,
+                                      current)
         _finish_report(ch, rep)
         return Simulated(rep, solver, render=render)
     out = np.empty((F, n, 3))
@@ -301,34 +298,30 @@ def simulate(ch: SimCharacter, progress: Callable | None = None, checkpoint=None
         if progress is not None:
             progress(start, F)
     t = ch.frames[start] if start < F else None
-    try:
-        with signals_unwrapped():
-            for i in range(start, F):
-                t = ch.frames[i]
-                try:
-                    if ch.contact is not None:  # this frame's render surface and colliders
-                        solver.contact.set_frame(*ch.contact.frame(i))
-                    u_r = _start_or_restart(solver, ch, i, first=i == 0)
-                    res = solver.step(u_r)
-                except SimulationError as err:
-                    raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
-                u = res.u_c.reshape(n, 3)
-                render_u = ch.embedding @ u
-                disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
-                    if len(render_u) else 0.0
-                rep.add(t, res, disp)
-                out[i] = u
-                done = i + 1
-                if checkpoint is not None and (checkpoint.due(done) or done == F):
-                    checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
-                                    solver.get_state())
-                    if done < F:
-                        solver.drop_factorization()
-                if progress is not None:
-                    progress(done, F)
-    except Terminated:
-        _log_terminated(ch, t, checkpoint)
-        raise
+    with _stop_logged(ch, checkpoint, lambda: t):
+        for i in range(start, F):
+            t = ch.frames[i]
+            try:
+                if ch.contact is not None:  # this frame's render surface and colliders
+                    solver.contact.set_frame(*ch.contact.frame(i))
+                u_r = _start_or_restart(solver, ch, i, first=i == 0)
+                res = solver.step(u_r)
+            except SimulationError as err:
+                raise NumericalError(f"{ch.prim}: frame {t:g}: {err}") from None
+            u = res.u_c.reshape(n, 3)
+            render_u = ch.embedding @ u
+            disp = float(np.max(np.linalg.norm(render_u, axis=1))) / ch.render_size \
+                if len(render_u) else 0.0
+            rep.add(t, res, disp)
+            out[i] = u
+            done = i + 1
+            if checkpoint is not None and (checkpoint.due(done) or done == F):
+                checkpoint.save(ch.prim, ch.frames[:done], out[:done], rep.frame_records(),
+                                solver.get_state())
+                if done < F:
+                    solver.drop_factorization()
+            if progress is not None:
+                progress(done, F)
     _finish_report(ch, rep)
     return Simulated(rep, solver, u_c=out)
 
@@ -383,6 +376,19 @@ def _start_or_restart(solver: FrameSolver, ch: SimCharacter, i: int, first: bool
         startup.start(solver, ch.settings, ch.rig_displacement, i, F, intervention="rig_cut",
                       note=note)
     return u_r
+
+
+@contextlib.contextmanager
+def _stop_logged(ch: SimCharacter, checkpoint, frame: Callable):
+    """Within the block, SIGTERM (also where a compiled kernel's call wrapped it:
+    :func:`signals_unwrapped`) raises :class:`Terminated` after the log line naming
+    ``frame()``, the frame it stopped in."""
+    try:
+        with signals_unwrapped():
+            yield
+    except Terminated:
+        _log_terminated(ch, frame(), checkpoint)
+        raise
 
 
 def _log_terminated(ch: SimCharacter, frame, checkpoint) -> None:
