@@ -26,6 +26,10 @@ two-loop recursion; pairs with ``s.y <= 0`` are skipped, so the direction stays 
 direction): on the reference fish the chord steps of a factorisation from the frame
 before grew at the third iteration and forced a new factorisation almost every frame;
 with the correction they keep shrinking and one factorisation lasts several frames.
+A kept factorisation's step that could be taken only in part (the inversion-free bound
+or the line search would cut it below ``STALE_MIN_ALPHA`` of its length) is not crawled
+along: Newton refactorises instead (a walking character's frames started with two to
+four such steps, cut to 2e-4 to 0.02, before a fresh Hessian finished the frame).
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from .factor_reuse import FactorizationReuse, SecantCorrection
 from .line_search import accepts_full_step, backtracking
 from .linsolve import NotPositiveDefinite
 from .tolerances import (DEFAULT_MAX_ITERATIONS, ENERGY_ROUND_OFF, MIN_SAFE_STEP,
-                         RATE_WINDOW, STALL_CHECK_AFTER)
+                         RATE_WINDOW, STALE_MIN_ALPHA, STALL_CHECK_AFTER)
 
 __all__ = ["NewtonSettings", "NewtonResult", "newton"]
 
@@ -182,10 +186,13 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     mode = "unknown"  # the Hessian of a factorisation kept from an earlier solve
     begin_iteration = getattr(problem, "begin_iteration", None)  # contact's stiffness
     secants = SecantCorrection(settings.secant_memory, tol)
+    g, g_at = None, None  # the gradient, and the iterate it is of
     for it in range(settings.max_iterations):
         if begin_iteration is not None:
             begin_iteration(x)
-        g = problem.gradient(x)
+            g_at = None  # the contact stiffness may change the gradient at the same x
+        if g_at is not x:
+            g, g_at = problem.gradient(x), x
         if not np.all(np.isfinite(g)):
             result.reason = "not_finite"
             break
@@ -227,6 +234,11 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             # through inversion that start would stall Newton, and an energy that is
             # defined for inverted elements (stable neo-Hookean) can take the full step
             a_safe = problem.max_step(x, d)
+            if reuse.stale and not done and a_safe < STALE_MIN_ALPHA:
+                # a kept factorisation's step that inverts elements long before its end:
+                # a fresh Hessian's step is worth its factorisation
+                reuse.refresh()
+                continue
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
         if getattr(problem, "contact", None) is not None:
             # contact: start from the largest collision-free step (CCD), so every
@@ -235,7 +247,11 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if done:  # converged: take the full step only if it does not go uphill
             dE = accepts_full_step(problem, x, d, a)
         else:
-            a, dE = backtracking(problem, x, d, slope, a, settings.armijo, settings.min_step)
+            # a kept factorisation's step is not cut below STALE_MIN_ALPHA of its start
+            # (where it would be, a fresh factorisation pays for itself)
+            floor = max(settings.min_step, STALE_MIN_ALPHA * a) if reuse.stale \
+                else settings.min_step
+            a, dE = backtracking(problem, x, d, slope, a, settings.armijo, floor)
         accepted = dE is not None
         if accepted:
             x = x + a * d
@@ -257,7 +273,10 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 break
             result.reason = "line_search"
             break
+        was_stale = reuse.stale
         reuse.accepted(step, rate)
+        if was_stale and a < STALE_MIN_ALPHA:
+            reuse.refresh()  # a kept factorisation's short step: the next one is fresh
     result.x = x
     return result
 

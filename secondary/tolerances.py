@@ -10,7 +10,7 @@ from __future__ import annotations
 __all__ = [
     "ENERGY_ROUND_OFF", "ZERO_DISPLACEMENT", "MIN_SAFE_STEP",
     "DEFAULT_MAX_ITERATIONS", "STALL_CHECK_AFTER", "RATE_WINDOW",
-    "RANK_TOLERANCE", "SECANT_CURVATURE", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION",
+    "RANK_TOLERANCE", "SECANT_CURVATURE", "STALE_MIN_ALPHA", "MASS_FLOOR_MARGIN", "MASS_EIGH_FRACTION",
     "SYSTEM_SINGLE_ABOVE",
     "FLOOR_TEST_MARGIN", "FLATTENED_VOLUME_FRACTION",
     "CUBIC_LEADING_TOL", "REAL_ROOT_TOL", "ELEMENT_BLOCK", "DEGENERATE_RTOL",
@@ -180,3 +180,13 @@ ELEMENT_BLOCK = 2048
 #: only where ``s.y > SECANT_CURVATURE |s| |y|``: positive curvature along the step, so the
 #: corrected inverse stays positive definite (pairs across negative curvature are skipped)
 SECANT_CURVATURE = 1e-12
+
+#: a kept (stale) factorisation's step is not taken where less than this fraction of it
+#: could be: where the inversion-free bound or the line search would cut it shorter, or
+#: after it was taken that short, Newton refactorises instead. Each frame of a walking
+#: character on a neo-Hookean voxel mesh started with 2 to 4 stale steps cut to 2e-4 to
+#: 0.02 of their length before a fresh Hessian finished the frame (cesium_40k, frames
+#: 1-12: 88 -> 70 iterations, the same 12 factorisations); on the softer fish the
+#: largest frame went from 9.7 to 7.8 s (636 factorisations instead of 709). At 0.5 the
+#: softer fish's largest frame took 11.2 s (bench/README.md)
+STALE_MIN_ALPHA = 0.25
