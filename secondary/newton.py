@@ -150,6 +150,8 @@ class NewtonResult:
         Iterations that used the per-element PSD-projected Hessian.
     factorizations : int
         Hessians factorised (iterations minus those that reused a factorisation).
+    stale : list of bool
+        Whether each accepted step (of ``alphas``) came from a kept factorisation.
     """
 
     x: np.ndarray
@@ -161,6 +163,7 @@ class NewtonResult:
     alphas: list = field(default_factory=list)
     projected: int = 0
     factorizations: int = 0
+    stale: list = field(default_factory=list)
 
 
 def newton(problem, x0: np.ndarray, kkt, length_scale: float,
@@ -257,6 +260,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             x = x + a * d
             result.decreases.append(dE)
             result.alphas.append(a)
+            result.stale.append(reuse.stale)
         if done:
             result.converged = True
             result.reason = "converged"
