@@ -222,8 +222,9 @@ def cmd_preview(args) -> int:
     return 0
 
 
-def _list_of(kind, what: str, choices=None):
-    """An argparse type: comma-separated values (``none``: an empty list)."""
+def _list_of(kind, what: str, choices=None, minimum=None):
+    """An argparse type: comma-separated values (``none``: an empty list), each positive
+    (or at least ``minimum``)."""
     def parse(text: str) -> tuple:
         if text.strip().lower() == "none":
             return ()
@@ -235,7 +236,9 @@ def _list_of(kind, what: str, choices=None):
         for v in values:
             if choices is not None and v not in choices:
                 raise argparse.ArgumentTypeError(f"{v!r} is not one of {', '.join(choices)}")
-            if choices is None and not v > 0:
+            if choices is None and minimum is not None and not v >= minimum:
+                raise argparse.ArgumentTypeError(f"{what} must be at least {minimum}, got {v}")
+            if choices is None and minimum is None and not v > 0:
                 raise argparse.ArgumentTypeError(f"{what} must be positive, got {v}")
         return values
     return parse
@@ -271,7 +274,8 @@ def cmd_bench(args) -> int:
         types=args.subspace_type, modes=args.modes, clusters=args.clusters,
         constraints=args.constraint, methods=args.method or (None,),
         iterations=args.iterations, corrections=tuple(args.correction),
-        checks=tuple(args.check_every) or (0,), anatomy=not args.no_anatomy,
+        checks=tuple(args.check_every) or (0,), full_modes=tuple(args.full_modes) or (0,),
+        anatomy=not args.no_anatomy,
         tolerances=args.tolerances,
         reference_tolerance=args.reference_tolerance, repeats=args.repeats)
     run_bench(scenes=args.scene, shots=[args.shot] if args.shot else (), settings=settings,
@@ -444,6 +448,10 @@ def _add_bench(sub) -> None:
                    "eigenmodes: gap (the default), none, or both")
     b.add_argument("--check-every", type=_list_of(int, "whole numbers"), default="none",
                    metavar="LIST", help="also corrected by a full-space step every N frames")
+    b.add_argument("--full-modes", type=_list_of(int, "whole numbers", minimum=0), default="0",
+                   metavar="LIST", help="skinning eigenmodes: also hold this many of the "
+                   "full mesh's lowest constrained modes (subspace key full_modes; "
+                   "default 0)")
     b.add_argument("--no-anatomy", action="store_true", help="skip the anatomy columns")
     b.add_argument("--tolerances", type=_list_of(float, "numbers"), default="1e-2,1e-3,1e-4,1e-6",
                    metavar="LIST", help="Newton tolerances of the full-space table, besides "

@@ -78,6 +78,8 @@ class BenchSettings:
     checks : tuple of int
         Full-space checks of skinning eigenmodes that correct the state every N frames
         (0: none).
+    full_modes : tuple of int
+        Lowest constrained full-mesh modes added to skinning eigenmodes' bases (0: none).
     anatomy : bool
         The anatomy columns of each subspace row (floor, one step, amplitude, lag).
     tolerances : tuple of float
@@ -98,6 +100,7 @@ class BenchSettings:
     iterations: tuple = (None,)
     corrections: tuple = ("gap",)
     checks: tuple = (0,)
+    full_modes: tuple = (0,)
     anatomy: bool = True
     tolerances: tuple = TOLERANCES
     reference_tolerance: float = 1e-9
@@ -124,6 +127,9 @@ class BenchSettings:
                              f"{', '.join(CORRECTIONS)}", key="--correction")
         if not self.checks or any(int(c) < 0 for c in self.checks):
             raise InputError("checks must be whole numbers of at least 0", key="--check-every")
+        if not self.full_modes or any(int(c) < 0 for c in self.full_modes):
+            raise InputError("full modes must be whole numbers of at least 0",
+                             key="--full-modes")
         if not self.iterations or any(i is not None and int(i) < 1 for i in self.iterations):
             raise InputError("iterations must be whole numbers of at least 1 or None (to "
                              "the tolerance)", key="--iterations")
@@ -199,7 +205,8 @@ def measure_case(case: BenchCase, settings: BenchSettings, out: Path, echo=print
         configs = configurations(settings.types, settings.modes, settings.clusters,
                                  ch.mesh.n_tets, case.shot_subspace, settings.constraints,
                                  settings.methods, settings.iterations,
-                                 settings.corrections, settings.checks)
+                                 settings.corrections, settings.checks,
+                                 settings.full_modes)
         width = max([12] + [len(c.name) for c in configs])
         if echo and configs:
             echo(subspace_header(width))

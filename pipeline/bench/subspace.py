@@ -78,6 +78,7 @@ class Configuration:
     iterations: int | None = None
     correction: str = "gap"
     check: int = 0
+    full_modes: int = 0
 
     @property
     def name(self) -> str:
@@ -93,36 +94,41 @@ class Configuration:
             words.append("nogap")
         if self.check:
             words.append(f"check{self.check}")
+        if self.full_modes:
+            words.append(f"+{self.full_modes}full")
         return " ".join(words)
 
     def spec(self) -> SubspaceSpec:
         return SubspaceSpec(type=self.type, modes=self.modes, clusters=self.clusters or 1,
-                            constraint=self.constraint)
+                            constraint=self.constraint, full_modes=self.full_modes)
 
 
 def configurations(types, modes, clusters, n_tets: int, shot_subspace=None,
                    constraints=("basis",), methods=(None,), iterations=(None,),
-                   corrections=("gap",), checks=(0,)) -> list:
+                   corrections=("gap",), checks=(0,), full_modes=(0,)) -> list:
     """Every configuration of the sweep: skinning eigenmodes at each modes x clusters x
-    constraints x methods x iterations x corrections x checks (clusters capped at one per
-    tet, duplicates dropped), linear modes at each modes x iterations (always Newton, the
+    constraints x methods x iterations x corrections x checks x full modes (clusters
+    capped at one per tet, duplicates dropped), linear modes at each modes x iterations (always Newton, the
     constraint on the basis), and the shot's own subspace if it is not among them."""
     out = []
     for kind in types:
         for m in modes:
             if kind == "skinning_eigenmodes":
                 out += [Configuration(kind, int(m), int(min(k, n_tets)), c, meth, it, cor,
-                                      int(chk))
+                                      int(chk), int(f))
                         for k in clusters for c in constraints for meth in methods
-                        for it in iterations for cor in corrections for chk in checks]
+                        for it in iterations for cor in corrections for chk in checks
+                        for f in full_modes]
             else:
                 out += [Configuration(kind, int(m), iterations=it) for it in iterations]
     own = shot_subspace
     if own is not None and getattr(own, "modes", None):
         k = getattr(own, "clusters", None)
+        skin = own.type == "skinning_eigenmodes"
         out.append(Configuration(own.type, int(own.modes),
-                                 int(min(k or 100, n_tets)) if own.type ==
-                                 "skinning_eigenmodes" else None))
+                                 int(min(k or 100, n_tets)) if skin else None,
+                                 full_modes=int(getattr(own, "full_modes", 0) or 0)
+                                 if skin else 0))
     return list(dict.fromkeys(out))
 
 

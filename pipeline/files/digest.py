@@ -49,9 +49,14 @@ def feed(h, value) -> None:
         h.update(a.tobytes())
     elif is_dataclass(value) and not isinstance(value, type):
         h.update(type(value).__name__.encode())
-        for f in fields(value):
-            h.update(f.name.encode())
-            feed(h, getattr(value, f.name))
+        # a dataclass may name the fields its digest covers (new fields at their
+        # defaults left out, so that keys from before them stay valid)
+        named = getattr(value, "digest_fields", None)
+        pairs = named() if named is not None else \
+            [(f.name, getattr(value, f.name)) for f in fields(value)]
+        for name, v in pairs:
+            h.update(name.encode())
+            feed(h, v)
     elif isinstance(value, (list, tuple)):
         h.update(f"seq{len(value)}".encode())
         for v in value:

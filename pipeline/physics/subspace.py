@@ -80,7 +80,8 @@ class ReducedSetup:
 
 def _spec(cfg: SubspaceConfig, n_tets: int) -> SubspaceSpec:
     clusters = cfg.clusters if cfg.clusters is not None else n_tets
-    return SubspaceSpec(type=cfg.type, modes=cfg.modes, clusters=min(clusters, n_tets))
+    return SubspaceSpec(type=cfg.type, modes=cfg.modes, clusters=min(clusters, n_tets),
+                        full_modes=cfg.full_modes)
 
 
 def _reduced_settings(cfg: SubspaceConfig, material) -> ReducedSettings:
@@ -238,7 +239,9 @@ def choose_by_error(prim: str, mesh, material, J, settings, cfg: SubspaceConfig,
     key = value_digest("choice/1", tool_version(), mesh.X, mesh.T, J, material,
                        settings.density, settings.mass, bool(settings.momentum_leaking),
                        settings.rest_shape, settings.time_step, cfg.type, cfg.error, frames,
-                       [rig_displacement(i) for i in range(frames)])
+                       [rig_displacement(i) for i in range(frames)],
+                       # full modes in the key only when asked for (older keys stay)
+                       *([("full_modes", cfg.full_modes)] if cfg.full_modes else []))
     path = None if folder is None else Path(folder) / _file_name(prim, "choice-" + key)
     path = None if path is None else path.with_suffix(".json")
     if path is not None and path.exists():

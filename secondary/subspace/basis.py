@@ -18,6 +18,13 @@ conditioned as the physics allows, and ``|z|`` is the kinetic-energy norm ``|u_c
   vertices the weight conditions pin every interior vertex, the basis conditions do not
   (measured: sphere 16 modes 16% -> 0% error, fish 16 modes 90% -> 78%, elephant 16
   modes 39% -> 41%).
+  ``full_modes=k``: the three component fields of the ``k`` lowest constrained
+  vibration modes of the full mesh at rest (the rest elasticity Hessian against the
+  mass, as ``linear_modes``) are added to the columns first, so that ``B`` holds those
+  modes exactly, with their energy: the fish's four lowest modes lie within 0.5% to 1.7%
+  of the 16-mode skinning basis in the mass norm, but their projections carry 7.5x
+  their stiffness (blended affine maps strain where the weights vary), and a step in
+  the subspace is too stiff by that much along them.
 - ``linear_modes``: ``B`` (3n, d) the lowest constrained eigenvectors of the rest
   elasticity Hessian against the mass.
 """
@@ -80,6 +87,10 @@ class SubspaceSpec:
     constraint : str
         How skinning eigenmodes keep the rig constraint: ``"basis"`` (default) or
         ``"weights"`` (the authors'); see the module docstring.
+    full_modes : int
+        Skinning eigenmodes: the lowest constrained vibration modes of the full mesh
+        added to the basis (3 vertex columns each; 0: none). Left out of the cache key
+        when 0, so that the keys of subspaces without them are those from before.
     """
 
     type: str = "skinning_eigenmodes"
@@ -89,6 +100,7 @@ class SubspaceSpec:
     seed: int = 0
     cluster_features: int = 10
     constraint: str = "basis"
+    full_modes: int = 0
 
     def __post_init__(self):
         if self.type not in SUBSPACE_TYPES:
@@ -98,9 +110,20 @@ class SubspaceSpec:
         if self.modes < 1 or self.clusters < 1:
             raise ValueError(f"modes and clusters must be positive, got {self.modes}, "
                              f"{self.clusters}")
+        if isinstance(self.full_modes, bool) or not isinstance(self.full_modes, int) \
+                or self.full_modes < 0:
+            raise ValueError(f"full_modes must be a whole number >= 0, got {self.full_modes!r}")
+        if self.full_modes and self.type != "skinning_eigenmodes":
+            raise ValueError("full_modes belong to skinning_eigenmodes (linear_modes are "
+                             "full modes already)")
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    def digest_fields(self) -> list:
+        """``(name, value)`` of the fields a cache key hashes: all of them, less
+        ``full_modes`` when it is 0 (keys from before it existed stay valid)."""
+        return [(k, v) for k, v in asdict(self).items() if k != "full_modes" or v]
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,6 +198,8 @@ class Subspace:
              "precompute_seconds": float(self.seconds)}
         if self.kron:
             d["clusters"] = self.n_clusters
+        if self.spec.full_modes:
+            d["full_modes"] = int(self.spec.full_modes)
         return d | self.info
 
     def check_constraint(self, C, C_norm: float | None = None, CB=None) -> float:
@@ -247,6 +272,21 @@ def _m_orthonormal(Y0: np.ndarray, ml: np.ndarray, M_vertex=None) -> np.ndarray:
     return np.ascontiguousarray(Y)
 
 
+def _full_mode_fields(mesh, material, C, ml: np.ndarray, k: int) -> np.ndarray:
+    """(n, 3k) the x, y and z fields of the ``k`` lowest constrained vibration modes of
+    the mesh at rest (``K0 u = lambda M u``, ``C u = 0``, the lumped mass): columns of a
+    vertex basis whose ``kron(., I_3)`` spans each mode."""
+    if material is None:
+        raise SubspaceError("full_modes need the material (the rest Hessian's modes)")
+    free = mesh.n_dofs - orthonormal_rows(C).shape[1]
+    if k > free:
+        raise SubspaceError(f"{k} full modes asked for, but the constraint leaves {free} "
+                            f"dofs on this mesh: ask for at most {free}")
+    K0 = ElasticEnergy(mesh, material).hessian(mesh.X.ravel(), project=True)
+    _, U = constrained_lowest_modes(K0, np.repeat(ml, 3), orthonormal_rows(C), k)
+    return U.reshape(mesh.n_vertices, 3 * k)
+
+
 def build_subspace(mesh, J, settings, spec: SubspaceSpec, material=None) -> Subspace:
     """Build a subspace for a solver's mesh, rig Jacobian and settings.
 
@@ -279,6 +319,8 @@ def build_subspace(mesh, J, settings, spec: SubspaceSpec, material=None) -> Subs
         n = mesh.n_vertices
         X1 = np.hstack([mesh.X, np.ones((n, 1))])
         Y0 = (W[:, :, None] * X1[:, None, :]).reshape(n, -1)
+        if spec.full_modes:
+            Y0 = np.hstack([Y0, _full_mode_fields(mesh, material, C, ml, spec.full_modes)])
         if spec.constraint == "basis":
             Q = orthonormal_rows(vertex_conditions(C, n))
             Y0 = Y0 - Q @ (Q.T @ Y0)

@@ -137,8 +137,10 @@ def _check_shapes(path, spec, n, t, arrays):
         Y, W, lab = arrays.get("Y"), arrays.get("weights"), arrays.get("labels")
         if Y is None or W is None or lab is None or "B" in arrays:
             bad("skinning eigenmodes need Y, weights and labels (and no B)")
-        if Y.ndim != 2 or Y.shape[0] != n or not 0 < Y.shape[1] <= 4 * m:
-            bad(f"Y has shape {Y.shape} for {n} vertices and {m} modes")
+        most = 4 * m + 3 * spec.full_modes
+        if Y.ndim != 2 or Y.shape[0] != n or not 0 < Y.shape[1] <= most:
+            bad(f"Y has shape {Y.shape} for {n} vertices, {m} modes and "
+                f"{spec.full_modes} full modes")
         if W.shape != (n, m):
             bad(f"weights have shape {W.shape}, expected {(n, m)}")
         if lab.shape != (t,) or lab.dtype.kind != "i" or lab.min() < 0 or \

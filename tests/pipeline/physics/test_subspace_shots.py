@@ -117,6 +117,19 @@ def test_more_modes_come_closer_to_the_full_solve(tmp_path):
     assert errs[1] < errs[0]
 
 
+def test_full_modes_join_the_basis_and_the_report_says_so(tmp_path):
+    """Pass: ``full_modes: 3`` gives 27 more reduced coordinates than the same subspace
+    without (the x, y and z fields of each mode, each in three directions), under its
+    own cache key, with the constraint kept; the report names the count."""
+    plain = _character(run_shot(load_shot(_sphere_shot(tmp_path, name="plain"))))
+    full = _character(run_shot(load_shot(_sphere_shot(tmp_path, name="full", full_modes=3))))
+    assert full["subspace"]["full_modes"] == 3 and "full_modes" not in plain["subspace"]
+    assert full["subspace"]["reduced_coordinates"] == \
+        plain["subspace"]["reduced_coordinates"] + 27
+    assert full["subspace"]["key"] != plain["subspace"]["key"]
+    assert max(full["constraint_residual"]) < RESIDUAL_TOL
+
+
 def test_linear_modes_run_with_newton(tmp_path):
     rep = run_shot(load_shot(_sphere_shot(tmp_path, type="linear_modes", clusters=None)))
     sub = _character(rep)["subspace"]
@@ -131,6 +144,9 @@ def test_linear_modes_run_with_newton(tmp_path):
     ({"modes": 0}, "modes"),
     ({"type": "linear_modes", "clusters": None, "method": "local_global"}, "method"),
     ({"mode": 4}, "mode"),
+    ({"full_modes": -1}, "full_modes"),
+    ({"full_modes": 1.5}, "full_modes"),
+    ({"type": "linear_modes", "clusters": None, "full_modes": 2}, "full_modes"),
 ])
 def test_bad_subspace_keys_exit_2_naming_the_key(tmp_path, subspace, key, capsys):
     path = _sphere_shot(tmp_path, **subspace)
