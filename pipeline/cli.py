@@ -16,21 +16,11 @@ from .errors import CheckFailed, SecondaryError
 from .progress import FrameProgress as Progress
 from .reference.scene import REFERENCE_SCENES
 from .output.signals import EXIT_TERMINATED, Terminated, sigterm_raises
+from .config.arguments import (frame_range as _frames, image_size as _size,
+                               iteration_list as _iteration_list, list_of as _list_of,
+                               positive_count as _positive)
 
 __all__ = ["main"]
-
-
-def _frames(text: str):
-    try:
-        a, b = text.split(":")
-        first, last = float(a), float(b)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected FIRST:LAST, got {text!r}") from None
-    if not (abs(first) < float("inf") and abs(last) < float("inf")):
-        raise argparse.ArgumentTypeError(f"frames must be finite time codes, got {text!r}")
-    if first > last:
-        raise argparse.ArgumentTypeError(f"first frame {first:g} is after last {last:g}")
-    return (first, last)
 
 
 def _summarise(report: dict) -> str:
@@ -53,16 +43,6 @@ def _summarise(report: dict) -> str:
         if len(c["warnings"]) > 10:
             lines.append(f"    ... {len(c['warnings']) - 10} more in the report")
     return "\n".join(lines)
-
-
-def _positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
 
 
 def cmd_run(args) -> int:
@@ -189,16 +169,6 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def _size(text: str):
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-    if w < 16 or h < 16:
-        raise argparse.ArgumentTypeError(f"{text!r} is too small (at least 16x16)")
-    return (w, h)
-
-
 def cmd_preview(args) -> int:
     from .errors import InputError
     from .preview import PreviewOptions, ViewSpec, render_preview
@@ -220,48 +190,6 @@ def cmd_preview(args) -> int:
     print(f"wrote {where}: {res.frames.size} frames, {res.size[0]}x{res.size[1]}, "
           f"{res.render_ms:.0f} ms/frame to render, {res.total_s:.1f} s in all")
     return 0
-
-
-def _list_of(kind, what: str, choices=None, minimum=None):
-    """An argparse type: comma-separated values (``none``: an empty list), each positive
-    (or at least ``minimum``)."""
-    def parse(text: str) -> tuple:
-        if text.strip().lower() == "none":
-            return ()
-        try:
-            values = tuple(kind(v) for v in text.split(",") if v.strip())
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected comma-separated {what}, got {text!r}") from None
-        for v in values:
-            if choices is not None and v not in choices:
-                raise argparse.ArgumentTypeError(f"{v!r} is not one of {', '.join(choices)}")
-            if choices is None and minimum is not None and not v >= minimum:
-                raise argparse.ArgumentTypeError(f"{what} must be at least {minimum}, got {v}")
-            if choices is None and minimum is None and not v > 0:
-                raise argparse.ArgumentTypeError(f"{what} must be positive, got {v}")
-        return values
-    return parse
-
-
-def _iteration_list(text: str) -> tuple:
-    """An argparse type: comma-separated iteration counts, ``tolerance`` for None."""
-    out = []
-    for v in (v.strip() for v in text.split(",") if v.strip()):
-        if v.lower() == "tolerance":
-            out.append(None)
-            continue
-        try:
-            n = int(v)
-        except ValueError:
-            n = 0
-        if n < 1:
-            raise argparse.ArgumentTypeError(
-                f"expected whole numbers of at least 1 or 'tolerance', got {v!r}")
-        out.append(n)
-    if not out:
-        raise argparse.ArgumentTypeError("expected at least one iteration count or 'tolerance'")
-    return tuple(dict.fromkeys(out))
 
 
 def cmd_bench(args) -> int:
