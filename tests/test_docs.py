@@ -25,7 +25,8 @@ from tests.conftest import REPO, assets_dir
 DOCS = REPO / "docs"
 CONFIG_PY = Path(config.__file__)
 #: the modules whose readers make up the shot config
-CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("material.py"), CONFIG_PY.with_name("contact.py"))
+CONFIG_SOURCES = (CONFIG_PY, CONFIG_PY.with_name("material.py"), CONFIG_PY.with_name("contact.py"),
+                  CONFIG_PY.with_name("subspace.py"))
 
 #: docs/config.md heading -> the reader whose keys its first table lists
 CONFIG_SECTIONS = {
