@@ -319,11 +319,19 @@ def build_subspace(mesh, J, settings, spec: SubspaceSpec, material=None) -> Subs
         n = mesh.n_vertices
         X1 = np.hstack([mesh.X, np.ones((n, 1))])
         Y0 = (W[:, :, None] * X1[:, None, :]).reshape(n, -1)
+        extra = None
         if spec.full_modes:
-            Y0 = np.hstack([Y0, _full_mode_fields(mesh, material, C, ml, spec.full_modes)])
-        if spec.constraint == "basis":
+            extra = _full_mode_fields(mesh, material, C, ml, spec.full_modes)
+        if spec.constraint == "basis" or extra is not None:
+            # the columns (with "weights": the full modes' fields only, which keep the
+            # per-column conditions by themselves for an LBS rig, not for every rig)
+            # projected onto the null space of the per-column conditions
             Q = orthonormal_rows(vertex_conditions(C, n))
-            Y0 = Y0 - Q @ (Q.T @ Y0)
+            if spec.constraint == "basis":
+                Y0 = np.hstack([Y0, extra]) if extra is not None else Y0
+                Y0 = Y0 - Q @ (Q.T @ Y0)
+            else:
+                Y0 = np.hstack([Y0, extra - Q @ (Q.T @ extra)])
         Y = _m_orthonormal(Y0, ml, M_vertex)
         labels = cluster_tets(mesh.T, W, values, spec.clusters, spec.seed, spec.cluster_features)
         parts = dict(Y=Y, B=None, eigenvalues=values, weights=W, labels=labels)

@@ -54,6 +54,24 @@ def test_the_basis_holds_the_lowest_full_modes_with_their_energy(leaking):
             assert residual.max() > 0.05 and np.all(ritz > 1.1 * values)
 
 
+def test_full_modes_keep_the_constraint_with_the_authors_weight_conditions():
+    """Pass: with ``constraint="weights"`` (no projection of the skinning columns) the
+    added fields are projected onto the per-column conditions, so ``C B = 0`` holds,
+    with momentum leaking too, and the lowest mode is still in the basis."""
+    mesh, J = bar(6, 3, 3, width=0.9)
+    for leaking in (False, True):
+        settings = SolverSettings(time_step=1 / 24, momentum_leaking=leaking)
+        C, M, _, _, U = _modes(mesh, J, settings, 2)
+        sub = build_subspace(mesh, J, settings, SubspaceSpec(modes=4, clusters=10,
+                                                             constraint="weights",
+                                                             full_modes=2), MATERIAL)
+        B = sub.matrix()
+        assert sub.constraint_residual < CONSTRAINT_TOLERANCE
+        assert np.allclose(B.T @ (M @ B), np.eye(sub.dim), atol=1e-10)
+        E = U - B @ (B.T @ (M @ U))
+        assert np.sqrt(np.einsum("ij,ij->j", E, M @ E)).max() <= 1e-9
+
+
 def test_full_modes_are_checked_where_they_are_asked_for():
     """Pass: a negative, fractional or boolean count and full modes on linear modes are
     refused by the spec; asking for more than the constrained space holds, or without
