@@ -3,8 +3,9 @@
 Each iteration: gradient ``g`` and projected (PSD) Hessian ``H``; the constrained
 Newton step ``d`` from the KKT system (``Q^T d = -Q^T x``, so the iterate also returns
 onto the constraint if it was off); a backtracking line search on the exact energy
-difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when the distance left to the minimiser is bounded by a fraction of the body's size
-(scale-free and unit-free):
+difference with the Armijo condition ``E(x + a d) - E(x) <= c a g.d``; stop when the
+distance left to the minimiser is bounded by a fraction of the body's size (scale-free
+and unit-free):
 
     max_i |d_i| <= tolerance * length_scale * (1 - theta)
 

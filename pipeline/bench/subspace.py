@@ -108,8 +108,9 @@ def configurations(types, modes, clusters, n_tets: int, shot_subspace=None,
                    corrections=("gap",), checks=(0,), full_modes=(0,)) -> list:
     """Every configuration of the sweep: skinning eigenmodes at each modes x clusters x
     constraints x methods x iterations x corrections x checks x full modes (clusters
-    capped at one per tet, duplicates dropped), linear modes at each modes x iterations (always Newton, the
-    constraint on the basis), and the shot's own subspace if it is not among them."""
+    capped at one per tet, duplicates dropped), linear modes at each modes x iterations
+    (always Newton, the constraint on the basis), and the shot's own subspace if it is
+    not among them."""
     out = []
     for kind in types:
         for m in modes:
@@ -127,8 +128,7 @@ def configurations(types, modes, clusters, n_tets: int, shot_subspace=None,
         skin = own.type == "skinning_eigenmodes"
         out.append(Configuration(own.type, int(own.modes),
                                  int(min(k or 100, n_tets)) if skin else None,
-                                 full_modes=int(getattr(own, "full_modes", 0) or 0)
-                                 if skin else 0))
+                                 full_modes=int(own.full_modes) if skin else 0))
     return list(dict.fromkeys(out))
 
 

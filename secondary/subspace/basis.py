@@ -272,19 +272,19 @@ def _m_orthonormal(Y0: np.ndarray, ml: np.ndarray, M_vertex=None) -> np.ndarray:
     return np.ascontiguousarray(Y)
 
 
-def _full_mode_fields(mesh, material, C, ml: np.ndarray, k: int) -> np.ndarray:
-    """(n, 3k) the x, y and z fields of the ``k`` lowest constrained vibration modes of
-    the mesh at rest (``K0 u = lambda M u``, ``C u = 0``, the lumped mass): columns of a
-    vertex basis whose ``kron(., I_3)`` spans each mode."""
+def _rest_modes(mesh, material, C, ml: np.ndarray, k: int, what: str):
+    """The ``k`` lowest constrained vibration modes of the mesh at rest (``K0 u = lambda
+    M u``, ``C u = 0``, the lumped mass ``ml``): (values (k,), vectors (3n, k)). ``what``
+    names them in the errors (``"linear modes"``, ``"full modes"``)."""
     if material is None:
-        raise SubspaceError("full_modes need the material (the rest Hessian's modes)")
-    free = mesh.n_dofs - orthonormal_rows(C).shape[1]
+        raise SubspaceError(f"{what} need the material (the rest Hessian's modes)")
+    Q = orthonormal_rows(C)
+    free = mesh.n_dofs - Q.shape[1]
     if k > free:
-        raise SubspaceError(f"{k} full modes asked for, but the constraint leaves {free} "
-                            f"dofs on this mesh: ask for at most {free}")
+        raise SubspaceError(f"{k} {what} asked for, but the constraint leaves {free} dofs "
+                            f"on this mesh: ask for at most {free}")
     K0 = ElasticEnergy(mesh, material).hessian(mesh.X.ravel(), project=True)
-    _, U = constrained_lowest_modes(K0, np.repeat(ml, 3), orthonormal_rows(C), k)
-    return U.reshape(mesh.n_vertices, 3 * k)
+    return constrained_lowest_modes(K0, np.repeat(ml, 3), Q, k)
 
 
 def build_subspace(mesh, J, settings, spec: SubspaceSpec, material=None) -> Subspace:
@@ -319,32 +319,21 @@ def build_subspace(mesh, J, settings, spec: SubspaceSpec, material=None) -> Subs
         n = mesh.n_vertices
         X1 = np.hstack([mesh.X, np.ones((n, 1))])
         Y0 = (W[:, :, None] * X1[:, None, :]).reshape(n, -1)
-        extra = None
+        if spec.constraint == "basis" or spec.full_modes:
+            Q = orthonormal_rows(vertex_conditions(C, n))  # the per-column conditions
+        if spec.constraint == "basis":
+            Y0 = Y0 - Q @ (Q.T @ Y0)
         if spec.full_modes:
-            extra = _full_mode_fields(mesh, material, C, ml, spec.full_modes)
-        if spec.constraint == "basis" or extra is not None:
-            # the columns (with "weights": the full modes' fields only, which keep the
-            # per-column conditions by themselves for an LBS rig, not for every rig)
-            # projected onto the null space of the per-column conditions
-            Q = orthonormal_rows(vertex_conditions(C, n))
-            if spec.constraint == "basis":
-                Y0 = np.hstack([Y0, extra]) if extra is not None else Y0
-                Y0 = Y0 - Q @ (Q.T @ Y0)
-            else:
-                Y0 = np.hstack([Y0, extra - Q @ (Q.T @ extra)])
+            # the x, y and z fields of each full mode, projected onto the per-column
+            # conditions too (an LBS rig's modes keep them by themselves, not every rig's)
+            _, U = _rest_modes(mesh, material, C, ml, spec.full_modes, "full_modes")
+            fields = U.reshape(n, 3 * spec.full_modes)
+            Y0 = np.hstack([Y0, fields - Q @ (Q.T @ fields)])
         Y = _m_orthonormal(Y0, ml, M_vertex)
         labels = cluster_tets(mesh.T, W, values, spec.clusters, spec.seed, spec.cluster_features)
         parts = dict(Y=Y, B=None, eigenvalues=values, weights=W, labels=labels)
     else:
-        if material is None:
-            raise SubspaceError("linear modes need the material (its rest Hessian)")
-        K0 = ElasticEnergy(mesh, material).hessian(mesh.X.ravel(), project=True)
-        Q = orthonormal_rows(C)
-        free = mesh.n_dofs - Q.shape[1]
-        if spec.modes > free:
-            raise SubspaceError(f"{spec.modes} linear modes asked for, but the constraint "
-                                f"leaves {free} dofs on this mesh: ask for at most {free}")
-        values, B = constrained_lowest_modes(K0, np.repeat(ml, 3), Q, spec.modes)
+        values, B = _rest_modes(mesh, material, C, ml, spec.modes, "linear modes")
         if M_vertex is not None:
             L = np.linalg.cholesky(B.T @ (M @ B))
             B = sla.solve_triangular(L, B.T, lower=True).T

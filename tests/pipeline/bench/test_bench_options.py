@@ -26,6 +26,10 @@ def test_the_sweep_crosses_the_options_and_names_what_differs():
     assert names[0] == "eig 4x10" and "eig 4x100 weights newton 3it" in names  # K capped
     assert [n for n in names if n.startswith("lin")] == ["lin 4", "lin 4 3it"]
     assert Configuration("skinning_eigenmodes", 4, 10, "weights").spec().constraint == "weights"
+    full = configurations(("skinning_eigenmodes", "linear_modes"), (4,), (10,), 100,
+                          full_modes=(0, 8))
+    assert [c.name for c in full] == ["eig 4x10", "eig 4x10 +8full", "lin 4"]
+    assert full[1].spec().full_modes == 8 and full[2].full_modes == 0
 
 
 def _case(material, own=None):

@@ -85,7 +85,7 @@ def test_full_modes_are_checked_where_they_are_asked_for():
     settings = SolverSettings(time_step=1 / 24)
     with pytest.raises(SubspaceError, match="full_modes need the material"):
         build_subspace(mesh, J, settings, SubspaceSpec(modes=2, clusters=4, full_modes=2))
-    with pytest.raises(SubspaceError, match="full modes asked for"):
+    with pytest.raises(SubspaceError, match="full_modes asked for"):
         build_subspace(mesh, J, settings, SubspaceSpec(modes=2, clusters=4,
                                                        full_modes=mesh.n_dofs), MATERIAL)
 
