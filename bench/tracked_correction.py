@@ -19,7 +19,8 @@ Prints one JSON line: ms per frame (median, mean: the reduced solve, the correct
 the projection), the errors of the render vertices against the converged reference
 (``secondary bench``'s definition; the reference is solved and cached in ``DIR/cache``
 as the bench does), after 10 frames, over frames 0-94 and over the shot, the Newton
-iterations and factorisations of the corrections, and the frames whose error passes 1e-3.
+iterations and factorisations of the corrections (null with ``--check-every``, whose
+full frames are not counted), and the frames whose error passes 1e-3.
 """
 
 from __future__ import annotations
@@ -137,9 +138,10 @@ def main(argv=None) -> int:
         "ms_median": float(np.median(ms)), "ms_mean": float(np.mean(ms)),
         "err": err["err"], "err_first_10_frames": err["err_first_10_frames"],
         "err_frames_0_94": early,
-        "newton_iterations": float(np.mean([s[0] for s in solves])) if solves else 0.0,
-        "factorizations": int(sum(s[1] for s in solves)),
-        "unconverged": int(sum(not s[2] for s in solves)),
+        # the corrections' Newton solves (None with --check-every: not counted there)
+        "newton_iterations": float(np.mean([s[0] for s in solves])) if solves else None,
+        "factorizations": int(sum(s[1] for s in solves)) if solves else None,
+        "unconverged": int(sum(not s[2] for s in solves)) if solves else None,
         "first_frames_over_1e-3": [[i, round(float(x), 4)] for i, x in enumerate(per)
                                    if x > 1e-3][:8]}))
     return 0
