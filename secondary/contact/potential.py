@@ -83,6 +83,10 @@ class ContactPotential(CollisionFreeSteps):
         self.edges = np.ascontiguousarray(ipctk.edges(self.faces), dtype=np.int32)
         rest = surface.rest if no == 0 else np.vstack([surface.rest, np.zeros((no, 3))])
         self.mesh = ipctk.CollisionMesh(np.asfortranarray(rest), self.edges, self.faces)
+        # the body's mean edge length at rest (the length of one CCD query's pieces)
+        body = self.edges[np.all(self.edges < self.nb, axis=1)]
+        lengths = np.linalg.norm(surface.rest[body[:, 0]] - surface.rest[body[:, 1]], axis=1)
+        self.mean_edge = float(np.mean(lengths)) if len(body) else 0.0
         if settings.self_contact:
             self._base_filter = ipctk.make_static_obstacle_filter(self.nb)
         else:
@@ -293,8 +297,12 @@ class ContactPotential(CollisionFreeSteps):
             return 0.0
         seg = self._segment
         if seg is not None and seg[0] is u_c and seg[1] is d and 0.0 <= a <= seg[2]:
-            # a trial of the line search on the step CCD measured: its swept candidates
-            self._collisions(u_c + a * d, seg[3])
+            # a trial of the line search on the step CCD measured: the swept candidates
+            # of the piece it lies on
+            for lo, hi, cand in seg[3]:
+                if lo * seg[2] <= a <= hi * seg[2]:
+                    self._collisions(u_c + a * d, cand)
+                    break
         return self.energy(u_c + a * d) - self.energy(u_c)
 
     def active_pairs(self, u_c) -> int:

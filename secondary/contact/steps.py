@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-__all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP"]
+__all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE"]
 
 
 #: a CCD query whose start has a pair closer than this fraction of ``d_hat`` is refused
@@ -25,6 +25,13 @@ CCD_START_FLOOR = 1e-9
 #: first (a hash grid's cells grow with the mean displacement, and its candidates with
 #: them, to every pair of the mesh)
 MAX_SWEEP = 10.0
+#: the longest vertex move one CCD query is handed, in mean edge lengths of the collision
+#: surface: a longer path is measured in equal pieces, in order, up to the first impact.
+#: A swept broad phase's candidates grow faster than its sweep (a sheet moving along
+#: itself meets every primitive its boxes pass: on the contact demo a 1.2 cm sweep gives
+#: about 5,000 candidates, 5 cm 20,000 to 70,000 and 15 cm 150,000 to 250,000), while a
+#: broad phase costs about 6 ms whatever it finds; see bench/README.md, "Contact"
+CCD_PIECE = 2.0
 
 
 def _reach(dV: np.ndarray) -> float:
@@ -75,19 +82,13 @@ class CollisionFreeSteps:
             scale = MAX_SWEEP * self.size / sweep
             self.stats["ccd_clipped"] += 1
         V1 = self.positions(u_c + scale * d)
-        tb = time.perf_counter()
-        # inflated by d_hat / 2: the same candidates give every trial's collisions
-        cand = self._broad.query(V0, V1, 0.5 * self.d_hat)
-        self.stats["broad_phase_seconds"] += time.perf_counter() - tb
-        self._segment = (u_c, d, scale, cand)
-        # pairs farther apart than twice the longest vertex move cannot meet (CCD skipped)
-        near = self._nearest(cand, V0, _reach(V1 - V0))
-        if near < CCD_START_FLOOR * self.d_hat:
+        pieces = []
+        a = self._path_bound(V0, V1, pieces)
+        if a is None:
             self.stats["ccd_refused"] += 1
-            self._segment = None
             return 0.0
-        a = 1.0 if near == np.inf else float(
-            cand.compute_collision_free_stepsize(self.mesh, V0, V1, 0.0, self._ccd))
+        # each piece's candidates give the collisions of the line search's trials on it
+        self._segment = (u_c, d, scale, pieces)
         if self.ground is not None:
             a = min(a, self.ground.step_bound(V0[:self.nb], V1[:self.nb], self._ground_on,
                                               self.settings.ccd_rescale))
@@ -95,6 +96,37 @@ class CollisionFreeSteps:
         if a < 1.0:
             self.stats["ccd_cuts"] += 1
         return a
+
+    def _path_bound(self, V0: np.ndarray, V1: np.ndarray, pieces: list) -> float | None:
+        """The collision-free fraction of the straight path from ``V0`` to ``V1``: the
+        toolkit's CCD on pieces whose longest vertex move is at most ``CCD_PIECE`` mean
+        edge lengths (or ``d_hat``s, when larger), in order, up to the first impact.
+        None when the path starts with a pair closer than ``CCD_START_FLOOR * d_hat``
+        (no step can be certified from there). Appends ``(lo, hi, candidates)`` for each
+        piece measured (fractions of the path; candidates inflated by ``d_hat / 2``)."""
+        dV = V1 - V0
+        piece = CCD_PIECE * max(self.mean_edge, self.d_hat)
+        n = max(1, int(np.ceil(0.5 * _reach(dV) / piece)))
+        for k in range(n):
+            lo, hi = k / n, (k + 1) / n
+            A = V0 if k == 0 else np.asfortranarray(V0 + lo * dV)
+            B = V1 if k == n - 1 else np.asfortranarray(V0 + hi * dV)
+            tb = time.perf_counter()
+            cand = self._broad.query(A, B, 0.5 * self.d_hat)
+            self.stats["broad_phase_seconds"] += time.perf_counter() - tb
+            pieces.append((lo, hi, cand))
+            # pairs farther apart than twice the longest vertex move cannot meet
+            near = self._nearest(cand, A, _reach(B - A))
+            if near < CCD_START_FLOOR * self.d_hat:
+                # not on a later piece (the pieces before kept every pair short of
+                # touching): a conservative bound all the same
+                return None if k == 0 else self.settings.ccd_rescale * lo
+            if near == np.inf:
+                continue
+            t = float(cand.compute_collision_free_stepsize(self.mesh, A, B, 0.0, self._ccd))
+            if t < 1.0:
+                return lo + t * (hi - lo)
+        return 1.0
 
     def _clear_of(self, u_c: np.ndarray, dV: np.ndarray) -> bool:
         """Whether no pair can meet on the step ``dV`` (the body's collision vertices'
@@ -153,11 +185,7 @@ class CollisionFreeSteps:
         ok = self.ground is None or self.ground.step_bound(
             V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
         if ok:
-            tb = time.perf_counter()
-            cand = self._broad.query(W0, V1, 0.5 * self.d_hat)
-            self.stats["broad_phase_seconds"] += time.perf_counter() - tb
-            ok = not len(cand) or (self._nearest(cand, W0, 0.0) == np.inf and float(
-                cand.compute_collision_free_stepsize(self.mesh, W0, V1, 0.0, self._ccd)) >= 1.0)
+            ok = self._path_bound(W0, V1, []) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok

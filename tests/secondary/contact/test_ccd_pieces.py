@@ -1,0 +1,77 @@
+"""A long step's CCD in pieces (``CCD_PIECE`` mean edge lengths each, in order, up to the
+first impact) gives the bound one query over the whole path gives, stays collision-free,
+and hands the line search's trials the candidates of the piece they lie on."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+ipctk = pytest.importorskip("ipctk")
+
+import secondary.contact.steps as steps
+from secondary.contact import ContactPotential, ContactSettings, ContactSurface
+
+D_HAT = 0.002
+
+
+def _spheres(gap: float, n=10):
+    """Two UV spheres of radius 0.1 m on the x axis, ``gap`` apart: one surface."""
+    th, ph = np.meshgrid(np.linspace(0.3, np.pi - 0.3, n),
+                         np.linspace(0, 2 * np.pi, n, endpoint=False))
+    V = 0.1 * np.c_[np.sin(th).ravel() * np.cos(ph).ravel(),
+                    np.sin(th).ravel() * np.sin(ph).ravel(), np.cos(th).ravel()]
+    idx = np.arange(n * n).reshape(n, n)
+    F = []
+    for i in range(n):
+        for j in range(n - 1):
+            i1 = (i + 1) % n
+            a, b, c, d = idx[i, j], idx[i1, j], idx[i1, j + 1], idx[i, j + 1]
+            F += [(a, b, c), (a, c, d)]
+    F = np.array(F, dtype=np.int32)
+    rest = np.vstack([V, V + [0.2 + gap, 0.0, 0.0]])
+    surf = ContactSurface(rest=rest, faces=np.vstack([F, F + len(V)]).astype(np.int32),
+                          W=sp.identity(len(rest), format="csr"))
+    cp = ContactPotential(surf, ContactSettings(distance=D_HAT, self_contact=True))
+    cp.set_frame(rest)
+    cp.begin_step(1.0, None, None)
+    return cp, len(V)
+
+
+def _step(cp, n_first: int, dx: float) -> np.ndarray:
+    """The first sphere moving by ``dx`` along x, the second still."""
+    d = np.zeros(cp.S.shape[1])
+    d[0:3 * n_first:3] = dx
+    return d
+
+
+@pytest.mark.parametrize("dx", [1.0, 3.0])
+def test_pieces_give_the_bound_of_one_query(monkeypatch, dx):
+    cp, k = _spheres(gap=0.5)
+    u = np.zeros(cp.S.shape[1])
+    d = _step(cp, k, dx)
+    a = cp.max_step(u, d)
+    pieces = cp._segment[3]
+    assert len(pieces) > 2  # the path was long against the pieces
+    assert pieces[-1][0] <= a / cp._segment[2] <= pieces[-1][1]
+    monkeypatch.setattr(steps, "CCD_PIECE", np.inf)
+    cp_whole, _ = _spheres(gap=0.5)
+    a_whole = cp_whole.max_step(u, d)
+    assert len(cp_whole._segment[3]) == 1
+    # the spheres meet before the first's foremost vertex passes the second's hindmost
+    X = cp.positions(None)
+    gap = X[k:, 0].min() - X[:k, 0].max()
+    assert 0.0 < a < gap / dx and abs(a - a_whole) <= 1e-3 * a_whole
+    for p in (cp, cp_whole):
+        V = p.positions(a * d)
+        assert not ipctk.has_intersections(p.mesh, V)
+        assert p.min_distance(a * d) > 0.0
+    # a trial on an earlier piece: the collisions of its own candidates, finite
+    assert np.isfinite(cp.difference(u, d, 0.5 * a))
+
+
+def test_a_free_long_path_is_whole():
+    cp, k = _spheres(gap=0.5)
+    u = np.zeros(cp.S.shape[1])
+    d = _step(cp, k, -2.0)  # away from the other sphere
+    assert cp.max_step(u, d) == 1.0
+    assert len(cp._segment[3]) > 2
