@@ -32,6 +32,9 @@ MAX_SWEEP = 10.0
 #: about 5,000 candidates, 5 cm 20,000 to 70,000 and 15 cm 150,000 to 250,000), while a
 #: broad phase costs about 6 ms whatever it finds; see bench/README.md, "Contact"
 CCD_PIECE = 2.0
+#: at most this many pieces a path (a longer path has longer pieces: a step of
+#: ``MAX_SWEEP`` body sizes is not measured in thousands of broad phases)
+MAX_PIECES = 32
 
 
 def _reach(dV: np.ndarray) -> float:
@@ -106,7 +109,7 @@ class CollisionFreeSteps:
         piece measured (fractions of the path; candidates inflated by ``d_hat / 2``)."""
         dV = V1 - V0
         piece = CCD_PIECE * max(self.mean_edge, self.d_hat)
-        n = max(1, int(np.ceil(0.5 * _reach(dV) / piece)))
+        n = min(MAX_PIECES, max(1, int(np.ceil(0.5 * _reach(dV) / piece))))
         for k in range(n):
             lo, hi = k / n, (k + 1) / n
             A = V0 if k == 0 else np.asfortranarray(V0 + lo * dV)
