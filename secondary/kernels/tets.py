@@ -24,8 +24,9 @@ from numba import njit, prange
 from .selection import kernel_threads
 
 from .arap_blocks import arap_block, arap_exact_polar
-from .densities import (ARAP, COROTATED, density_energy, density_hessian, density_stress,
-                        needs_svd, rotation_energy, rotation_stress)
+from .densities import (ARAP, COROTATED, STABLE_NEOHOOKEAN, density_energy, density_hessian,
+                        density_stress, needs_svd, rotation_energy, rotation_stress)
+from .snh_blocks import snh_exact_block
 from .svd3 import cofactor3x3, det3x3, polar_newton, rotation_rv3, svd_rv3
 
 __all__ = ["deformation_gradients", "svd_batch", "energies", "energies_forces", "step_cubics",
@@ -206,9 +207,13 @@ def _hessians_block(x, T, G, vol, code, p1, p2, project, K, b):
     W = np.empty((3, 12))
     gg = np.empty((4, 4))
     vg = np.empty((3, 4))
+    va = np.empty((4, 3))
     for e in range(b * BLOCK, min(t, (b + 1) * BLOCK)):
         if not _F(x, T, G, e, F):
             K[e, :, :] = np.nan
+            continue
+        if code == STABLE_NEOHOOKEAN and not project:
+            snh_exact_block(F, G, e, p1[e], p2[e], vol[e], C, va, K)
             continue
         if code == ARAP and not project and polar_newton(F, A3) and \
                 arap_exact_polar(F, A3, G, e, p1[e], vol[e], W, gg, V, K):
