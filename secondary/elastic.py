@@ -230,6 +230,12 @@ def reference_gradients(mesh: TetMesh, x_ref: np.ndarray | None = None):
     G = mesh.shape_gradients
     if x_ref is None:
         return G, None
+    if active_kernels() == "numba":
+        from .kernels.orientation import reference_gradients as compiled
+
+        G, ok = compiled(np.ascontiguousarray(np.asarray(x_ref, dtype=float).reshape(-1, 3)),
+                         mesh.T, G, FLATTENED_VOLUME_FRACTION * 6.0 * mesh.volumes)
+        return G, (None if np.all(ok) else ~ok)
     P = np.asarray(x_ref, dtype=float).reshape(-1, 3)[mesh.T]
     E = P[:, 1:, :] - P[:, :1, :]  # (t, 3, 3): row k is edge k, the columns of Dr
     # Dr^-1 from the cofactors: its row k is (e_k+1 x e_k+2) / det (a batched LAPACK

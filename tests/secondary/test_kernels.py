@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from secondary import kernels
-from secondary.elastic import ElasticEnergy
+from secondary.elastic import ElasticEnergy, reference_gradients
 from secondary.tetmesh import TetMesh
 from tests.conftest import box_tets
 from tests.secondary.test_materials import (KINDS, MATERIALS, deformations, fd_gradient,
@@ -248,3 +248,22 @@ def test_the_mass_projection_decomposes_only_the_elements_it_can_change(rng):
     got = ~tets.above_floor(K, floor, FLOOR_TEST_MARGIN)
     assert np.array_equal(got, below)
     assert np.array_equal(candidate_elements(K, floor), np.flatnonzero(below))
+
+
+def test_reference_gradients_paths_agree(rng, numpy_then_restore):
+    """The shape gradients from the rig's shape (``rest_shape: rig``), compiled against
+    numpy: the same rows to round-off, the same elements flattened (kept at rest)."""
+    mesh, x = _mesh_and_shape(rng)
+    x_ref = x.copy().reshape(-1, 3)
+    flat_tet = mesh.T[3]
+    x_ref[flat_tet[1]] = x_ref[flat_tet[0]]  # one vertex onto another: flattened
+    out = {}
+    for path in ("numba", "numpy"):
+        kernels.use_kernels(path)
+        out[path] = reference_gradients(mesh, x_ref.ravel())
+    (Gc, fc), (Gn, fn) = out["numba"], out["numpy"]
+    assert fn is not None and fn[3] and np.array_equal(fc, fn)
+    np.testing.assert_array_equal(Gc[fn], mesh.shape_gradients[fn])
+    scale = np.abs(Gn).max(axis=(1, 2), keepdims=True)
+    assert np.max(np.abs(Gc - Gn) / scale) < 1e-13
+    assert not np.array_equal(Gn[~fn], mesh.shape_gradients[~fn])  # measured from x_ref
