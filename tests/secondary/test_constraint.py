@@ -56,3 +56,36 @@ def test_kkt_step_is_the_constrained_minimiser(rng, backend):
     K = np.block([[H.toarray(), con.Q], [con.Q.T, np.zeros((k, k))]])
     ref = np.linalg.solve(K, np.concatenate([-g, -r]))[:N]
     np.testing.assert_allclose(d, ref, atol=1e-10)
+
+
+def test_half_solve_in_blocks_and_metis(rng, monkeypatch):
+    """CHOLMOD's half solve of many columns, in blocks, equals the whole solve and gives
+    ``W^T W = Q^T H^-1 Q``; a large system is ordered by METIS (when CHOLMOD has it) and
+    its KKT step is the same as with AMD's ordering to round-off."""
+    if "cholmod" not in available_backends():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    import secondary.linsolve as ls
+
+    N, k = 300, 170  # 170 columns: three blocks of 57
+    B = sp.random(N, N, density=0.02, random_state=3)
+    H = sp.csc_matrix(B @ B.T + 5.0 * sp.identity(N))
+    Q = np.linalg.qr(rng.normal(size=(N, k)))[0]
+    s = make_spd_solver("cholmod")
+    s.factor(H)
+    W = s.half_solve(Q)
+    monkeypatch.setattr(ls, "HALF_SOLVE_COLUMNS", 10 ** 6)
+    s._permuted = None
+    np.testing.assert_allclose(W, s.half_solve(Q), rtol=0, atol=1e-13 * np.abs(W).max())
+    np.testing.assert_allclose(W.T @ W, Q.T @ np.linalg.solve(H.toarray(), Q), atol=1e-10)
+    assert ls.ordering_for(ls.METIS_MIN_UNKNOWNS - 1) == "default"
+    assert ls.ordering_for(ls.METIS_MIN_UNKNOWNS) == "metis"
+    g = rng.normal(size=N)
+    steps = []
+    for limit in (10 ** 9, 1):  # AMD, then METIS (or AMD where CHOLMOD lacks it)
+        monkeypatch.setattr(ls, "METIS_MIN_UNKNOWNS", limit)
+        con = OrthonormalConstraint.from_matrix(rng.normal(size=(4, N)) if not steps
+                                                else steps[0][1])
+        kkt = KKTSolver(con, make_spd_solver("cholmod"))
+        kkt.factor(H)
+        steps.append((kkt.solve(g), con.C))
+    np.testing.assert_allclose(steps[0][0], steps[1][0], atol=1e-11 * np.abs(steps[0][0]).max())
