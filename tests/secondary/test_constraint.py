@@ -80,12 +80,11 @@ def test_half_solve_in_blocks_and_metis(rng, monkeypatch):
     assert ls.ordering_for(ls.METIS_MIN_UNKNOWNS - 1) == "default"
     assert ls.ordering_for(ls.METIS_MIN_UNKNOWNS) == "metis"
     g = rng.normal(size=N)
+    con = OrthonormalConstraint.from_matrix(rng.normal(size=(4, N)))
     steps = []
     for limit in (10 ** 9, 1):  # AMD, then METIS (or AMD where CHOLMOD lacks it)
         monkeypatch.setattr(ls, "METIS_MIN_UNKNOWNS", limit)
-        con = OrthonormalConstraint.from_matrix(rng.normal(size=(4, N)) if not steps
-                                                else steps[0][1])
         kkt = KKTSolver(con, make_spd_solver("cholmod"))
         kkt.factor(H)
-        steps.append((kkt.solve(g), con.C))
-    np.testing.assert_allclose(steps[0][0], steps[1][0], atol=1e-11 * np.abs(steps[0][0]).max())
+        steps.append(kkt.solve(g))
+    np.testing.assert_allclose(steps[0], steps[1], atol=1e-11 * np.abs(steps[0]).max())
