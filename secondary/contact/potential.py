@@ -130,6 +130,7 @@ class ContactPotential(CollisionFreeSteps):
         self._cache, self._segment = [], None
         self._prev_min_distance = None
         self._last = None  # (V, excluded, ground_on) where the last step ended
+        self._last_clear = None  # the least distance of a pair there (None: not known)
         self.reset_stats()
 
     def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
@@ -144,11 +145,11 @@ class ContactPotential(CollisionFreeSteps):
 
     def hold(self) -> None:
         """Start the next frame's substeps where the last frame set ends (a restart)."""
-        self._frame_start, self._last = self._frame_end, None
+        self._frame_start, self._last, self._last_clear = self._frame_end, None, None
 
     def forget_path(self) -> None:
         """The next start is checked from the rig's pose (a frame retried, a restart)."""
-        self._last = None
+        self._last = self._last_clear = None
 
     def begin_step(self, fraction: float, X: np.ndarray, u_r: np.ndarray) -> None:
         """Fix the step's surface and obstacles (at ``fraction`` of the frame) and its
@@ -357,6 +358,11 @@ class ContactPotential(CollisionFreeSteps):
         self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
         self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
         self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
+        # every pair closer than d_hat is among the collisions there: all pairs are at
+        # least this far apart (what lets the next start skip its CCD, steps.py)
+        V, coll = self._collisions(u_c)
+        self._last_clear = (float(np.sqrt(coll.compute_minimum_distance(self.mesh, V)))
+                            if len(coll) else self.d_hat)
 
     def frame_stats(self) -> dict:
         s = dict(self.stats)
@@ -390,7 +396,7 @@ class ContactPotential(CollisionFreeSteps):
                                np.array(state["contact_obstacles"], float))
             self._frame_start = self._frame_end
         self._prev_min_distance = None
-        self._cache, self._segment, self._last = [], None, None
+        self._cache, self._segment, self._last, self._last_clear = [], None, None, None
         self._broad.reset(self._excluded)
         if "contact_last" in state:
             self._last = (np.asfortranarray(state["contact_last"], dtype=float),

@@ -35,6 +35,10 @@ CCD_PIECE = 2.0
 #: at most this many pieces a path (a longer path has longer pieces: a step of
 #: ``MAX_SWEEP`` body sizes is not measured in thousands of broad phases)
 MAX_PIECES = 32
+#: the share of the least distance at a path's start that its reach may use and still be
+#: taken as collision free without a query (a margin for round-off: the start is a
+#: translate of where that distance was measured)
+CLEAR_SHARE = 0.999
 
 
 def _reach(dV: np.ndarray) -> float:
@@ -175,7 +179,8 @@ class CollisionFreeSteps:
         return a * u_c, True
 
     def _continues(self, u_c: np.ndarray) -> bool:
-        last, self._last = self._last, None
+        (last, self._last), (clear, self._last_clear) = (self._last, None), \
+            (self._last_clear, None)
         if last is None:
             return False
         V0, (ee, fv), ground_on = last
@@ -187,7 +192,9 @@ class CollisionFreeSteps:
         W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0) + 0.5 * (V1 - V0).min(axis=0))
         ok = self.ground is None or self.ground.step_bound(
             V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
-        if ok:
+        if ok and not (clear is not None and _reach(V1 - W0) < CLEAR_SHARE * clear):
+            # (a path that no pair can close by its least distance is collision free:
+            # what its CCD would find, without its broad phase; the body translating)
             ok = self._path_bound(W0, V1, []) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))

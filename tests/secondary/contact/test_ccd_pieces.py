@@ -75,3 +75,34 @@ def test_a_free_long_path_is_whole():
     d = _step(cp, k, -2.0)  # away from the other sphere
     assert cp.max_step(u, d) == 1.0
     assert len(cp._segment[3]) > 2
+
+
+def _next_frame(cp, rest, shift: np.ndarray, u: np.ndarray, monkeypatch) -> tuple:
+    """End a step at ``u``, set the next frame's pose to ``rest + shift`` (k, 3) and
+    check ``u``'s start there: (start, cut, the swept queries the check made)."""
+    cp.end_step(u)
+    cp.set_frame(rest + shift)
+    cp.begin_step(1.0, None, None)
+    calls = []
+    path_bound = type(cp)._path_bound
+    monkeypatch.setattr(type(cp), "_path_bound",
+                        lambda self, *a: calls.append(1) or path_bound(self, *a))
+    start, cut = cp.feasible_start(u)
+    monkeypatch.undo()
+    return start, cut, len(calls)
+
+
+def test_a_translated_start_needs_no_query(monkeypatch):
+    """The body translating between frames: the next start's path is a point (less the
+    translation), closer by nothing than the least distance where the step ended, and
+    is taken without a swept query; a path that can close that distance is queried."""
+    cp, k = _spheres(gap=0.05)
+    rest = cp.positions(None).copy()
+    u = 1e-3 * np.sin(np.arange(cp.S.shape[1]))
+    start, cut, queries = _next_frame(cp, rest, np.array([0.3, -0.1, 0.2]), u, monkeypatch)
+    assert queries == 0 and not cut and start is u
+    # the first sphere moving 3 cm towards the second (their gap 5 cm): queried
+    shift = np.zeros_like(rest)
+    shift[:k, 0] = 0.03
+    start, cut, queries = _next_frame(cp, rest, shift, u, monkeypatch)
+    assert queries == 1 and not cut
