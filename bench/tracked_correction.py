@@ -2,7 +2,7 @@
 
     OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 PYTHONPATH=. python3 bench/tracked_correction.py \\
         [--frames 180] [--modes 16] [--clusters 100] [--full-modes 8] [--out DIR]
-        (--iterations K | --tolerance T | --check-every N) [--own-start]
+        (--iterations K | --tolerance T | --check-every N | --oracle-every N) [--own-start]
 
 A measurement of issue 17's correction curve on the reference fish, not a shipped mode.
 Each frame the reduced solve (skinning eigenmodes with cluster cubature) advances from
@@ -14,6 +14,10 @@ from its own last ``u_c`` plus the reduced solve's change over the frame), cappe
 reduced state is moved to the full answer's projection (``z = B^T M u_c``). The start and
 the cap are set by wrapping ``secondary.solver.newton`` here. ``--check-every N`` runs
 the shipped check instead (``subspace: {check_every: N, check_correct: true}``).
+``--oracle-every N`` is the issue's "plain re-synchronisation", which no shot can run:
+every N-th frame the written answer is the converged reference's and the reduced state
+is moved to the projections of the reference's last two frames (position and velocity);
+the reduced solve alone in between.
 
 Prints one JSON line: ms per frame (median, mean: the reduced solve, the correction and
 the projection), the errors of the render vertices against the converged reference
@@ -77,6 +81,9 @@ def main(argv=None) -> int:
     how.add_argument("--iterations", type=int)
     how.add_argument("--tolerance", type=float)
     how.add_argument("--check-every", type=int)
+    how.add_argument("--oracle-every", type=int,
+                     help="every N frames the reduced state is set to the projection of "
+                          "the reference's (an oracle: the issue's re-synchronisation)")
     start = ap.add_mutually_exclusive_group()
     start.add_argument("--own-start", action="store_true")
     start.add_argument("--continuation", action="store_true")
@@ -106,7 +113,17 @@ def main(argv=None) -> int:
     ms, out = [], []
     for i in range(args.frames):
         t0 = time.perf_counter()
-        if args.check_every:
+        if args.oracle_every:
+            z_n, terms_n = red.energy.Z.ravel().copy(), red._terms
+            fr = ReducedSolver.advance(red, rig_params=P[i])
+            u_c = red.subspace.displacement(fr.z)
+            if (i + 1) % args.oracle_every == 0 and i >= 1:
+                u_c = ref[i]
+                terms_p = red._rig(None, P[i - 1])
+                set_projected_state(red, projected_coordinates(red, ref[i - 1]),
+                                    projected_coordinates(red, ref[i]), terms_p,
+                                    red._terms, h)
+        elif args.check_every:
             fr = red.advance(rig_params=P[i])
             u_c = red.subspace.displacement(fr.z)
         else:
@@ -133,7 +150,7 @@ def main(argv=None) -> int:
     solves = Override.solves
     print(json.dumps({
         "frames": args.frames, "subspace": cfg.name, "iterations": args.iterations,
-        "tolerance": args.tolerance, "check_every": args.check_every,
+        "tolerance": args.tolerance, "check_every": args.check_every, "oracle_every": args.oracle_every,
         "own_start": args.own_start, "continuation": args.continuation,
         "ms_median": float(np.median(ms)), "ms_mean": float(np.mean(ms)),
         "err": err["err"], "err_first_10_frames": err["err_first_10_frames"],
