@@ -150,7 +150,8 @@ def main(argv=None) -> int:
     solves = Override.solves
     print(json.dumps({
         "frames": args.frames, "subspace": cfg.name, "iterations": args.iterations,
-        "tolerance": args.tolerance, "check_every": args.check_every, "oracle_every": args.oracle_every,
+        "tolerance": args.tolerance, "check_every": args.check_every,
+        "oracle_every": args.oracle_every,
         "own_start": args.own_start, "continuation": args.continuation,
         "ms_median": float(np.median(ms)), "ms_mean": float(np.mean(ms)),
         "err": err["err"], "err_first_10_frames": err["err_first_10_frames"],
