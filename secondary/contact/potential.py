@@ -358,11 +358,8 @@ class ContactPotential(CollisionFreeSteps):
         self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
         self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
         self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
-        # every pair closer than d_hat is among the collisions there: all pairs are at
-        # least this far apart (what lets the next start skip its CCD, steps.py)
-        V, coll = self._collisions(u_c)
-        self._last_clear = (float(np.sqrt(coll.compute_minimum_distance(self.mesh, V)))
-                            if len(coll) else self.d_hat)
+        # what lets the next start skip its swept query (steps.py, _continues)
+        self._last_clear = self.clearance(u_c)
 
     def frame_stats(self) -> dict:
         s = dict(self.stats)

@@ -149,10 +149,15 @@ class CollisionFreeSteps:
         reach = _reach(dV)
         if not reach < self.d_hat:
             return False
-        V, coll = self._collisions(u_c)
-        clear = float(np.sqrt(coll.compute_minimum_distance(self.mesh, V))) if len(coll) \
-            else self.d_hat
+        clear = self.clearance(u_c)
         return reach < clear and clear >= CCD_START_FLOOR * self.d_hat
+
+    def clearance(self, u_c: np.ndarray) -> float:
+        """A lower bound on the distance of every pair at ``u_c`` (metres): the least of
+        its collisions (every pair closer than ``d_hat`` is one of them), else ``d_hat``."""
+        V, coll = self._collisions(u_c)
+        return float(np.sqrt(coll.compute_minimum_distance(self.mesh, V))) if len(coll) \
+            else self.d_hat
 
     def _nearest(self, cand, V0, reach: float) -> float:
         """The least distance at ``V0`` of ``cand``'s pairs closer than ``reach`` (or the
@@ -179,8 +184,8 @@ class CollisionFreeSteps:
         return a * u_c, True
 
     def _continues(self, u_c: np.ndarray) -> bool:
-        (last, self._last), (clear, self._last_clear) = (self._last, None), \
-            (self._last_clear, None)
+        last, clear = self._last, self._last_clear
+        self._last = self._last_clear = None
         if last is None:
             return False
         V0, (ee, fv), ground_on = last
