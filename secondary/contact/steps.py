@@ -35,6 +35,13 @@ CCD_PIECE = 2.0
 #: at most this many pieces a path (a longer path has longer pieces: a step of
 #: ``MAX_SWEEP`` body sizes is not measured in thousands of broad phases)
 MAX_PIECES = 32
+#: the longest vertex move, in mean edge lengths of the collision surface, up to which a
+#: CCD piece first looks for a pair close enough to meet (none: no narrow phase). Past
+#: it, some pair always is (the surface's own neighbours that share no vertex are about
+#: an edge apart), and the distance pass over the piece's candidates only checks that
+#: none touches: on the contact demo, pieces with a reach below 5 mm found no pair in
+#: 23% to 30% of cases, longer ones never, while their distance pass cost 3 to 5 ms
+NEAR_TEST_MOVE = 0.25
 #: the share of the least distance at a path's start that its reach may use and still be
 #: taken as collision free without a query (a margin for round-off: the start is a
 #: translate of where that distance was measured)
@@ -90,7 +97,7 @@ class CollisionFreeSteps:
             self.stats["ccd_clipped"] += 1
         V1 = self.positions(u_c + scale * d)
         pieces = []
-        a = self._path_bound(V0, V1, pieces)
+        a = self._path_bound(V0, V1, pieces, self.clearance(u_c))
         if a is None:
             self.stats["ccd_refused"] += 1
             return 0.0
@@ -104,16 +111,21 @@ class CollisionFreeSteps:
             self.stats["ccd_cuts"] += 1
         return a
 
-    def _path_bound(self, V0: np.ndarray, V1: np.ndarray, pieces: list) -> float | None:
+    def _path_bound(self, V0: np.ndarray, V1: np.ndarray, pieces: list,
+                    clear: float | None = None) -> float | None:
         """The collision-free fraction of the straight path from ``V0`` to ``V1``: the
         toolkit's CCD on pieces whose longest vertex move is at most ``CCD_PIECE`` mean
         edge lengths (or ``d_hat``s, when larger), in order, up to the first impact.
         None when the path starts with a pair closer than ``CCD_START_FLOOR * d_hat``
         (no step can be certified from there). Appends ``(lo, hi, candidates)`` for each
-        piece measured (fractions of the path; candidates inflated by ``d_hat / 2``)."""
+        piece measured (fractions of the path; candidates inflated by ``d_hat / 2``).
+        ``clear``: a lower bound on every pair's distance at ``V0`` that is exact below
+        ``d_hat`` (:meth:`clearance`), when known: the first piece's touching test then
+        needs no distance pass."""
         dV = V1 - V0
         piece = CCD_PIECE * max(self.mean_edge, self.d_hat)
         n = min(MAX_PIECES, max(1, int(np.ceil(0.5 * _reach(dV) / piece))))
+        floor = CCD_START_FLOOR * self.d_hat
         for k in range(n):
             lo, hi = k / n, (k + 1) / n
             A = V0 if k == 0 else np.asfortranarray(V0 + lo * dV)
@@ -122,9 +134,17 @@ class CollisionFreeSteps:
             cand = self._broad.query(A, B, 0.5 * self.d_hat)
             self.stats["broad_phase_seconds"] += time.perf_counter() - tb
             pieces.append((lo, hi, cand))
-            # pairs farther apart than twice the longest vertex move cannot meet
-            near = self._nearest(cand, A, _reach(B - A))
-            if near < CCD_START_FLOOR * self.d_hat:
+            reach = _reach(B - A)
+            if k == 0 and clear is not None and (clear < self.d_hat or clear >= reach):
+                # the start's collisions answer both tests: a pair at ``clear`` is
+                # closer than ``reach``, or none can meet
+                near = clear if clear < reach else np.inf
+            elif reach < 2.0 * NEAR_TEST_MOVE * self.mean_edge:
+                # pairs farther apart than twice the longest vertex move cannot meet
+                near = self._nearest(cand, A, reach)
+            else:  # some pair can: only whether one touches
+                near = min(self._nearest(cand, A, 0.0), reach)
+            if near < floor:
                 # not on a later piece (the pieces before kept every pair short of
                 # touching): a conservative bound all the same
                 return None if k == 0 else self.settings.ccd_rescale * lo
@@ -200,7 +220,7 @@ class CollisionFreeSteps:
         if ok and not (clear is not None and _reach(V1 - W0) < CLEAR_SHARE * clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
-            ok = self._path_bound(W0, V1, []) == 1.0
+            ok = self._path_bound(W0, V1, [], clear) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok

@@ -106,3 +106,28 @@ def test_a_translated_start_needs_no_query(monkeypatch):
     shift[:k, 0] = 0.03
     start, cut, queries = _next_frame(cp, rest, shift, u, monkeypatch)
     assert queries == 1 and not cut
+
+
+@pytest.mark.parametrize("dx", [1e-3, 1.0])
+def test_a_touching_start_is_refused_whatever_the_path(dx):
+    """A path starting where a pair touches is refused (no bound can be certified from
+    there) whether its pieces are short (the pass over pairs that may meet finds the
+    pair) or long (the pass that only looks for touching pairs does), and with the
+    start's clearance known (the collisions there give it) as without."""
+    cp, k = _spheres(gap=0.05)
+    V0 = cp.positions(None).copy()
+    f = cp.faces[0]  # a face of the first sphere; a vertex of the second on it
+    V0[k] = V0[f].mean(axis=0)
+    V1 = V0.copy()
+    V1[:k, 0] -= dx  # the first sphere moving away: the path itself is free
+    reach = steps._reach(V1 - V0)
+    assert (reach < 2 * steps.NEAR_TEST_MOVE * cp.mean_edge) == (dx < 0.01)
+    for clear in (None, 0.0):
+        assert cp._path_bound(np.asfortranarray(V0), np.asfortranarray(V1), [],
+                              clear) is None
+    # the same path from where no pair touches: bounded, by the same pieces either way
+    V0[k] = cp.positions(None)[k]
+    V1[k] = V0[k]
+    free = [cp._path_bound(np.asfortranarray(V0), np.asfortranarray(V1), [], clear)
+            for clear in (None, cp.clearance(np.zeros(cp.S.shape[1])))]
+    assert free[0] == free[1] == 1.0
