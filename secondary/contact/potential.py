@@ -35,7 +35,7 @@ from .deps import require_ipctk
 from .pairs import (block_filter, candidates, intersecting_pairs, pair_arrays, pair_sets,
                     pairs_closer)
 from .settings import ContactSettings
-from .steps import CCD_START_FLOOR, MAX_SWEEP, CollisionFreeSteps
+from .steps import CCD_START_FLOOR, MAX_SWEEP, CollisionFreeSteps, translate_of
 from .surface import ContactSurface, Obstacles
 
 __all__ = ["ContactPotential", "Obstacles", "CCD_TOLERANCE", "CCD_MAX_ITERATIONS",
@@ -131,6 +131,7 @@ class ContactPotential(CollisionFreeSteps):
         self._prev_min_distance = None
         self._last = None  # (V, excluded, ground_on) where the last step ended
         self._last_clear = None  # the least distance of a pair there (None: not known)
+        self._rig_last = None  # (V, least distance) of the last rig pose, none touching
         self.reset_stats()
 
     def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
@@ -146,10 +147,11 @@ class ContactPotential(CollisionFreeSteps):
     def hold(self) -> None:
         """Start the next frame's substeps where the last frame set ends (a restart)."""
         self._frame_start, self._last, self._last_clear = self._frame_end, None, None
+        self._rig_last = None
 
     def forget_path(self) -> None:
         """The next start is checked from the rig's pose (a frame retried, a restart)."""
-        self._last = self._last_clear = None
+        self._last = self._last_clear = self._rig_last = None
 
     def begin_step(self, fraction: float, X: np.ndarray, u_r: np.ndarray) -> None:
         """Fix the step's surface and obstacles (at ``fraction`` of the frame) and its
@@ -181,14 +183,28 @@ class ContactPotential(CollisionFreeSteps):
         touching pairs and the edge-triangle pairs that intersect there are counted."""
         ipctk = self._ipc
         self._excluded = (frozenset(), frozenset())
-        touch = pairs_closer(ipctk, self.mesh, self.edges, self.faces, V,
-                             CCD_START_FLOOR * self.d_hat,
-                             self._candidates(V, None, 0.5 * self.d_hat))
+        last, self._rig_last = self._rig_last, None
+        if last is not None and translate_of(last[0], V, last[1]):
+            # no pair touched at the last step's rig pose, none crossed another there,
+            # and this pose is that one moved less than its least distance (less a
+            # common translation): none touches or crosses here either
+            touch, n_excluded = (frozenset(), frozenset()), 0
+            self._rig_last = last
+        else:
+            cand = self._candidates(V, None, 0.5 * self.d_hat)
+            touch = pairs_closer(ipctk, self.mesh, self.edges, self.faces, V,
+                                 CCD_START_FLOOR * self.d_hat, cand)
+            n_excluded = len(touch[0]) + len(touch[1])
+            if ipctk.has_intersections(self.mesh, V):
+                n_excluded += len(self.intersecting_pairs(V))
+            elif not n_excluded:
+                near = ipctk.NormalCollisions()
+                near.build(cand, self.mesh, V, self.d_hat)
+                clear = float(np.sqrt(near.compute_minimum_distance(self.mesh, V))) \
+                    if len(near) else self.d_hat
+                self._rig_last = (V.copy(), clear)
         self._excluded = touch
         self._broad.reset(touch)
-        n_excluded = len(touch[0]) + len(touch[1])
-        if ipctk.has_intersections(self.mesh, V):
-            n_excluded += len(self.intersecting_pairs(V))
         self._ground_on = np.ones(self.nb, dtype=bool)
         if self.ground is not None:
             below = self.ground.heights(V[:self.nb]) <= CCD_START_FLOOR * self.d_hat
@@ -394,6 +410,7 @@ class ContactPotential(CollisionFreeSteps):
             self._frame_start = self._frame_end
         self._prev_min_distance = None
         self._cache, self._segment, self._last, self._last_clear = [], None, None, None
+        self._rig_last = None
         self._broad.reset(self._excluded)
         if "contact_last" in state:
             self._last = (np.asfortranarray(state["contact_last"], dtype=float),

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-__all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE"]
+__all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE", "translate_of"]
 
 
 #: a CCD query whose start has a pair closer than this fraction of ``d_hat`` is refused
@@ -52,6 +52,19 @@ def _reach(dV: np.ndarray) -> float:
     """How much closer two primitives can get when their vertices move by ``dV`` (k, 3):
     twice the longest move (and a hair more, for round-off)."""
     return 2.000001 * float(np.sqrt(np.max(np.einsum("ij,ij->i", dV, dV), initial=0.0)))
+
+
+def translate_of(V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
+    """Whether ``V1`` (k, 3) is ``V0`` moved by a common translation (which changes no
+    distance) and by less than ``CLEAR_SHARE`` of ``clear``, the least distance of a pair
+    at ``V0``: then no pair of ``V0`` meets on the way (none can close that much)."""
+    if clear is None or V0.shape != V1.shape:
+        return False
+    if not len(V0):
+        return True
+    dV = V1 - V0
+    W0 = V0 + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0)
+    return _reach(V1 - W0) < CLEAR_SHARE * clear
 
 
 class CollisionFreeSteps:
@@ -214,12 +227,13 @@ class CollisionFreeSteps:
             return False
         t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
         V1 = self.positions(u_c)
-        W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0) + 0.5 * (V1 - V0).min(axis=0))
         ok = self.ground is None or self.ground.step_bound(
             V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
-        if ok and not (clear is not None and _reach(V1 - W0) < CLEAR_SHARE * clear):
+        if ok and not translate_of(V0, V1, clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
+            W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0)
+                                   + 0.5 * (V1 - V0).min(axis=0))
             ok = self._path_bound(W0, V1, [], clear) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))

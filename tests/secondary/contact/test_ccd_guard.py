@@ -91,3 +91,23 @@ def test_a_step_too_short_to_close_any_gap_skips_the_broad_phase_and_ccd(gap, mo
     cp._clear_of = lambda *_: False  # the same step through the swept broad phase and CCD
     assert cp.max_step(u, d) == a == 1.0
     assert queries
+
+
+def test_a_translated_rig_pose_keeps_its_exclusions_without_a_query(monkeypatch):
+    """The exclusion rule at a rig pose that is the last one translated (and moved by
+    less than its least distance) finds what it found there, none, without its broad
+    phase; a pose that brings a pair to touch is queried and excludes the pair."""
+    cp = _potential(0.5)
+    rest = cp.positions(None).copy()
+    queries = []
+    candidates = cp._candidates
+    monkeypatch.setattr(cp, "_candidates", lambda *a: queries.append(1) or candidates(*a))
+    for shift in ([0.3, -2.0, 1.0], [0.0, 5.0, 0.0]):
+        cp.set_frame(rest + shift)
+        cp.begin_step(1.0, None, None)
+        assert not queries and cp._excluded == (frozenset(), frozenset())
+    touching = rest.copy()
+    touching[3:, 1] -= 0.5  # the standing triangle's lowest edge on the other's diagonal
+    cp.set_frame(touching + [0.0, 5.0, 0.0])
+    cp.begin_step(1.0, None, None)
+    assert queries and cp.stats["excluded"] >= 1 and len(cp._excluded[0]) >= 1
