@@ -244,10 +244,12 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 reuse.refresh()
                 continue
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
+        cut = False  # the step cut by CCD short of where the line search would start
         if getattr(problem, "contact", None) is not None:
             # contact: start from the largest collision-free step (CCD), so every
             # iterate stays intersection-free
-            a = min(a, problem.collision_free_step(x, d))
+            a_free = problem.collision_free_step(x, d)
+            cut, a = a_free < a, min(a, a_free)
         if done:  # converged: take the full step only if it does not go uphill
             dE = accepts_full_step(problem, x, d, a)
         else:
@@ -279,7 +281,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             result.reason = "line_search"
             break
         was_stale = reuse.stale
-        reuse.accepted(step, rate)
+        reuse.accepted(step, rate, cut)
         if was_stale and a < STALE_MIN_ALPHA:
             reuse.refresh()  # a kept factorisation's short step: the next one is fresh
     result.x = x
