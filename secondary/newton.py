@@ -96,7 +96,9 @@ class NewtonSettings:
         correction (``secant_memory``) a stale Hessian's steps keep shrinking, if slowly,
         while an iteration costs about a tenth of a factorisation, so only a growing
         step refactorises (the reference fish's first 12 frames: 9 factorisations at
-        0.8 and 0.9 against 3 at 1.0). With a stale Hessian the convergence test asks for
+        0.8 and 0.9 against 3 at 1.0). A step that contact's CCD cuts keeps the
+        factorisation whatever its length (:meth:`FactorizationReuse.accepted`). With a
+        stale Hessian the convergence test asks for
         ``step <= tolerance * (1 - rate)`` (the distance left to the minimiser of a
         contraction with that rate is at most ``step * rate / (1 - rate)``).
     secant_memory : int
