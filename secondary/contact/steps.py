@@ -42,6 +42,9 @@ MAX_PIECES = 32
 #: none touches: on the contact demo, pieces with a reach below 5 mm found no pair in
 #: 23% to 30% of cases, longer ones never, while their distance pass cost 3 to 5 ms
 NEAR_TEST_MOVE = 0.25
+#: the longest vertex move, in ``d_hat``, of the start path's first stretch, checked
+#: alone where the last step ended in contact (:meth:`CollisionFreeSteps._prefix`)
+PREFIX_MOVE = 1.0
 #: the share of the least distance at a path's start that its reach may use and still be
 #: taken as collision free without a query (a margin for round-off: the start is a
 #: translate of where that distance was measured)
@@ -216,6 +219,20 @@ class CollisionFreeSteps:
         self.stats["start_cuts"] += 1
         return a * u_c, True
 
+    def _prefix(self, W0: np.ndarray, V1: np.ndarray, clear: float | None) -> float:
+        """The fraction of the start path from ``W0`` to ``V1`` checked first, alone,
+        where the last step ended with pairs in contact (closer than ``d_hat``): a
+        stretch over which every vertex moves up to ``PREFIX_MOVE`` ``d_hat``. Such a
+        pair (a few microns apart on the contact demo) stops the path within microns of
+        its start unless the path keeps it apart, and that short stretch's query costs
+        a fraction of the whole path's (its broad phase finds the pairs near, not the
+        surface's own neighbours along a centimetre sweep: 0.1 s on the demo's impact
+        frames). 1: no prefix."""
+        if clear is None or not clear < self.d_hat:
+            return 1.0
+        move = 0.5 * _reach(V1 - W0)
+        return min(1.0, PREFIX_MOVE * self.d_hat / move) if move > 0.0 else 1.0
+
     def _continues(self, u_c: np.ndarray) -> bool:
         last, clear = self._last, self._last_clear
         self._last = self._last_clear = None
@@ -234,7 +251,11 @@ class CollisionFreeSteps:
             # what its CCD would find, without its broad phase; the body translating)
             W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0)
                                    + 0.5 * (V1 - V0).min(axis=0))
-            ok = self._path_bound(W0, V1, [], clear) == 1.0
+            f = self._prefix(W0, V1, clear)
+            if f < 1.0:  # its first stretch first: a pair in contact stops it there
+                ok = self._path_bound(W0, np.asfortranarray(W0 + f * (V1 - W0)), [],
+                                      clear) == 1.0
+            ok = ok and self._path_bound(W0, V1, [], clear) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok

@@ -131,3 +131,36 @@ def test_a_touching_start_is_refused_whatever_the_path(dx):
     free = [cp._path_bound(np.asfortranarray(V0), np.asfortranarray(V1), [], clear)
             for clear in (None, cp.clearance(np.zeros(cp.S.shape[1])))]
     assert free[0] == free[1] == 1.0
+
+
+def test_a_start_from_contact_is_stopped_by_its_first_stretch(monkeypatch):
+    """Where the last step ended with a pair in contact (closer than d_hat), the start's
+    path is first queried over a stretch moving no vertex more than PREFIX_MOVE d_hat:
+    a path that closes the contact stops there, without the whole path's query; a path
+    that opens it is queried whole after the stretch and continues."""
+    cp, k = _spheres(gap=0.05)
+    rest = cp.positions(None).copy()
+    gap = rest[k:, 0].min() - rest[:k, 0].max()
+    u = _step(cp, k, gap - 0.5 * D_HAT)  # the first sphere moved to within d_hat / 2
+    assert cp.clearance(u) < D_HAT  # the spheres in contact where the step ends
+    spans = []
+    path_bound = type(cp)._path_bound
+
+    def recorded(self, A, B, *a):
+        spans.append(steps._reach(B - A))
+        return path_bound(self, A, B, *a)
+
+    for dx, continues, queries in ((0.03, False, 1), (-0.03, True, 2)):
+        shift = np.zeros_like(rest)
+        shift[:k, 0] = dx  # the first sphere towards the second, or away
+        cp.end_step(u)
+        cp.set_frame(rest + shift)
+        cp.begin_step(1.0, None, None)
+        spans.clear()
+        monkeypatch.setattr(type(cp), "_path_bound", recorded)
+        assert cp._continues(u) is continues
+        monkeypatch.undo()
+        assert len(spans) == queries
+        assert spans[0] <= 2.000001 * steps.PREFIX_MOVE * D_HAT * (1 + 1e-9)
+        cp.set_frame(rest)
+        cp.begin_step(1.0, None, None)
