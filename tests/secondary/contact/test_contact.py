@@ -169,3 +169,17 @@ def test_contact_that_never_touches_gives_the_same_bits_as_none():
     _, touched = _run_bar(far, frames=6)
     for (x0, r0), (x1, r1) in zip(plain, touched):
         assert np.array_equal(x0, x1) and r0.iterations == r1.iterations
+
+
+def test_self_contact_gives_the_same_bits_run_after_run():
+    """The toolkit's parallel loops order their results differently from run to run on
+    more than one thread (and the barrier's sums with them): contact runs it on one, so
+    that a shot repeated (or resumed) gives the same points, whatever threads the
+    toolkit was given before. Three runs of the self-contact scene on two threads gave
+    three different results."""
+    ipctk.set_num_threads(2)
+    runs = [[res.u_c for _, _, res, _, _ in _self_run(True, sc.FLOOR, frames=8)]
+            for _ in range(3)]
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other):
+            assert np.array_equal(a, b)
