@@ -8,7 +8,8 @@ with and without contact, their ratio, and the time in contact split into broad 
 CCD and barrier (from each report's per-frame ``contact`` lists). ``cpu_ms_per_frame``
 is the whole run's process CPU time over its frames (setup and writing included): on a
 machine shared with other work it moves far less than the wall times do, and with
-``--ipc-threads 1`` (the toolkit's TBB pool, 2 threads here by default) it counts one
+the toolkit on one thread (as contact always runs it: on more its results change from
+run to run in the last bits; ``--ipc-threads N`` measures N all the same) it counts one
 thread's work.
 """
 
@@ -42,9 +43,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--ipc-threads", type=int, default=None)
     a = ap.parse_args(argv)
-    if a.ipc_threads:
-        import ipctk
-        ipctk.set_num_threads(a.ipc_threads)
+    if a.ipc_threads:  # contact runs the toolkit on deps.THREADS (1: reproducible bits)
+        import secondary.contact.deps as deps
+        deps.THREADS = a.ipc_threads
     shot = load_shot(a.shot)
     frames = None if a.frames is None else tuple(float(x) for x in a.frames.split(":"))
     out = {}

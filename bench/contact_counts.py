@@ -14,7 +14,8 @@ runs the shot once (the toolkit on one thread) and prints, split between the fra
 - the CCD's path bounds, their pieces and the candidates of those pieces (the narrow
   phases' input), and the distance passes over them;
 - Newton iterations, CHOLMOD factorisations (a failed exact attempt counts);
-- a digest of the written points (the same digest: the same bits).
+- a digest of every frame's secondary motion ``u_c`` (the same digest: the same bits
+  of the written points).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def _origin(names) -> str:
     return "other"
 
 
-def _instrument(counts: Counter, frame: list, impact: tuple):
+def _instrument(counts: Counter, frame: list, impact: tuple, digest):
     """Wrap the toolkit's entry points the contact module calls (in place)."""
     import secondary.contact.candidate_cache as cc
     import secondary.contact.pairs as pairs
@@ -85,7 +86,9 @@ def _instrument(counts: Counter, frame: list, impact: tuple):
 
     def counted_step(self, *a, **k):
         frame[0] += 1  # the report's frame index (substeps and retries within it)
-        return step(self, *a, **k)
+        out = step(self, *a, **k)
+        digest.update(np.ascontiguousarray(out.u_c).tobytes())
+        return out
     solver.Solver.step = counted_step
 
     factor = linsolve.CholmodSolver.factor
@@ -94,18 +97,6 @@ def _instrument(counts: Counter, frame: list, impact: tuple):
         counts[(part(), "newton", "cholmod_factorisations")] += 1
         return factor(self, *a, **k)
     linsolve.CholmodSolver.factor = counted_factor
-
-
-def _digest(path: Path) -> str:
-    from pxr import Usd, UsdGeom
-    stage = Usd.Stage.Open(str(path))
-    h = hashlib.sha256()
-    for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh):
-            attr = UsdGeom.Mesh(prim).GetPointsAttr()
-            for t in attr.GetTimeSamples():
-                h.update(np.asarray(attr.Get(t)).tobytes())
-    return h.hexdigest()[:16]
 
 
 def main(argv=None) -> int:
@@ -119,15 +110,14 @@ def main(argv=None) -> int:
     ipctk.set_num_threads(1)
     from pipeline.config.shot import load_shot
     from pipeline.shot.run import run_shot
-    counts, frame = Counter(), [-1]
+    counts, frame, digest = Counter(), [-1], hashlib.sha256()
     impact = tuple(int(x) for x in a.impact.split(":"))
-    _instrument(counts, frame, impact)
+    _instrument(counts, frame, impact, digest)
     shot = load_shot(a.shot)
     frames = None if a.frames is None else tuple(float(x) for x in a.frames.split(":"))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "counted.usdc"
         rep = run_shot(shot.with_overrides(frames=frames, output=out))
-        digest = _digest(out)
     c = rep["characters"][0]
     iters = np.asarray(c["newton_iterations"])
     idx = np.arange(len(iters))
@@ -136,7 +126,7 @@ def main(argv=None) -> int:
         counts[(part, "newton", "iterations")] = int(iters[mask].sum())
         counts[(part, "newton", "frames")] = int(mask.sum())
     table = {" ".join(k): v for k, v in sorted(counts.items())}
-    table["points_digest"] = digest
+    table["secondary_motion_digest"] = digest.hexdigest()[:16]
     for k, v in table.items():
         print(f"{k:45s} {v}")
     if a.json:
