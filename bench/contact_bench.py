@@ -44,12 +44,22 @@ def main(argv=None) -> int:
     ap.add_argument("--ipc-threads", type=int, default=None)
     a = ap.parse_args(argv)
     if a.ipc_threads:  # contact runs the toolkit on deps.THREADS (1: reproducible bits)
+        import ipctk
         import secondary.contact.deps as deps
         deps.THREADS = a.ipc_threads
+        ipctk.set_num_threads(a.ipc_threads)
     shot = load_shot(a.shot)
     frames = None if a.frames is None else tuple(float(x) for x in a.frames.split(":"))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
+        # a warm-up, not measured: the process's first solve pays one-time costs (the
+        # compiled kernels' loading, first factorisations: 0.7 s on the demo's first
+        # frame), which would otherwise be charged to the first run's frames alone
+        span = frames or shot.frames  # (the whole shot when its range is the stage's)
+        warm = _without_contact(shot).with_overrides(
+            frames=None if span is None else (span[0], min(span[0] + 2, span[1])),
+            output=Path(tmp) / "warm.usdc")
+        run_shot(warm)
         for name, s in (("without", _without_contact(shot)), ("with", shot)):
             s = s.with_overrides(frames=frames, output=Path(tmp) / f"{name}.usdc")
             cpu = time.process_time()
