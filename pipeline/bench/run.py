@@ -33,6 +33,7 @@ from secondary.solver import SimulationError
 from secondary.subspace import SUBSPACE_TYPES
 
 from .cases import BenchCase, scene_cases, shot_cases, target_name
+from .contact import CONTACT_HEADER, contact_line, contact_rows
 from .measures import ERROR_DEFINITION
 from .full import (FULL_HEADER, SENSITIVITY, TOLERANCES, full_line, reference_row,
                    reference_solve, sensitivity_solve, tolerance_rows)
@@ -244,12 +245,23 @@ def _finite(obj):
     return obj
 
 
+def _contact(shot: Path, case, echo) -> dict | None:
+    """The contact rows of a shot with ``contact`` (:mod:`pipeline.bench.contact`)."""
+    frames = case.character.frames
+    rows = contact_rows(shot, (float(frames[0]), float(frames[-1])) if len(frames) else None)
+    if rows is not None and echo:
+        echo(f"\n{CONTACT_HEADER}")
+        echo(contact_line("without", rows["without"][0]))
+        echo(contact_line("with", rows["with"][0], f"{rows['ratio']:.2f}x"))
+    return rows
+
+
 def _targets(scenes, shots, settings: BenchSettings):
     """(name, cases, notes) of each target, read when its turn comes."""
     for scene in scenes:
-        yield scene, scene_cases(scene, settings.frames, settings.models), []
+        yield scene, scene_cases(scene, settings.frames, settings.models), [], None
     for shot in shots:
-        yield shot_cases(shot, settings.frames, settings.models)
+        yield *shot_cases(shot, settings.frames, settings.models), shot
 
 
 def run_bench(scenes=None, shots=(), settings: BenchSettings = BenchSettings(),
@@ -260,7 +272,7 @@ def run_bench(scenes=None, shots=(), settings: BenchSettings = BenchSettings(),
     scenes = list(scenes) if scenes else ([] if shots else list(DEFAULT_SCENES))
     out = Path(out)
     results = {}
-    for name, cases, notes in _targets(scenes, shots, settings):
+    for name, cases, notes, shot in _targets(scenes, shots, settings):
         name = target_name(name)
         for note in notes:
             if echo:
@@ -277,6 +289,8 @@ def run_bench(scenes=None, shots=(), settings: BenchSettings = BenchSettings(),
                 "settings": asdict(settings), "notes": notes,
                 "cases": [measure_case(c, settings, out, echo) for c in cases],
                 "versions": versions()}
+        if shot is not None and cases:
+            data["contact"] = _contact(shot, cases[0], echo)
         js = out / f"bench_{name}.json"
         write_json_atomic(js, _finite(data))
         png = plot_cases(data["cases"], out / f"bench_{name}.png")

@@ -4,6 +4,8 @@ collider prims (exit 2 naming the prim), and no ``contact`` key: the same points
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, Vt
@@ -145,3 +147,22 @@ def test_check_warns_where_the_rig_only_motion_is_below_the_ground(tmp_path, cap
     assert cli_main(["check", str(shot)]) == 0
     out = capsys.readouterr().out
     assert "below the ground" in out
+
+
+def test_bench_of_a_contact_shot_gives_its_cost_with_and_without(tmp_path):
+    """`secondary bench` on a shot with contact: the full-space rows (no contact) and
+    contact's cost, the shot as `secondary run` runs it with and without its contact."""
+    shot = _shot(tmp_path, {"ground": {"height": FLOOR}, "distance": 0.002})
+    out = tmp_path / "results"
+    assert cli_main(["bench", str(shot), "--frames", "6", "--subspace-type", "none",
+                 "--tolerances", "none", "--no-anatomy", "--out", str(out)]) == 0
+    data = json.loads((out / "bench_shot.json").read_text())
+    c = data["contact"]
+    assert c["frames"] == [1.0, 6.0]
+    (w,), (wo,) = c["with"], c["without"]
+    assert w["character"] == wo["character"] == "/World/Bar"
+    assert w["frames"] == wo["frames"] == 6
+    assert "contact_ms" in w and "contact_ms" not in wo
+    assert w["contact_ms"] > 0.0 and w["active_pairs_max"] >= 0
+    assert c["ratio"] == w["ms_per_frame"] / wo["ms_per_frame"] > 0.0
+    assert not (tmp_path / "shot_out.usda").exists()  # nothing written where the shot writes
