@@ -180,7 +180,10 @@ class ContactPotential(CollisionFreeSteps):
         would drop every pair whose vertex pairs are all blocked, far more than these);
         the other pairs closer than ``d_hat`` keep their barrier and their CCD, so that
         an intersection of the rig's pose can neither spread nor be crossed anew. The
-        touching pairs and the edge-triangle pairs that intersect there are counted."""
+        touching pairs and the edge-triangle pairs that intersect there are counted. A
+        pose that is the last step's moved by a common translation and by less than that
+        pose's least distance otherwise, where nothing touched or crossed, keeps its
+        (empty) result without the queries: no pair can have met on the way."""
         ipctk = self._ipc
         self._excluded = (frozenset(), frozenset())
         last, self._rig_last = self._rig_last, None
