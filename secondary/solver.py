@@ -327,17 +327,26 @@ class Solver(SolverState):
             if contact is not None:
                 contact.begin_step(s / substeps, self.mesh.X.ravel(), ur)
             self.potential.begin_step(form.h, ur, u_pred, form.reference(self.u_c, self.u_c_prev))
-            x0 = self.u_c
-            if contact is not None:
-                x0, _ = contact.feasible_start(self.u_c)
-                contact.init_stiffness(self.potential.gradient(x0) - contact.gradient(x0), x0)
             if form.h != self._factored_h:
                 # a kept factorisation is of M + h_e^2 K at another effective step (BDF2
                 # after its backward-Euler start, or other substeps): its steps would
                 # contract slowly (BDF2 at 24 fps: 7 iterations a frame instead of 4)
                 self.kkt.ready = False
                 self._factored_h = form.h
-            res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
+            x0, res = self.u_c, None
+            if contact is not None:
+                res, kept = self._free_solve(x0)
+                if not kept:
+                    if res is not None:  # its work is the step's all the same
+                        iterations += res.iterations
+                        factorizations += res.factorizations
+                    res = None
+                    x0, _ = contact.feasible_start(self.u_c)
+                    if not contact.kappa:
+                        contact.init_stiffness(
+                            self.potential.gradient(x0) - contact.gradient(x0), x0)
+            if res is None:
+                res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations
             factorizations += res.factorizations
             if res.decreases:
@@ -365,6 +374,25 @@ class Solver(SolverState):
             self.u, self.v, self.u_c, self.h_prev = u_new, v_new, u_c, h
         self.u_r = u_r.copy()
         return iterations, factorizations, failure, max_dE
+
+    def _free_solve(self, x0: np.ndarray):
+        """The step solved from ``x0`` without the contact term, where the last step
+        ended clear of every pair (:meth:`ContactPotential.may_follow`), and whether
+        the contact term keeps it as the step's solve with contact
+        (:meth:`ContactPotential.follows`: nothing within the barrier's reach around
+        it, and the straight path to it from the last step's end crosses no pair).
+        ``(None, False)``: not tried. On the frames where nothing is near, most of a
+        shot, this spares every Newton iteration its broad phase and CCD."""
+        contact = self.contact
+        if not contact.may_follow():
+            return None, False
+        self.potential.contact = None
+        try:
+            res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
+        finally:
+            self.potential.contact = contact
+        kept = bool(res.converged and np.all(np.isfinite(res.x)) and contact.follows(res.x))
+        return res, kept
 
     def step(self, u_r: np.ndarray | None = None, rig_params: np.ndarray | None = None
              ) -> StepResult:

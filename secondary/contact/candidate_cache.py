@@ -9,7 +9,12 @@ subset of that list whenever every vertex of ``V0`` and of ``V1`` is within ``m`
 then lies inside its reference box inflated by ``r``. The list itself answers the query
 (a superset: the toolkit's CCD and distances on the extra pairs are cheap, cheaper than
 culling them in Python). A query outside the rule rebuilds the list around the middle of
-its sweep (radius permitting), else runs the toolkit's swept broad phase for itself.
+its sweep (radius permitting), else runs the toolkit's swept broad phase for itself and
+keeps that list too: a later query whose swept boxes lie inside that sweep's (every vertex
+of ``V0`` and ``V1`` within its box from ``A`` to ``B``, less the inflations' difference)
+is a subset of it as well. A CCD's last piece ends at the step's end, so the collisions
+there (Newton's next iterate, the start check's end, the step's result) need no broad
+phase of their own.
 
 On the contact demo (2852 collision vertices) a broad phase costs about 6 ms and a
 Newton step moves the surface by a median 12 um against ``d_hat = 1 mm``; with
@@ -32,6 +37,9 @@ __all__ = ["CandidateCache", "CACHE_RADIUS"]
 CACHE_RADIUS = 1.0
 #: the share of ``r`` a query may use (round-off in the toolkit's box arithmetic)
 SAFETY = 1.0 - 1e-6
+#: a swept list kept is inflated by this share more than its query asked (a point a
+#: round-off off its sweep, such as a projected result, is then still inside it)
+SWEPT_MARGIN = 1e-3
 
 
 class CandidateCache:
@@ -51,12 +59,12 @@ class CandidateCache:
         self._ipc, self.mesh, self.radius = ipc, mesh, float(radius)
         self.excluded = (frozenset(), frozenset())
         self.builds = self.hits = self.misses = 0
-        self._ref = None
+        self._ref = self._swept = None
 
     def reset(self, excluded: tuple) -> None:
-        """Drop the list (positions or the excluded pairs changed their meaning)."""
+        """Drop the lists (positions or the excluded pairs changed their meaning)."""
         self.excluded = excluded
-        self._ref = None
+        self._ref = self._swept = None
 
     def query(self, V0: np.ndarray, V1: np.ndarray | None, delta: float):
         """``ipctk.Candidates``: at least the pairs whose boxes swept from ``V0`` to
@@ -64,10 +72,16 @@ class CandidateCache:
         V1_ = V0 if V1 is None else V1
         limit = SAFETY * self.radius - delta
         if not self._covers(V0, V1_, limit):
+            if self._in_sweep(V0, V1_, delta):
+                self.hits += 1
+                return self._swept[3]
             spread = float(np.max(np.abs(V1_ - V0))) if V0.size else 0.0
             if 0.5 * spread > limit:
                 self.misses += 1
-                return candidates(self._ipc, self.mesh, V0, V1, delta, self.excluded)
+                grown = delta * (1.0 + SWEPT_MARGIN)
+                cand = candidates(self._ipc, self.mesh, V0, V1, grown, self.excluded)
+                self._swept = (np.minimum(V0, V1_), np.maximum(V0, V1_), grown, cand)
+                return cand
             self._build(np.asfortranarray(0.5 * (V0 + V1_)))
         else:
             self.hits += 1
@@ -79,6 +93,14 @@ class CandidateCache:
         ref = self._ref[0]
         return (float(np.max(np.abs(V0 - ref), initial=0.0)) <= limit
                 and float(np.max(np.abs(V1 - ref), initial=0.0)) <= limit)
+
+    def _in_sweep(self, V0, V1, delta) -> bool:
+        if self._swept is None or V0.shape != self._swept[0].shape:
+            return False
+        lo, hi, grown, _ = self._swept
+        slack = SAFETY * grown - delta
+        return slack >= 0.0 and bool(np.all(np.minimum(V0, V1) >= lo - slack)
+                                     and np.all(np.maximum(V0, V1) <= hi + slack))
 
     def _build(self, V: np.ndarray) -> None:
         self.builds += 1

@@ -131,6 +131,7 @@ class ContactPotential(CollisionFreeSteps):
         self._prev_min_distance = None
         self._last = None  # (V, excluded, ground_on) where the last step ended
         self._last_clear = None  # the least distance of a pair there (None: not known)
+        self._last_free = False  # no pair nor ground point closer than d_hat there
         self._rig_last = None  # (V, least distance) of the last rig pose, none touching
         self.reset_stats()
 
@@ -368,13 +369,16 @@ class ContactPotential(CollisionFreeSteps):
     def reset_stats(self) -> None:
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
                       "ccd_cuts": 0, "start_cuts": 0, "ccd_refused": 0, "ccd_clipped": 0,
+                      "free_steps": 0, "free_misses": 0,
                       "seconds": 0.0,
                       "broad_phase_seconds": 0.0, "ccd_seconds": 0.0,
                       "barrier_seconds": 0.0}
 
     def end_step(self, u_c: np.ndarray) -> None:
         """Record the step's active pairs and smallest distance at its result."""
-        self.stats["active_pairs"] = max(self.stats["active_pairs"], self.active_pairs(u_c))
+        active = self.active_pairs(u_c)
+        self.stats["active_pairs"] = max(self.stats["active_pairs"], active)
+        self._last_free = active == 0
         self.stats["min_distance"] = min(self.stats["min_distance"], self.min_distance(u_c))
         self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
         # what lets the next start skip its swept query (steps.py, _continues)
@@ -400,7 +404,8 @@ class ContactPotential(CollisionFreeSteps):
             V, pairs, g = self._last
             ee, fv = pair_arrays(pairs)
             state.update(contact_last=np.array(V), contact_last_ground=g.copy(),
-                         contact_last_ee=ee, contact_last_fv=fv)
+                         contact_last_ee=ee, contact_last_fv=fv,
+                         contact_last_free=np.array(self._last_free))
         return state
 
     def set_state(self, state: dict) -> None:
@@ -419,4 +424,5 @@ class ContactPotential(CollisionFreeSteps):
             self._last = (np.asfortranarray(state["contact_last"], dtype=float),
                           pair_sets(state["contact_last_ee"], state["contact_last_fv"]),
                           np.array(state["contact_last_ground"], dtype=bool))
+            self._last_free = bool(state.get("contact_last_free", False))
 

@@ -89,6 +89,28 @@ class CollisionFreeSteps:
             self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                           - (self.stats["broad_phase_seconds"] - b0))
 
+    def is_clear(self, u_c: np.ndarray) -> bool:
+        """Whether no pair and no ground point is closer than ``d_hat`` at ``u_c``: the
+        barrier and its derivatives are zero there."""
+        return self.active_pairs(u_c) == 0
+
+    def may_follow(self) -> bool:
+        """Whether the last step ended with no pair and no ground point closer than
+        ``d_hat`` (:meth:`follows` may then keep a solve without the barrier)."""
+        return self._last is not None and self._last_free
+
+    def follows(self, u1: np.ndarray) -> bool:
+        """Whether the step's solve without the barrier, ``u1``, is its solve with it:
+        the straight path to ``u1`` from where the last step ended (less a common
+        translation) is collision free, as Newton's start check asks of a start
+        (:meth:`_continues`), and ``u1`` is clear (no pair, no ground point closer than
+        ``d_hat``). The barrier and its derivatives are then zero around ``u1``, which is
+        a minimiser of the energy with the barrier too, reached without crossing a
+        pair. Counted in ``stats`` (``free_steps``, ``free_misses``)."""
+        ok = self._continues(u1, consume=False) and self.is_clear(u1)
+        self.stats["free_steps" if ok else "free_misses"] += 1
+        return ok
+
     def _max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:
         self._segment = None
         if not (np.all(np.isfinite(u_c)) and np.all(np.isfinite(d))):
@@ -233,9 +255,10 @@ class CollisionFreeSteps:
         move = 0.5 * _reach(V1 - W0)
         return min(1.0, PREFIX_MOVE * self.d_hat / move) if move > 0.0 else 1.0
 
-    def _continues(self, u_c: np.ndarray) -> bool:
+    def _continues(self, u_c: np.ndarray, consume: bool = True) -> bool:
         last, clear = self._last, self._last_clear
-        self._last = self._last_clear = None
+        if consume:
+            self._last = self._last_clear = None
         if last is None:
             return False
         V0, (ee, fv), ground_on = last
