@@ -340,11 +340,11 @@ class Solver(SolverState):
                     if res is not None:  # its work is the step's all the same
                         iterations += res.iterations
                         factorizations += res.factorizations
-                    res = None
                     x0, _ = contact.feasible_start(self.u_c)
                     if not contact.kappa:
                         contact.init_stiffness(
                             self.potential.gradient(x0) - contact.gradient(x0), x0)
+                    res = None
             if res is None:
                 res = newton(self.potential, x0, self.kkt, self.size, self.settings.newton)
             iterations += res.iterations

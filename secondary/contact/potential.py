@@ -133,6 +133,7 @@ class ContactPotential(CollisionFreeSteps):
         self._last_clear = None  # the least distance of a pair there (None: not known)
         self._last_free = False  # no pair nor ground point closer than d_hat there
         self._rig_last = None  # (V, least distance) of the last rig pose, none touching
+        self._hold = None  # the held start's factorised fit (steps.py, _held)
         self.reset_stats()
 
     def set_frame(self, base: np.ndarray | None, obstacles: np.ndarray | None = None) -> None:
@@ -369,7 +370,7 @@ class ContactPotential(CollisionFreeSteps):
     def reset_stats(self) -> None:
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
                       "ccd_cuts": 0, "start_cuts": 0, "ccd_refused": 0, "ccd_clipped": 0,
-                      "free_steps": 0, "free_misses": 0,
+                      "free_steps": 0, "free_misses": 0, "start_holds": 0,
                       "seconds": 0.0,
                       "broad_phase_seconds": 0.0, "ccd_seconds": 0.0,
                       "barrier_seconds": 0.0}

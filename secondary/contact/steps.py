@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.sparse as sp
 
 __all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE", "translate_of"]
 
@@ -49,6 +50,10 @@ PREFIX_MOVE = 1.0
 #: taken as collision free without a query (a margin for round-off: the start is a
 #: translate of where that distance was measured)
 CLEAR_SHARE = 0.999
+#: the held start's pull towards ``u_c`` (:meth:`CollisionFreeSteps._held`), a share of
+#: the fit's mean diagonal: small enough that the fit keeps the surface within microns,
+#: large enough to fix the dofs no surface vertex moves
+HOLD_WEIGHT = 1e-6
 
 
 def _reach(dV: np.ndarray) -> float:
@@ -228,45 +233,67 @@ class CollisionFreeSteps:
         """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
         the straight path to it from where the last step ended (less a common
         translation, which changes no distance) is collision free and no pair excluded
-        then is kept now, or else the path from the rig's pose (``u_c = 0``, always
-        feasible); else the largest collision-free fraction of the latter. Returns the
-        start and whether it was cut."""
+        then is kept now; else the held start (:meth:`_held`) if the same holds of it;
+        else ``u_c`` if the straight path to it from the rig's pose (``u_c = 0``, always
+        feasible) is collision free; else the largest collision-free fraction of the
+        latter. Returns the start and whether it was cut."""
         if not np.any(u_c):
             return u_c, False
+        last, clear = self._last, self._last_clear
         if self._continues(u_c):
             return u_c, False
+        if self._may_leave(last):
+            held = self._held(last[0], u_c)
+            if self._path_from(last[0], self.positions(held), clear):
+                self.stats["start_holds"] += 1
+                return held, False
         a = self.max_step(np.zeros_like(u_c), u_c)
         if a >= 1.0:
             return u_c, False
         self.stats["start_cuts"] += 1
         return a * u_c, True
 
-    def _prefix(self, W0: np.ndarray, V1: np.ndarray, clear: float | None) -> float:
-        """The fraction of the start path from ``W0`` to ``V1`` checked first, alone,
-        where the last step ended with pairs in contact (closer than ``d_hat``): a
-        stretch over which every vertex moves up to ``PREFIX_MOVE`` ``d_hat``. Such a
-        pair (a few microns apart on the contact demo) stops the path within microns of
-        its start unless the path keeps it apart, and that short stretch's query costs
-        a fraction of the whole path's (its broad phase finds the pairs near, not the
-        surface's own neighbours along a centimetre sweep: 0.1 s on the demo's impact
-        frames). 1: no prefix."""
-        if clear is None or not clear < self.d_hat:
-            return 1.0
-        move = 0.5 * _reach(V1 - W0)
-        return min(1.0, PREFIX_MOVE * self.d_hat / move) if move > 0.0 else 1.0
+    def _held(self, V0: np.ndarray, u_c: np.ndarray) -> np.ndarray:
+        """The secondary motion that keeps the body's surface where the last step ended
+        (``V0``, moved by the common translation to ``u_c``'s surface): the least-squares
+        fit ``min |S u - (W0 - base)|^2 + eps |u - u_c|^2`` (``eps`` a ``HOLD_WEIGHT``
+        share of ``S^T S``'s mean diagonal keeps the dofs no surface vertex sees at
+        ``u_c``'s). Where the rig's pose moves the body into what its last end rested
+        on, ``u_c`` on the new pose intersects, and the rig pose's path to it is cut to
+        a fraction that shrinks the whole body's secondary motion; this start keeps the
+        surface resting where it was and every other dof where it was (on the contact
+        demo's four such frames 92 against 137 Newton iterations)."""
+        nb = self.nb
+        V1 = self.positions(u_c)
+        dV = V1[:nb] - V0[:nb]
+        W0 = V0[:nb] + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0)
+        if self._hold is None:
+            from ..linsolve import make_spd_solver
+            WtW = sp.csc_matrix(self.surface.W.T @ self.surface.W)
+            eps = HOLD_WEIGHT * float(WtW.diagonal().mean())
+            solver = make_spd_solver()
+            solver.factor(sp.csc_matrix(WtW + eps * sp.identity(WtW.shape[0])))
+            self._hold = (solver, eps)
+        solver, eps = self._hold
+        rhs = self.surface.W.T @ (W0 - self.base) + eps * u_c.reshape(-1, 3)
+        return np.asarray(solver.solve(rhs), dtype=float).reshape(-1)
 
-    def _continues(self, u_c: np.ndarray, consume: bool = True) -> bool:
-        last, clear = self._last, self._last_clear
-        if consume:
-            self._last = self._last_clear = None
+    def _may_leave(self, last) -> bool:
+        """Whether a start may be checked along a path from ``last`` (where the last
+        step ended): no pair excluded then is kept now, no ground point under the
+        ground then is above it now, and the same vertices."""
         if last is None:
             return False
         V0, (ee, fv), ground_on = last
-        if not (ee <= self._excluded[0] and fv <= self._excluded[1]) \
-                or np.any(self._ground_on & ~ground_on) or V0.shape[0] != self.nb + self.no:
-            return False
+        return (ee <= self._excluded[0] and fv <= self._excluded[1]
+                and not np.any(self._ground_on & ~ground_on)
+                and V0.shape[0] == self.nb + self.no)
+
+    def _path_from(self, V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
+        """Whether the straight path from ``V0`` (less a common translation) to ``V1``
+        is collision free: the ground's exactly, the pairs' by CCD where they can meet
+        (``clear``: the least distance of a pair at ``V0``, None: not known)."""
         t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
-        V1 = self.positions(u_c)
         ok = self.ground is None or self.ground.step_bound(
             V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
         if ok and not translate_of(V0, V1, clear):
@@ -283,3 +310,26 @@ class CollisionFreeSteps:
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok
 
+    def _prefix(self, W0: np.ndarray, V1: np.ndarray, clear: float | None) -> float:
+        """The fraction of the start path from ``W0`` to ``V1`` checked first, alone,
+        where the last step ended with pairs in contact (closer than ``d_hat``): a
+        stretch over which every vertex moves up to ``PREFIX_MOVE`` ``d_hat``. Such a
+        pair (a few microns apart on the contact demo) stops the path within microns of
+        its start unless the path keeps it apart, and that short stretch's query costs
+        a fraction of the whole path's (its broad phase finds the pairs near, not the
+        surface's own neighbours along a centimetre sweep: 0.1 s on the demo's impact
+        frames). 1: no prefix."""
+        if clear is None or not clear < self.d_hat:
+            return 1.0
+        move = 0.5 * _reach(V1 - W0)
+        return min(1.0, PREFIX_MOVE * self.d_hat / move) if move > 0.0 else 1.0
+
+    def _continues(self, u_c: np.ndarray, consume: bool = True) -> bool:
+        """Whether the straight path to ``u_c`` from where the last step ended is
+        collision free (:meth:`_path_from`) and may be checked (:meth:`_may_leave`).
+        ``consume``: forget that end (the next start is checked from the rig's pose
+        unless a step ends again)."""
+        last, clear = self._last, self._last_clear
+        if consume:
+            self._last = self._last_clear = None
+        return self._may_leave(last) and self._path_from(last[0], self.positions(u_c), clear)
