@@ -291,11 +291,13 @@ class CollisionFreeSteps:
 
     def _path_from(self, V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
         """Whether the straight path from ``V0`` (less a common translation) to ``V1``
-        is collision free: the ground's exactly, the pairs' by CCD where they can meet
-        (``clear``: the least distance of a pair at ``V0``, None: not known)."""
+        is collision free: the ground's exactly (``V1``'s points above it), the pairs' by
+        CCD where they can meet (``clear``: the least distance of a pair at ``V0``, None:
+        not known)."""
         t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
-        ok = self.ground is None or self.ground.step_bound(
-            V0[:self.nb], V1[:self.nb], self._ground_on, self.settings.ccd_rescale) >= 1.0
+        # the ground: a straight path between two points above a plane stays above it
+        ok = self.ground is None or bool(np.all(
+            self.ground.heights(V1[:self.nb])[self._ground_on] > CCD_START_FLOOR * self.d_hat))
         if ok and not translate_of(V0, V1, clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
