@@ -262,7 +262,7 @@ class CollisionFreeSteps:
         on, ``u_c`` on the new pose intersects, and the rig pose's path to it is cut to
         a fraction that shrinks the whole body's secondary motion; this start keeps the
         surface resting where it was and every other dof where it was (on the contact
-        demo's four such frames 92 against 137 Newton iterations)."""
+        demo's four such frames 87 Newton iterations against 109)."""
         nb = self.nb
         V1 = self.positions(u_c)
         dV = V1[:nb] - V0[:nb]
