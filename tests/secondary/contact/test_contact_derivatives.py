@@ -95,7 +95,10 @@ def test_a_new_pattern_with_the_same_count_is_analysed_afresh(backend):
     assert np.allclose(B @ s.solve(b), b)
 
 
-def test_a_checkpoint_keeps_the_barrier_stiffness_and_resumes_bit_for_bit():
+@pytest.mark.parametrize("save_at", [3, 6])
+def test_a_checkpoint_keeps_the_barrier_stiffness_and_resumes_bit_for_bit(save_at):
+    """Saved at frame 3 the bar is in the air (its next step solved free: the state
+    says the last step ended clear), at 6 on the floor."""
     def run(save_at=None, state=None, start=1, frames=9):
         b = sc.bar()
         solver = sc.bar_solver(b)
@@ -113,8 +116,9 @@ def test_a_checkpoint_keeps_the_barrier_stiffness_and_resumes_bit_for_bit():
                 solver.drop_factorization()
         return out, saved
 
-    whole, saved = run(save_at=6)
+    whole, saved = run(save_at=save_at)
     assert float(saved["contact_kappa"]) > 0
-    resumed, _ = run(state=saved, start=7)
-    for a, b in zip(whole[6:], resumed):
+    assert bool(saved["contact_last_free"]) == (save_at == 3)
+    resumed, _ = run(state=saved, start=save_at + 1)
+    for a, b in zip(whole[save_at:], resumed):
         assert np.array_equal(a, b)
