@@ -132,6 +132,7 @@ class ContactPotential(CollisionFreeSteps):
         self._last = None  # (V, excluded, ground_on) where the last step ended
         self._last_clear = None  # the least distance of a pair there (None: not known)
         self._last_free = False  # no pair nor ground point closer than d_hat there
+        self._free_skip = self._free_backoff = 0  # steps.py, may_follow
         self._rig_last = None  # (V, least distance) of the last rig pose, none touching
         self._hold = None  # the held start's factorised fit (steps.py, _held)
         self.reset_stats()
@@ -407,6 +408,8 @@ class ContactPotential(CollisionFreeSteps):
             state.update(contact_last=np.array(V), contact_last_ground=g.copy(),
                          contact_last_ee=ee, contact_last_fv=fv,
                          contact_last_free=np.array(self._last_free))
+        state.update(contact_free_skip=np.array(self._free_skip),
+                     contact_free_backoff=np.array(self._free_backoff))
         return state
 
     def set_state(self, state: dict) -> None:
@@ -426,4 +429,6 @@ class ContactPotential(CollisionFreeSteps):
                           pair_sets(state["contact_last_ee"], state["contact_last_fv"]),
                           np.array(state["contact_last_ground"], dtype=bool))
             self._last_free = bool(state.get("contact_last_free", False))
+        self._free_skip = int(state.get("contact_free_skip", 0))
+        self._free_backoff = int(state.get("contact_free_backoff", 0))
 

@@ -50,6 +50,10 @@ PREFIX_MOVE = 1.0
 #: taken as collision free without a query (a margin for round-off: the start is a
 #: translate of where that distance was measured)
 CLEAR_SHARE = 0.999
+#: steps solved with the barrier at once after a solve without it was dropped, doubling
+#: with each drop in a row up to the second (:meth:`CollisionFreeSteps.may_follow`)
+FREE_BACKOFF = 1
+FREE_BACKOFF_MAX = 8
 #: the held start's pull towards ``u_c`` (:meth:`CollisionFreeSteps._held`), a share of
 #: the fit's mean diagonal: small enough that the fit keeps the surface within microns,
 #: large enough to fix the dofs no surface vertex moves
@@ -100,8 +104,16 @@ class CollisionFreeSteps:
         return self.active_pairs(u_c) == 0
 
     def may_follow(self) -> bool:
-        """Whether the last step ended with no pair and no ground point closer than
-        ``d_hat`` (:meth:`follows` may then keep a solve without the barrier)."""
+        """Whether to solve this step without the barrier first: the last step ended
+        with no pair and no ground point closer than ``d_hat`` (:meth:`follows` may then
+        keep that solve), and no recent solve so tried was dropped. After a dropped one
+        the next ``FREE_BACKOFF`` steps (doubling with each drop in a row, up to
+        ``FREE_BACKOFF_MAX``) are solved with the barrier at once: a body that keeps
+        ending just outside ``d_hat`` and landing inside it would otherwise pay both
+        solves every step. Counts those steps down (call it once a step)."""
+        if self._free_skip > 0:
+            self._free_skip -= 1
+            return False
         return self._last is not None and self._last_free
 
     def follows(self, u1: np.ndarray) -> bool:
@@ -114,6 +126,9 @@ class CollisionFreeSteps:
         pair. Counted in ``stats`` (``free_steps``, ``free_misses``)."""
         ok = self._continues(u1, consume=False) and self.is_clear(u1)
         self.stats["free_steps" if ok else "free_misses"] += 1
+        self._free_backoff = 0 if ok else min(FREE_BACKOFF_MAX,
+                                              max(FREE_BACKOFF, 2 * self._free_backoff))
+        self._free_skip = self._free_backoff
         return ok
 
     def _max_step(self, u_c: np.ndarray, d: np.ndarray) -> float:

@@ -111,3 +111,37 @@ def test_a_body_pushed_into_what_it_rests_on_takes_the_held_start():
     for res, hits in out:
         assert not hits
         assert res.converged and res.max_energy_change <= 0.0
+
+
+def test_after_a_dropped_free_solve_the_next_steps_go_straight_to_the_barrier():
+    """A drop skips the free solve on the next step, two drops in a row on the next two
+    (doubling up to FREE_BACKOFF_MAX), and a kept one ends the back-off."""
+    from secondary.contact.steps import FREE_BACKOFF_MAX
+    b = sc.bar()
+    cp = _floor_contact(b)
+    cp.set_frame(None)
+    X = b.mesh.X.ravel()
+    cp.begin_step(1.0, X, np.zeros_like(X))
+    cp.end_step(np.zeros_like(X))
+    lowest = float(b.mesh.X[:, 1].min())
+    near, far = np.zeros_like(b.mesh.X), np.zeros_like(b.mesh.X)
+    near[:, 1] = sc.FLOOR + 0.5 * sc.D_HAT - lowest
+    far[:, 1] = sc.FLOOR + 3.0 * sc.D_HAT - lowest
+
+    def skipped():
+        n = 0
+        while not cp.may_follow():
+            n += 1
+            assert n <= FREE_BACKOFF_MAX
+        return n
+
+    assert skipped() == 0
+    assert not cp.follows(near.ravel())
+    assert skipped() == 1
+    assert not cp.follows(near.ravel())
+    assert skipped() == 2
+    for _ in range(4):
+        assert not cp.follows(near.ravel())
+    assert skipped() == FREE_BACKOFF_MAX
+    assert cp.follows(far.ravel())
+    assert skipped() == 0
