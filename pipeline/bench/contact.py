@@ -3,10 +3,10 @@ run`` runs it, with its contact and without, over the bench's frames (docs/cli.m
 
 The full-space rows measure the shot's own solve, contact included, against a reference
 that converges the same physics (the subspace rows: the reduced solve, without contact,
-against that reference); these rows say what turning contact on costs. The shot without contact runs first, once, unmeasured:
-a process's first solve pays one-time costs (the compiled kernels' loading: 0.85 s on
-the contact demo's first frame against 0.07 s run again) that would otherwise be
-charged to whichever run came first.
+against that reference); these rows say what turning contact on costs. The shot without
+contact runs first, once, unmeasured: a process's first solve pays one-time costs (the
+compiled kernels' loading: 0.85 s on the contact demo's first frame against 0.07 s run
+again) that would otherwise be charged to whichever run came first.
 """
 
 from __future__ import annotations

@@ -14,6 +14,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from ..linsolve import make_spd_solver
+
 __all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE", "translate_of"]
 
 
@@ -66,6 +68,13 @@ def _reach(dV: np.ndarray) -> float:
     return 2.000001 * float(np.sqrt(np.max(np.einsum("ij,ij->i", dV, dV), initial=0.0)))
 
 
+def _moved(V0: np.ndarray, V1: np.ndarray) -> np.ndarray:
+    """``V0`` (k, 3) moved by the common translation that brings it closest to ``V1``
+    vertex by vertex, axis by axis (the middle of the moves' range on each axis)."""
+    dV = V1 - V0
+    return np.asfortranarray(V0 + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0))
+
+
 def translate_of(V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
     """Whether ``V1`` (k, 3) is ``V0`` moved by a common translation (which changes no
     distance) and by less than ``CLEAR_SHARE`` of ``clear``, the least distance of a pair
@@ -74,9 +83,7 @@ def translate_of(V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
         return False
     if not len(V0):
         return True
-    dV = V1 - V0
-    W0 = V0 + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0)
-    return _reach(V1 - W0) < CLEAR_SHARE * clear
+    return _reach(V1 - _moved(V0, V1)) < CLEAR_SHARE * clear
 
 
 class CollisionFreeSteps:
@@ -272,18 +279,14 @@ class CollisionFreeSteps:
         """The secondary motion that keeps the body's surface where the last step ended
         (``V0``, moved by the common translation to ``u_c``'s surface): the least-squares
         fit ``min |S u - (W0 - base)|^2 + eps |u - u_c|^2`` (``eps`` a ``HOLD_WEIGHT``
-        share of ``S^T S``'s mean diagonal keeps the dofs no surface vertex sees at
+        share of ``W^T W``'s mean diagonal keeps the dofs no surface vertex sees at
         ``u_c``'s). Where the rig's pose moves the body into what its last end rested
         on, ``u_c`` on the new pose intersects, and the rig pose's path to it is cut to
         a fraction that shrinks the whole body's secondary motion; this start keeps the
         surface resting where it was and every other dof where it was (on the contact
         demo's four such frames 87 Newton iterations against 109)."""
-        nb = self.nb
-        V1 = self.positions(u_c)
-        dV = V1[:nb] - V0[:nb]
-        W0 = V0[:nb] + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0)
-        if self._hold is None:
-            from ..linsolve import make_spd_solver
+        W0 = _moved(V0[:self.nb], self.positions(u_c)[:self.nb])
+        if self._hold is None:  # the fit's matrix is the shot's: factorised once
             WtW = sp.csc_matrix(self.surface.W.T @ self.surface.W)
             eps = HOLD_WEIGHT * float(WtW.diagonal().mean())
             solver = make_spd_solver()
@@ -316,8 +319,7 @@ class CollisionFreeSteps:
         if ok and not translate_of(V0, V1, clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
-            W0 = np.asfortranarray(V0 + 0.5 * (V1 - V0).max(axis=0)
-                                   + 0.5 * (V1 - V0).min(axis=0))
+            W0 = _moved(V0, V1)
             f = self._prefix(W0, V1, clear)
             if f < 1.0:  # its first stretch first: a pair in contact stops it there
                 ok = self._path_bound(W0, np.asfortranarray(W0 + f * (V1 - W0)), [],
