@@ -50,19 +50,21 @@ class FactorizationReuse:
         self.stale = False
         self._previous = None
 
-    def accepted(self, step: float, rate: float, cut: bool = False) -> None:
+    def accepted(self, step: float, rate: float, keep: bool = False) -> None:
         """After an accepted step of size ``step`` (with ``rate = self.rate(step)``): keep
         the factorisation while it contracts fast enough (after a fresh one, and for the
-        first stale step of a solve, which has no rate yet), and whenever contact's CCD
-        ``cut`` the step: the iterates then advance by fractions of their steps into the
-        pairs each one meets, and a step longer than the one before says how those
-        pairs changed the energy, not that the factorisation is stale (on the contact
-        demo 23 of 123 factorisations and 39 of 699 Newton iterations fewer)."""
+        first stale step of a solve, which has no rate yet), and whenever ``keep`` says
+        so, whatever the step's length: a step that contact's CCD cut (the iterates then
+        advance by fractions of their steps into the pairs each one meets, and a step
+        longer than the one before says how those pairs changed the energy, not that the
+        factorisation is stale: on the contact demo 23 of 123 factorisations and 39 of
+        699 Newton iterations fewer), or one of a projected Hessian with contact taken
+        whole (``newton``)."""
         if not self.enabled:
             return
         if not self.stale:
             self.stale, self._previous = True, step
-        elif self._previous is None or rate <= self.rate_limit or cut:
+        elif self._previous is None or rate <= self.rate_limit or keep:
             self._previous = step
         else:
             self.refresh()

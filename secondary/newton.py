@@ -234,6 +234,20 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if not done and _hopeless(result.step_norms, settings, it):
             break
         slope = float(g @ d)
+        with_contact = getattr(problem, "contact", None) is not None
+        if with_contact and not done and slope >= 0.0:
+            # not a descent direction: the step of an iterate off the constraint (a held
+            # contact start) returns onto it too, and that return raises the energy more
+            # than the descent lowers it. No trial can pass but on round-off (the line
+            # search halved such steps 30 times, an energy each, 12 times on the contact
+            # demo): a kept factorisation is refreshed, a fresh one's iterate is as far
+            # as its steps go (the predicted decrease is not positive, as below)
+            if reuse.stale:
+                reuse.refresh()
+                continue
+            result.converged = True
+            result.reason = "converged"
+            break
         a = 1.0
         if settings.inversion_aware:
             # start where no element inverts; where the rig itself drives elements
@@ -283,7 +297,14 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
             result.reason = "line_search"
             break
         was_stale = reuse.stale
-        reuse.accepted(step, rate, cut)
+        # with contact, a projected Hessian's (mass or PSD) step taken whole keeps its
+        # factorisation whatever its length: the projection drops the negative curvature
+        # the iterates follow off a saddle (an ear buckling on the head), so its fresh
+        # steps are short and the secant-corrected ones after them longer; refactorising
+        # at each growth gave a short fresh step again (on the contact demo 81 -> 60
+        # factorisations)
+        keep = cut or (with_contact and a == 1.0 and mode in ("mass", "psd"))
+        reuse.accepted(step, rate, keep)
         if was_stale and a < STALE_MIN_ALPHA:
             reuse.refresh()  # a kept factorisation's short step: the next one is fresh
     result.x = x
