@@ -193,6 +193,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
     begin_iteration = getattr(problem, "begin_iteration", None)  # contact's stiffness
     secants = SecantCorrection(settings.secant_memory, tol)
     g, g_at = None, None  # the gradient, and the iterate it is of
+    with_contact = getattr(problem, "contact", None) is not None
     for it in range(settings.max_iterations):
         if begin_iteration is not None:
             begin_iteration(x)
@@ -234,7 +235,6 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         if not done and _hopeless(result.step_norms, settings, it):
             break
         slope = float(g @ d)
-        with_contact = getattr(problem, "contact", None) is not None
         if with_contact and not done and slope >= 0.0:
             # not a descent direction: the step of an iterate off the constraint (a held
             # contact start) returns onto it too, and that return raises the energy more
@@ -261,7 +261,7 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
                 continue
             a = a_safe if a_safe >= MIN_SAFE_STEP else 1.0
         cut = False  # the step cut by CCD short of where the line search would start
-        if getattr(problem, "contact", None) is not None:
+        if with_contact:
             # contact: start from the largest collision-free step (CCD), so every
             # iterate stays intersection-free
             a_free = problem.collision_free_step(x, d)
@@ -301,8 +301,8 @@ def newton(problem, x0: np.ndarray, kkt, length_scale: float,
         # factorisation whatever its length: the projection drops the negative curvature
         # the iterates follow off a saddle (an ear buckling on the head), so its fresh
         # steps are short and the secant-corrected ones after them longer; refactorising
-        # at each growth gave a short fresh step again (on the contact demo 81 -> 60
-        # factorisations)
+        # at each growth gave a short fresh step again (on the contact demo, with the
+        # rule above, CHOLMOD factorisations 101 -> 86 a shot)
         keep = cut or (with_contact and a == 1.0 and mode in ("mass", "psd"))
         reuse.accepted(step, rate, keep)
         if was_stale and a < STALE_MIN_ALPHA:

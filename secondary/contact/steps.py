@@ -53,7 +53,7 @@ PREFIX_MOVE = 1.0
 #: translate of where that distance was measured)
 CLEAR_SHARE = 0.999
 #: steps solved with the barrier at once after a solve without it was dropped, doubling
-#: with each drop in a row up to the second (:meth:`CollisionFreeSteps.may_follow`)
+#: with each drop in a row up to ``FREE_BACKOFF_MAX`` (:meth:`CollisionFreeSteps.may_follow`)
 FREE_BACKOFF = 1
 FREE_BACKOFF_MAX = 8
 #: the held start's pull towards ``u_c`` (:meth:`CollisionFreeSteps._held`), a share of
@@ -284,7 +284,11 @@ class CollisionFreeSteps:
         on, ``u_c`` on the new pose intersects, and the rig pose's path to it is cut to
         a fraction that shrinks the whole body's secondary motion; this start keeps the
         surface resting where it was and every other dof where it was (on the contact
-        demo's four such frames 87 Newton iterations against 109)."""
+        demo's four such frames 87 Newton iterations against 109). It is off the rig's
+        constraint (``|Q^T u|`` up to 8e-2 on the demo): Newton's steps return onto it,
+        and a step whose return climbs gets no line search (``newton``). Fitted on the
+        constraint instead, the start pulled the surface away from where it rested and
+        the same frames took 134 iterations (bench/README.md, stop 25)."""
         W0 = _moved(V0[:self.nb], self.positions(u_c)[:self.nb])
         if self._hold is None:  # the fit's matrix is the shot's: factorised once
             WtW = sp.csc_matrix(self.surface.W.T @ self.surface.W)
