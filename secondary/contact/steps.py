@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..linsolve import make_spd_solver
+from .frames import PathFrame, moved
 
 __all__ = ["CollisionFreeSteps", "CCD_START_FLOOR", "MAX_SWEEP", "CCD_PIECE", "translate_of"]
 
@@ -68,13 +69,6 @@ def _reach(dV: np.ndarray) -> float:
     return 2.000001 * float(np.sqrt(np.max(np.einsum("ij,ij->i", dV, dV), initial=0.0)))
 
 
-def _moved(V0: np.ndarray, V1: np.ndarray) -> np.ndarray:
-    """``V0`` (k, 3) moved by the common translation that brings it closest to ``V1``
-    vertex by vertex, axis by axis (the middle of the moves' range on each axis)."""
-    dV = V1 - V0
-    return np.asfortranarray(V0 + 0.5 * dV.max(axis=0) + 0.5 * dV.min(axis=0))
-
-
 def translate_of(V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
     """Whether ``V1`` (k, 3) is ``V0`` moved by a common translation (which changes no
     distance) and by less than ``CLEAR_SHARE`` of ``clear``, the least distance of a pair
@@ -83,7 +77,7 @@ def translate_of(V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
         return False
     if not len(V0):
         return True
-    return _reach(V1 - _moved(V0, V1)) < CLEAR_SHARE * clear
+    return _reach(V1 - moved(V0, V1)) < CLEAR_SHARE * clear
 
 
 class CollisionFreeSteps:
@@ -289,7 +283,7 @@ class CollisionFreeSteps:
         and a step whose return climbs gets no line search (``newton``). Fitted on the
         constraint instead, the start pulled the surface away from where it rested and
         the same frames took 134 iterations (bench/README.md, stop 25)."""
-        W0 = _moved(V0[:self.nb], self.positions(u_c)[:self.nb])
+        W0 = moved(V0[:self.nb], self.positions(u_c)[:self.nb])
         if self._hold is None:  # the fit's matrix is the shot's: factorised once
             WtW = sp.csc_matrix(self.surface.W.T @ self.surface.W)
             eps = HOLD_WEIGHT * float(WtW.diagonal().mean())
@@ -317,18 +311,23 @@ class CollisionFreeSteps:
         CCD where they can meet (``clear``: the least distance of a pair at ``V0``, None:
         not known)."""
         t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
+        floor = CCD_START_FLOOR * self.d_hat
         # the ground: a straight path between two points above a plane stays above it
         ok = self.ground is None or bool(np.all(
-            self.ground.heights(V1[:self.nb])[self._ground_on] > CCD_START_FLOOR * self.d_hat))
+            self.ground.heights(V1[:self.nb])[self._ground_on] > floor))
         if ok and not translate_of(V0, V1, clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
-            W0 = _moved(V0, V1)
-            f = self._prefix(W0, V1, clear)
-            if f < 1.0:  # its first stretch first: a pair in contact stops it there
-                ok = self._path_bound(W0, np.asfortranarray(W0 + f * (V1 - W0)), [],
+            path = PathFrame(V0, V1)  # the path less the body's translation or affine map
+            if path.kind == "affine" and self.ground is not None:  # a curved world path
+                ok = bool(np.all(path.lowest_heights(self.ground.normal, self.ground.height,
+                                                     np.flatnonzero(self._ground_on)) > floor))
+            W0, W1 = path.start, path.end
+            f = self._prefix(W0, W1, clear)
+            if ok and f < 1.0:  # its first stretch first: a pair in contact stops it there
+                ok = self._path_bound(W0, np.asfortranarray(W0 + f * (W1 - W0)), [],
                                       clear) == 1.0
-            ok = ok and self._path_bound(W0, V1, [], clear) == 1.0
+            ok = ok and self._path_bound(W0, W1, [], clear) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok
