@@ -171,7 +171,7 @@ class CollisionFreeSteps:
         return a
 
     def _path_bound(self, V0: np.ndarray, V1: np.ndarray, pieces: list,
-                    clear: float | None = None) -> float | None:
+                    clear: float | None = None, keep: bool = True) -> float | None:
         """The collision-free fraction of the straight path from ``V0`` to ``V1``: the
         toolkit's CCD on pieces whose longest vertex move is at most ``CCD_PIECE`` mean
         edge lengths (or ``d_hat``s, when larger), in order, up to the first impact.
@@ -180,7 +180,9 @@ class CollisionFreeSteps:
         piece measured (fractions of the path; candidates inflated by ``d_hat / 2``).
         ``clear``: a lower bound on every pair's distance at ``V0`` that is exact below
         ``d_hat`` (:meth:`clearance`), when known: the first piece's touching test then
-        needs no distance pass."""
+        needs no distance pass. ``keep``: its broad phases may replace the candidate
+        cache's lists (:meth:`CandidateCache.query`; not for a path seen in an affine
+        frame, :class:`PathFrame`, whose positions no later query comes near)."""
         dV = V1 - V0
         piece = CCD_PIECE * max(self.mean_edge, self.d_hat)
         n = min(MAX_PIECES, max(1, int(np.ceil(0.5 * _reach(dV) / piece))))
@@ -190,7 +192,7 @@ class CollisionFreeSteps:
             A = V0 if k == 0 else np.asfortranarray(V0 + lo * dV)
             B = V1 if k == n - 1 else np.asfortranarray(V0 + hi * dV)
             tb = time.perf_counter()
-            cand = self._broad.query(A, B, 0.5 * self.d_hat)
+            cand = self._broad.query(A, B, 0.5 * self.d_hat, keep)
             self.stats["broad_phase_seconds"] += time.perf_counter() - tb
             pieces.append((lo, hi, cand))
             reach = _reach(B - A)
@@ -323,11 +325,14 @@ class CollisionFreeSteps:
                 ok = bool(np.all(path.lowest_heights(self.ground.normal, self.ground.height,
                                                      np.flatnonzero(self._ground_on)) > floor))
             W0, W1 = path.start, path.end
+            # the translate frame's lists are of the world's positions (its last piece's
+            # ends at V1, where the next query of a free step looks): kept for later
+            world = path.kind == "translate"
             f = self._prefix(W0, W1, clear)
             if ok and f < 1.0:  # its first stretch first: a pair in contact stops it there
                 ok = self._path_bound(W0, np.asfortranarray(W0 + f * (W1 - W0)), [],
-                                      clear) == 1.0
-            ok = ok and self._path_bound(W0, W1, [], clear) == 1.0
+                                      clear, world) == 1.0
+            ok = ok and self._path_bound(W0, W1, [], clear, world) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok
