@@ -66,12 +66,9 @@ class CandidateCache:
         self.excluded = excluded
         self._ref = self._swept = None
 
-    def query(self, V0: np.ndarray, V1: np.ndarray | None, delta: float, keep: bool = True):
+    def query(self, V0: np.ndarray, V1: np.ndarray | None, delta: float):
         """``ipctk.Candidates``: at least the pairs whose boxes swept from ``V0`` to
-        ``V1`` (None: static at ``V0``), inflated by ``delta`` (m), overlap. ``keep``:
-        a query the lists do not answer replaces one of them; else (a path seen in
-        another frame than the solve's iterates, which later queries would not find
-        near) its own broad phase answers it and the lists stay."""
+        ``V1`` (None: static at ``V0``), inflated by ``delta`` (m), overlap."""
         V1_ = V0 if V1 is None else V1
         limit = SAFETY * self.radius - delta
         if not self._covers(V0, V1_, limit):
@@ -79,9 +76,6 @@ class CandidateCache:
                 self.hits += 1
                 return self._swept[3]
             spread = float(np.max(np.abs(V1_ - V0))) if V0.size else 0.0
-            if not keep:
-                self.misses += 1
-                return candidates(self._ipc, self.mesh, V0, V1, delta, self.excluded)
             if 0.5 * spread > limit:
                 self.misses += 1
                 grown = delta * (1.0 + SWEPT_MARGIN)

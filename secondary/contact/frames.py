@@ -1,29 +1,26 @@
-"""``PathFrame``: the frame in which a start path's collisions are checked.
+"""``PathFrame``: the path along which a start is checked, in two legs.
 
-Whether two primitives touch somewhere on a path is unchanged by any invertible affine map
-applied to every vertex at each instant. So the start checks (:meth:`CollisionFreeSteps.
-_path_from`: may Newton start where the last step ended, moved to this step's pose?)
-need not measure the straight path from ``V0`` to ``V1``: any continuous path between
-them that no pair touches on the way certifies ``V1`` as reached without crossing. Two
-such paths:
+The start checks (:meth:`CollisionFreeSteps._path_from`: may Newton start where the last
+step ended, moved to this step's pose?) need not measure the straight path from ``V0`` to
+``V1``: any continuous path between them on which no pair touches certifies ``V1`` as
+reached without crossing. This one goes in two straight legs:
 
-- **translate**: the straight path less a common translation (the middle of the moves'
-  range on each axis), which changes no distance: the same path, seen moving with the
-  body;
-- **affine**: with ``V1 ~ V0 M + b`` (least squares, rows as points) and
-  ``M(t) = I + t (M - I)``, the path ``x(t) = z(t) M(t) + t b`` where ``z(t)`` is the
-  straight path from ``V0`` to ``z1 = (V1 - b) M^-1``. It starts at ``V0`` and ends at
-  ``V1``, and its pairs touch where those of ``z(t)`` do: the CCD measures ``z``. A hop
-  squashes and stretches the whole body, which a translation leaves in the path (on the
-  contact demo's free frames the vertices move a median 53 mm less the translation) and
-  the affine map takes out of it (a swept broad phase's candidates 1.62 M -> 0.35 M over
-  the shot's 35 path checks, their CCD time less than half).
+1. ``V0`` to ``V0 M + b``: every vertex (the body's and the colliders') moved by one
+   affine map, a straight path vertex by vertex (``V0 + t (V0 (M - I) + b)``), whose
+   every point is an invertible affine image of ``V0`` when ``|M - I|_2 < 1``: no pair
+   touches on it that did not touch at ``V0`` (none does: the last step ended
+   collision-free), and no distance shrinks by more than ``1 - |M - I|_2``. It needs no
+   query.
+2. ``V0 M + b`` to ``V1``, straight: what the map leaves, measured by CCD as any path.
 
-The affine frame is used where ``|M - I|_2 <= AFFINE_MAX_DEFORMATION`` (then ``M(t)`` has
-singular values of at least ``1 - t |M - I|_2``: invertible all along) and its ``z`` moves
-less than the translate's path (in mean square: the candidates grow with every move, not
-only the longest); its world path is curved (quadratic in ``t``), so a
-ground is checked along it (:meth:`PathFrame.lowest_heights`), not only at its end.
+With ``M = I`` and ``b`` the middle of the moves' range on each axis (**translate**), the
+first leg changes no distance at all. With ``(M, b)`` the least-squares fit of
+``V1 ~ V0 M + b`` (**affine**, rows as points) within ``AFFINE_MAX_DEFORMATION`` of the
+identity, the first leg also takes out the whole body's squash and stretch: on the
+contact demo's free frames the vertices move a median 53 mm less the translation, and
+the second leg's swept broad phases find 0.38 M candidates over the shot's 35 free-solve
+checks against 1.3 M. The affine path is taken where its second leg moves less (in mean
+square: the candidates grow with every move, not only the longest).
 """
 
 from __future__ import annotations
@@ -32,8 +29,8 @@ import numpy as np
 
 __all__ = ["PathFrame", "AFFINE_MAX_DEFORMATION", "moved"]
 
-#: the largest ``|M - I|_2`` of an affine frame (a rotation of 29 degrees, or a squash
-#: or stretch of 50%): ``M(t)`` keeps singular values of at least half
+#: the largest ``|M - I|_2`` of an affine first leg (a rotation of 29 degrees, or a
+#: squash or stretch of 50%): distances shrink on it by at most half
 AFFINE_MAX_DEFORMATION = 0.5
 
 
@@ -45,64 +42,43 @@ def moved(V0: np.ndarray, V1: np.ndarray) -> np.ndarray:
 
 
 def _spread(dV: np.ndarray) -> float:
-    """The moves' mean square (a swept broad phase's candidates grow with all of them,
-    not only with the longest)."""
+    """The moves' mean square."""
     return float(np.mean(np.einsum("ij,ij->i", dV, dV))) if len(dV) else 0.0
 
 
 class PathFrame:
-    """A path from ``V0`` to ``V1`` (k, 3) as the straight path from :attr:`start` to
-    :attr:`end` in a frame whose pairs touch where the path's do (module docstring).
+    """The two-leg path from ``V0`` to ``V1`` (k, 3) (module docstring).
 
     Attributes
     ----------
-    start, end : (k, 3) float, Fortran order
-        The straight path the CCD measures.
+    start : (k, 3) float, Fortran order
+        Where the first leg ends: ``V0`` moved by the translation or the affine map.
+    end : (k, 3) float, Fortran order
+        ``V1``. The second leg is the straight path from ``start`` to ``end``.
     kind : str
-        ``"translate"`` or ``"affine"``.
+        ``"translate"`` or ``"affine"`` (``affine=False``: always the former).
+    shrink : float
+        The least factor by which the first leg scales a distance (1: a translation):
+        a lower bound on the distances at ``V0`` times it bounds those at ``start``.
     """
 
-    def __init__(self, V0: np.ndarray, V1: np.ndarray):
-        self._V0, self._V1 = V0, V1
-        self.kind, self.start, self.end = "translate", moved(V0, V1), np.asfortranarray(V1)
-        self._p = self._q = None
-        fit = _affine(V0, V1)
+    def __init__(self, V0: np.ndarray, V1: np.ndarray, affine: bool = True):
+        self.kind, self.shrink = "translate", 1.0
+        self.start, self.end = moved(V0, V1), np.asfortranarray(V1)
+        fit = _affine(V0, V1) if affine else None
         if fit is None:
             return
-        M, b = fit
-        z1 = (V1 - b) @ np.linalg.inv(M)
-        if _spread(z1 - V0) < _spread(self.end - self.start):
-            self.kind, self.start, self.end = "affine", np.asfortranarray(V0), \
-                np.asfortranarray(z1)
-            # x(t) = V0 + t p + t^2 q, the world path
-            D = M - np.eye(3)
-            self._p = V0 @ D + (z1 - V0) + b
-            self._q = (z1 - V0) @ D
-
-    def lowest_heights(self, normal: np.ndarray, height: float, rows) -> np.ndarray:
-        """Each of ``rows``' least height above the plane ``x . normal = height`` over
-        the world path: on a straight path at its end (its start is where the last step
-        ended, above the plane), else over the whole path, its ends and where its
-        quadratic height is least."""
-        h1 = self.end_heights(normal, height, rows)
-        if self._p is None:
-            return h1
-        h0 = self._V0[rows] @ normal - height
-        hp, hq = self._p[rows] @ normal, self._q[rows] @ normal
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(hq > 0.0, -hp / (2.0 * hq), -1.0)
-        inside = (t > 0.0) & (t < 1.0)
-        low = np.minimum(h0, h1)
-        return np.where(inside, np.minimum(low, h0 + t * hp + t * t * hq), low)
-
-    def end_heights(self, normal: np.ndarray, height: float, rows) -> np.ndarray:
-        """The heights of the path's end (``V1``) in the world."""
-        return self._V1[rows] @ normal - height
+        M, b, deformation = fit
+        start = V0 @ M + b
+        if _spread(V1 - start) < _spread(V1 - self.start):
+            self.kind, self.shrink = "affine", 1.0 - deformation
+            self.start = np.asfortranarray(start)
 
 
 def _affine(V0: np.ndarray, V1: np.ndarray):
-    """``(M, b)`` of the least-squares ``V1 ~ V0 M + b``, or None where it is not
-    within ``AFFINE_MAX_DEFORMATION`` of the identity (or the points span no volume)."""
+    """``(M, b, |M - I|_2)`` of the least-squares ``V1 ~ V0 M + b``, or None where it is
+    not within ``AFFINE_MAX_DEFORMATION`` of the identity (or the points span no
+    volume)."""
     if len(V0) < 4 or not (np.all(np.isfinite(V0)) and np.all(np.isfinite(V1))):
         return None
     c0, c1 = V0.mean(axis=0), V1.mean(axis=0)
@@ -111,6 +87,7 @@ def _affine(V0: np.ndarray, V1: np.ndarray):
     if not s[-1] > 1e-6 * s[0]:
         return None
     M = np.linalg.lstsq(X, V1 - c1, rcond=None)[0]
-    if not np.linalg.norm(M - np.eye(3), 2) <= AFFINE_MAX_DEFORMATION:
+    deformation = float(np.linalg.norm(M - np.eye(3), 2))
+    if not deformation <= AFFINE_MAX_DEFORMATION:
         return None
-    return M, c1 - c0 @ M
+    return M, c1 - c0 @ M, deformation

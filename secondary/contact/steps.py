@@ -171,7 +171,7 @@ class CollisionFreeSteps:
         return a
 
     def _path_bound(self, V0: np.ndarray, V1: np.ndarray, pieces: list,
-                    clear: float | None = None, keep: bool = True) -> float | None:
+                    clear: float | None = None) -> float | None:
         """The collision-free fraction of the straight path from ``V0`` to ``V1``: the
         toolkit's CCD on pieces whose longest vertex move is at most ``CCD_PIECE`` mean
         edge lengths (or ``d_hat``s, when larger), in order, up to the first impact.
@@ -180,9 +180,8 @@ class CollisionFreeSteps:
         piece measured (fractions of the path; candidates inflated by ``d_hat / 2``).
         ``clear``: a lower bound on every pair's distance at ``V0`` that is exact below
         ``d_hat`` (:meth:`clearance`), when known: the first piece's touching test then
-        needs no distance pass. ``keep``: its broad phases may replace the candidate
-        cache's lists (:meth:`CandidateCache.query`; not for a path seen in an affine
-        frame, :class:`PathFrame`, whose positions no later query comes near)."""
+        needs no distance pass (a lower bound below ``d_hat`` only asks for CCD where
+        the exact distance might not)."""
         dV = V1 - V0
         piece = CCD_PIECE * max(self.mean_edge, self.d_hat)
         n = min(MAX_PIECES, max(1, int(np.ceil(0.5 * _reach(dV) / piece))))
@@ -192,7 +191,7 @@ class CollisionFreeSteps:
             A = V0 if k == 0 else np.asfortranarray(V0 + lo * dV)
             B = V1 if k == n - 1 else np.asfortranarray(V0 + hi * dV)
             tb = time.perf_counter()
-            cand = self._broad.query(A, B, 0.5 * self.d_hat, keep)
+            cand = self._broad.query(A, B, 0.5 * self.d_hat)
             self.stats["broad_phase_seconds"] += time.perf_counter() - tb
             pieces.append((lo, hi, cand))
             reach = _reach(B - A)
@@ -308,10 +307,12 @@ class CollisionFreeSteps:
                 and V0.shape[0] == self.nb + self.no)
 
     def _path_from(self, V0: np.ndarray, V1: np.ndarray, clear: float | None) -> bool:
-        """Whether the straight path from ``V0`` (less a common translation) to ``V1``
-        is collision free: the ground's exactly (``V1``'s points above it), the pairs' by
-        CCD where they can meet (``clear``: the least distance of a pair at ``V0``, None:
-        not known)."""
+        """Whether a path from ``V0`` to ``V1`` is collision free: the body's translation
+        or affine map, which no pair can touch on, then the straight path from there
+        (:class:`PathFrame`; the translation's where the map's leg dips under the
+        ground); the ground's exactly (the points above it at the legs' ends: heights
+        change linearly along each), the pairs' by CCD where they can meet
+        (``clear``: the least distance of a pair at ``V0``, None: not known)."""
         t0, b0 = time.perf_counter(), self.stats["broad_phase_seconds"]
         floor = CCD_START_FLOOR * self.d_hat
         # the ground: a straight path between two points above a plane stays above it
@@ -320,19 +321,20 @@ class CollisionFreeSteps:
         if ok and not translate_of(V0, V1, clear):
             # (a path that no pair can close by its least distance is collision free:
             # what its CCD would find, without its broad phase; the body translating)
-            path = PathFrame(V0, V1)  # the path less the body's translation or affine map
-            if path.kind == "affine" and self.ground is not None:  # a curved world path
-                ok = bool(np.all(path.lowest_heights(self.ground.normal, self.ground.height,
-                                                     np.flatnonzero(self._ground_on)) > floor))
-            W0, W1 = path.start, path.end
-            # the translate frame's lists are of the world's positions (its last piece's
-            # ends at V1, where the next query of a free step looks): kept for later
-            world = path.kind == "translate"
-            f = self._prefix(W0, W1, clear)
+            path = PathFrame(V0, V1)
+            if path.kind == "affine" and self.ground is not None and not np.all(
+                    self.ground.heights(path.start[:self.nb])[self._ground_on] > floor):
+                # the map's image of where the last step ended dips under the ground
+                # (feet resting on it as the body squashes): the translate path
+                path = PathFrame(V0, V1, affine=False)
+            W0 = path.start
+            f = self._prefix(W0, V1, clear)
+            if clear is not None:  # a bound at W0 (the distances at V0 less the map's)
+                clear = path.shrink * clear
             if ok and f < 1.0:  # its first stretch first: a pair in contact stops it there
-                ok = self._path_bound(W0, np.asfortranarray(W0 + f * (W1 - W0)), [],
-                                      clear, world) == 1.0
-            ok = ok and self._path_bound(W0, W1, [], clear, world) == 1.0
+                ok = self._path_bound(W0, np.asfortranarray(W0 + f * (V1 - W0)), [],
+                                      clear) == 1.0
+            ok = ok and self._path_bound(W0, V1, [], clear) == 1.0
         self.stats["ccd_seconds"] += (time.perf_counter() - t0
                                       - (self.stats["broad_phase_seconds"] - b0))
         return ok
