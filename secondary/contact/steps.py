@@ -119,8 +119,9 @@ class CollisionFreeSteps:
 
     def follows(self, u1: np.ndarray) -> bool:
         """Whether the step's solve without the barrier, ``u1``, is its solve with it:
-        the straight path to ``u1`` from where the last step ended (less a common
-        translation) is collision free, as Newton's start check asks of a start
+        the path to ``u1`` from where the last step ended (the body's translation or
+        affine map, then straight: :class:`PathFrame`) is collision free, as Newton's
+        start check asks of a start
         (:meth:`_continues`), and ``u1`` is clear (no pair, no ground point closer than
         ``d_hat``). The barrier and its derivatives are then zero around ``u1``, which is
         a minimiser of the energy with the barrier too, reached without crossing a
@@ -248,8 +249,8 @@ class CollisionFreeSteps:
 
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
         """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
-        the straight path to it from where the last step ended (less a common
-        translation, which changes no distance) is collision free and no pair excluded
+        the path to it from where the last step ended (the body's translation or affine
+        map, on which no pair touches, then straight) is collision free and no pair excluded
         then is kept now; else the held start (:meth:`_held`) if the same holds of it;
         else ``u_c`` if the straight path to it from the rig's pose (``u_c = 0``, always
         feasible) is collision free; else the largest collision-free fraction of the
