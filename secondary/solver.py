@@ -380,7 +380,7 @@ class Solver(SolverState):
         ended clear of every pair (:meth:`ContactPotential.may_follow`), and whether
         the contact term keeps it as the step's solve with contact
         (:meth:`ContactPotential.follows`: nothing within the barrier's reach around
-        it, and the straight path to it from the last step's end crosses no pair).
+        it, and the path to it from the last step's end crosses no pair).
         ``(None, False)``: not tried. On the frames where nothing is near, most of a
         shot, this spares every Newton iteration its broad phase and CCD."""
         contact = self.contact

@@ -53,8 +53,7 @@ class PathFrame:
     ----------
     start : (k, 3) float, Fortran order
         Where the first leg ends: ``V0`` moved by the translation or the affine map.
-    end : (k, 3) float, Fortran order
-        ``V1``. The second leg is the straight path from ``start`` to ``end``.
+        The second leg is the straight path from there to ``V1``.
     kind : str
         ``"translate"`` or ``"affine"`` (``affine=False``: always the former).
     shrink : float
@@ -63,8 +62,7 @@ class PathFrame:
     """
 
     def __init__(self, V0: np.ndarray, V1: np.ndarray, affine: bool = True):
-        self.kind, self.shrink = "translate", 1.0
-        self.start, self.end = moved(V0, V1), np.asfortranarray(V1)
+        self.kind, self.shrink, self.start = "translate", 1.0, moved(V0, V1)
         fit = _affine(V0, V1) if affine else None
         if fit is None:
             return
@@ -82,11 +80,9 @@ def _affine(V0: np.ndarray, V1: np.ndarray):
     if len(V0) < 4 or not (np.all(np.isfinite(V0)) and np.all(np.isfinite(V1))):
         return None
     c0, c1 = V0.mean(axis=0), V1.mean(axis=0)
-    X = V0 - c0
-    s = np.linalg.svd(X, compute_uv=False)
+    M, _, _, s = np.linalg.lstsq(V0 - c0, V1 - c1, rcond=None)
     if not s[-1] > 1e-6 * s[0]:
         return None
-    M = np.linalg.lstsq(X, V1 - c1, rcond=None)[0]
     deformation = float(np.linalg.norm(M - np.eye(3), 2))
     if not deformation <= AFFINE_MAX_DEFORMATION:
         return None

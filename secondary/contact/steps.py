@@ -121,9 +121,8 @@ class CollisionFreeSteps:
         """Whether the step's solve without the barrier, ``u1``, is its solve with it:
         the path to ``u1`` from where the last step ended (the body's translation or
         affine map, then straight: :class:`PathFrame`) is collision free, as Newton's
-        start check asks of a start
-        (:meth:`_continues`), and ``u1`` is clear (no pair, no ground point closer than
-        ``d_hat``). The barrier and its derivatives are then zero around ``u1``, which is
+        start check asks of a start (:meth:`_continues`), and ``u1`` is clear (no pair,
+        no ground point closer than ``d_hat``). The barrier and its derivatives are then zero around ``u1``, which is
         a minimiser of the energy with the barrier too, reached without crossing a
         pair. Counted in ``stats`` (``free_steps``, ``free_misses``)."""
         ok = self._continues(u1, consume=False) and self.is_clear(u1)
@@ -250,8 +249,8 @@ class CollisionFreeSteps:
     def feasible_start(self, u_c: np.ndarray) -> tuple[np.ndarray, bool]:
         """Where Newton starts from ``u_c`` (last step's on this step's pose): ``u_c`` if
         the path to it from where the last step ended (the body's translation or affine
-        map, on which no pair touches, then straight) is collision free and no pair excluded
-        then is kept now; else the held start (:meth:`_held`) if the same holds of it;
+        map, on which no pair touches, then straight) is collision free and no pair
+        excluded then is kept now; else the held start (:meth:`_held`) if the same holds of it;
         else ``u_c`` if the straight path to it from the rig's pose (``u_c = 0``, always
         feasible) is collision free; else the largest collision-free fraction of the
         latter. Returns the start and whether it was cut."""
@@ -355,8 +354,8 @@ class CollisionFreeSteps:
         return min(1.0, PREFIX_MOVE * self.d_hat / move) if move > 0.0 else 1.0
 
     def _continues(self, u_c: np.ndarray, consume: bool = True) -> bool:
-        """Whether the straight path to ``u_c`` from where the last step ended is
-        collision free (:meth:`_path_from`) and may be checked (:meth:`_may_leave`).
+        """Whether the path to ``u_c`` from where the last step ended is collision free
+        (:meth:`_path_from`) and may be checked (:meth:`_may_leave`).
         ``consume``: forget that end (the next start is checked from the rig's pose
         unless a step ends again)."""
         last, clear = self._last, self._last_clear

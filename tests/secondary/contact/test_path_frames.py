@@ -21,8 +21,7 @@ def test_a_translation_is_taken_out_whole():
     V1 = V0 + np.array([0.3, -0.1, 0.2])
     path = PathFrame(V0, V1)
     assert path.shrink == 1.0
-    assert np.allclose(path.end - path.start, 0.0, atol=1e-12)
-    assert np.array_equal(path.end, V1)
+    assert np.allclose(V1 - path.start, 0.0, atol=1e-12)
 
 
 def test_a_squash_is_taken_out_by_the_first_leg():
@@ -37,8 +36,7 @@ def test_a_squash_is_taken_out_by_the_first_leg():
     assert path.kind == "affine"
     fit = np.linalg.lstsq(np.c_[V0, np.ones(len(V0))], V1, rcond=None)[0]
     assert np.allclose(path.start, V0 @ fit[:3] + fit[3], atol=1e-12)
-    assert np.array_equal(path.end, V1)
-    left = np.abs(path.end - path.start).max()
+    left = np.abs(V1 - path.start).max()
     translated = V1 - (V0 + 0.5 * (V1 - V0).max(axis=0) + 0.5 * (V1 - V0).min(axis=0))
     assert left < 0.05 * np.abs(translated).max()
     assert path.shrink == pytest.approx(1.0 - np.linalg.norm(fit[:3] - np.eye(3), 2))
@@ -82,8 +80,8 @@ def test_a_crossing_is_found_on_the_second_leg():
         assert path.kind == "affine"
         assert path.start[3, 2] > 0.0  # the first leg keeps the point above
         cand = ipctk.Candidates()
-        cand.build(mesh, path.start, path.end, 0.0)
-        t = cand.compute_collision_free_stepsize(mesh, path.start, path.end, 0.0, ccd)
+        cand.build(mesh, path.start, V1, 0.0)
+        t = cand.compute_collision_free_stepsize(mesh, path.start, np.asfortranarray(V1), 0.0, ccd)
         assert (t < 1.0) == crosses
 
 
