@@ -15,9 +15,10 @@ run to run in the last bits; ``--ipc-threads N`` measures N all the same) it cou
 thread's work.
 
 ``--rounds N`` repeats the pair N times in one process and adds, after the rounds' rows,
-the median of the rounds' ratios and the pooled ratio (the median frame with contact
-over the median frame without): the frame without contact is the same solve in every
-round, so its spread is the machine's, and a ratio over the median of its runs moves
+the median of the rounds' ratios, the pooled ratio (the median frame with contact
+over the median frame without) and the best ratio (the fastest frame with contact over
+the fastest without): the frame without contact is the same solve in every round, so
+its spread is the machine's, and a ratio over the median or the best of its runs moves
 less than one round's.
 """
 
@@ -64,7 +65,8 @@ def main(argv=None) -> int:
               f"(from {min(r['ratio'] for r in rounds):.2f} to "
               f"{max(r['ratio'] for r in rounds):.2f}), pooled {out['ratio_pooled']:.2f} "
               f"({out['with_ms_median']:.1f} against {out['without_ms_median']:.1f} ms a "
-              f"frame), cpu pooled {out['cpu_ratio_pooled']:.2f}")
+              f"frame), cpu pooled {out['cpu_ratio_pooled']:.2f}, best {out['ratio_best']:.2f} "
+              f"({out['with_ms_best']:.1f} against {out['without_ms_best']:.1f})")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))
     return 0
@@ -79,7 +81,17 @@ def _pooled(rounds: list) -> dict:
             "with_ms_median": med["with_ms_per_frame"],
             "without_ms_median": med["without_ms_per_frame"],
             "ratio_pooled": med["with_ms_per_frame"] / med["without_ms_per_frame"],
-            "cpu_ratio_pooled": med["with_cpu_ms_per_frame"] / med["without_cpu_ms_per_frame"]}
+            "cpu_ratio_pooled": med["with_cpu_ms_per_frame"] / med["without_cpu_ms_per_frame"],
+            **_best(rounds)}
+
+
+def _best(rounds: list) -> dict:
+    """The fastest frame with contact over the fastest without, each the best of the
+    rounds: a shared machine only ever slows a run down, so each best is the nearest to
+    the machine's own speed."""
+    best = {k: min(r[k]["ms_per_frame"] for r in rounds) for k in ("with", "without")}
+    return {"with_ms_best": best["with"], "without_ms_best": best["without"],
+            "ratio_best": best["with"] / best["without"]}
 
 
 if __name__ == "__main__":

@@ -61,9 +61,11 @@ def test_sigterm_inside_a_compiled_kernel_raises_terminated():
     previous = signal.signal(signal.SIGALRM, lambda s, f: os.kill(os.getpid(), signal.SIGTERM))
     try:
         for trial in range(20):  # the signal lands at different points of the calls
-            signal.setitimer(signal.ITIMER_REAL, 1e-4 + 3e-5 * trial)
             with pytest.raises(Terminated):
                 with sigterm_raises():
+                    # armed once the handler is in place: armed before it, a slow machine
+                    # took the 0.1 ms to get there and the default action ended pytest
+                    signal.setitimer(signal.ITIMER_REAL, 1e-4 + 3e-5 * trial)
                     for _ in range(100_000):
                         energies_forces(x, T, G, vol, 1, p, p)
     finally:
