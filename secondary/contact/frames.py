@@ -18,9 +18,9 @@ first leg changes no distance at all. With ``(M, b)`` the least-squares fit of
 ``V1 ~ V0 M + b`` (**affine**, rows as points) within ``AFFINE_MAX_DEFORMATION`` of the
 identity, the first leg also takes out the whole body's squash and stretch: on the
 contact demo's free frames the vertices move a median 53 mm less the translation, and
-the second leg's swept broad phases find 0.38 M candidates over the shot's 35 free-solve
-checks against 1.3 M. The affine path is taken where its second leg moves less (in mean
-square: the candidates grow with every move, not only the longest).
+the CCD pieces' candidates on the frames outside the impact fall from 1.30 M a shot to
+0.47 M (bench/README.md, stop 26). The affine path is taken where its second leg moves
+less (in mean square: the candidates grow with every move, not only the longest).
 """
 
 from __future__ import annotations

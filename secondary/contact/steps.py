@@ -122,9 +122,10 @@ class CollisionFreeSteps:
         the path to ``u1`` from where the last step ended (the body's translation or
         affine map, then straight: :class:`PathFrame`) is collision free, as Newton's
         start check asks of a start (:meth:`_continues`), and ``u1`` is clear (no pair,
-        no ground point closer than ``d_hat``). The barrier and its derivatives are then zero around ``u1``, which is
-        a minimiser of the energy with the barrier too, reached without crossing a
-        pair. Counted in ``stats`` (``free_steps``, ``free_misses``)."""
+        no ground point closer than ``d_hat``). The barrier and its derivatives are then
+        zero around ``u1``, which is a minimiser of the energy with the barrier too,
+        reached without crossing a pair. Counted in ``stats`` (``free_steps``,
+        ``free_misses``)."""
         ok = self._continues(u1, consume=False) and self.is_clear(u1)
         self.stats["free_steps" if ok else "free_misses"] += 1
         self._free_backoff = 0 if ok else min(FREE_BACKOFF_MAX,
@@ -331,7 +332,7 @@ class CollisionFreeSteps:
             f = self._prefix(W0, V1, clear)
             if clear is not None:  # a bound at W0 (the distances at V0 less the map's)
                 clear = path.shrink * clear
-            if ok and f < 1.0:  # its first stretch first: a pair in contact stops it there
+            if f < 1.0:  # its first stretch first: a pair in contact stops it there
                 ok = self._path_bound(W0, np.asfortranarray(W0 + f * (V1 - W0)), [],
                                       clear) == 1.0
             ok = ok and self._path_bound(W0, V1, [], clear) == 1.0
