@@ -1,7 +1,7 @@
 """Contact's work counted, not timed: what the toolkit and Newton did on a shot.
 
     python3 bench/contact_counts.py shots/demo_contact.yaml [--frames A:B]
-        [--impact 22:33] [--json out.json]
+        [--impact 22:33] [--json out.json] [--nudge K]
 
 On a machine shared with other work the same run's time varies by 20% to 40% between
 runs, far more than most changes to contact's solve; the counts do not vary at all. This
@@ -16,6 +16,15 @@ runs the shot once (the toolkit on one thread) and prints, split between the fra
 - Newton iterations, CHOLMOD factorisations (a failed exact attempt counts);
 - a digest of every frame's secondary motion ``u_c`` (the same digest: the same bits
   of the written points).
+
+The impact frames' counts are chaotic in the last bits: a change that moves any CCD
+bound or barrier sum by an ulp sends Newton down another path there, and the counts move
+with it whatever the change is worth (on the demo, the contact distance times
+``1 + K * 1e-9`` for K = 0 to 4 gives 246 to 287 impact-frame iterations). ``--nudge K``
+multiplies every character's contact ``distance`` by ``1 + K * 1e-9`` (a change far
+below any effect but that one): the counts of ``--nudge 0`` to ``--nudge N`` give the
+spread a change must beat, and a change that moves the bits is compared over such a
+set, not on one run.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ import sys
 import tempfile
 import traceback
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -99,12 +109,30 @@ def _instrument(counts: Counter, frame: list, impact: tuple, digest):
     linsolve.CholmodSolver.factor = counted_factor
 
 
+def _nudged(shot, k: float):
+    """``shot`` with every contact ``distance`` (given or the default) times
+    ``1 + k * 1e-9``; unchanged for ``k = 0``."""
+    if not k:
+        return shot
+    def nudge(contact):
+        if contact is None:
+            return None
+        if contact.distance is None:
+            raise SystemExit("--nudge needs an explicit contact distance in the shot")
+        return replace(contact, distance=contact.distance * (1.0 + k * 1e-9))
+    chars = tuple(replace(c, contact=nudge(c.contact)) for c in shot.characters)
+    return replace(shot, characters=chars,
+                   defaults=replace(shot.defaults, contact=nudge(shot.defaults.contact)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("shot")
     ap.add_argument("--frames", default=None, help="A:B")
     ap.add_argument("--impact", default="22:33", help="report indices A:B (inclusive)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--nudge", type=float, default=0.0,
+                    help="contact distance times 1 + K * 1e-9 (the spread of the counts)")
     a = ap.parse_args(argv)
     import ipctk
     ipctk.set_num_threads(1)
@@ -113,7 +141,7 @@ def main(argv=None) -> int:
     counts, frame, digest = Counter(), [-1], hashlib.sha256()
     impact = tuple(int(x) for x in a.impact.split(":"))
     _instrument(counts, frame, impact, digest)
-    shot = load_shot(a.shot)
+    shot = _nudged(load_shot(a.shot), a.nudge)
     frames = None if a.frames is None else tuple(float(x) for x in a.frames.split(":"))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "counted.usdc"
