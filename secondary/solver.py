@@ -360,6 +360,7 @@ class Solver(SolverState):
                 if contact.max_step(res.x, u_c - res.x) < 1.0:
                     u_c = res.x  # the projection's round-off would cross a collision
                 contact.end_step(u_c)
+                contact.record_constrained_share(u_c, self.constraint.Q)
             if not np.all(np.isfinite(u_c)):
                 return iterations, factorizations, "not_finite", max_dE
             disp = np.max(np.linalg.norm(u_c.reshape(-1, 3), axis=1)) / self._rig_size(ur)

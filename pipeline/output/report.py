@@ -23,7 +23,7 @@ def report_path(output) -> Path:
 #: the per-frame lists of a character's ``contact`` in the report (docs/report.md)
 CONTACT_KEYS = ("active_pairs", "min_distance", "excluded_pairs", "ccd_cuts", "start_cuts",
                 "ccd_refused", "ccd_clipped", "ms", "broad_phase_ms", "ccd_ms", "barrier_ms",
-                "stiffness", "free_steps", "free_misses", "start_holds")
+                "stiffness", "free_steps", "free_misses", "start_holds", "constrained_share")
 
 
 class CharacterReport:
@@ -88,7 +88,8 @@ class CharacterReport:
                "stiffness": float(stats["kappa"]),
                "free_steps": int(stats.get("free_steps", 0)),
                "free_misses": int(stats.get("free_misses", 0)),
-               "start_holds": int(stats.get("start_holds", 0))}
+               "start_holds": int(stats.get("start_holds", 0)),
+               "constrained_share": stats.get("constrained_share")}
         for k in CONTACT_KEYS:
             self.contact[k].append(row[k])
 

@@ -372,7 +372,7 @@ class ContactPotential(CollisionFreeSteps):
         self.stats = {"active_pairs": 0, "min_distance": np.inf, "excluded": 0,
                       "ccd_cuts": 0, "start_cuts": 0, "ccd_refused": 0, "ccd_clipped": 0,
                       "free_steps": 0, "free_misses": 0, "start_holds": 0,
-                      "seconds": 0.0,
+                      "constrained_share": None, "seconds": 0.0,
                       "broad_phase_seconds": 0.0, "ccd_seconds": 0.0,
                       "barrier_seconds": 0.0}
 
@@ -385,6 +385,22 @@ class ContactPotential(CollisionFreeSteps):
         self._last = (self.positions(u_c), self._excluded, self._ground_on.copy())
         # what lets the next start skip its swept query (steps.py, _continues)
         self._last_clear = self.clearance(u_c)
+
+    def record_constrained_share(self, u_c: np.ndarray, Q: np.ndarray) -> None:
+        """Record the share of the barrier's push at a step's result ``u_c`` that the
+        rig's constraint takes: ``|Q^T g| / |g|`` for the barrier's gradient ``g`` (``Q``
+        (3n, r): the constraint's orthonormal basis, whose span holds every force the
+        constraint absorbs). Near 1 the secondary motion cannot move the body away from
+        what it presses on, only the rig's own motion can. The frame's is the largest
+        of its steps; None while nothing is closer than ``d_hat``."""
+        if not self.kappa or not Q.shape[1] or not self.active_pairs(u_c):
+            return
+        g = self.unit_gradient(u_c)
+        norm = float(np.linalg.norm(g))
+        if norm > 0.0:
+            share = min(1.0, float(np.linalg.norm(Q.T @ g)) / norm)
+            last = self.stats["constrained_share"]
+            self.stats["constrained_share"] = share if last is None else max(last, share)
 
     def frame_stats(self) -> dict:
         s = dict(self.stats)

@@ -183,3 +183,38 @@ def test_self_contact_gives_the_same_bits_run_after_run():
     for other in runs[1:]:
         for a, b in zip(runs[0], other):
             assert np.array_equal(a, b)
+
+
+def test_a_rig_pressing_the_body_on_the_ground_converges_and_reports_the_constraints_share():
+    """One affine handle lowers the whole bar to 0.1 mm above the ground (momentum
+    leaking off): the barrier's push is mostly one the rig could answer, which the
+    constraint forbids the secondary motion; Newton still converges (the flesh lifts the
+    bottom), and the report's share is the part of the push the constraint's rows take
+    (measured here by a least-squares fit of the push by those rows themselves)."""
+    from rigs import lbs_jacobian
+    b = sc.bar()
+    X = b.mesh.X
+    J = lbs_jacobian(X, np.ones((len(X), 1)))
+    solver = Solver(b.mesh, material("arap", 1e5, 0.4), J, sc.settings())
+    floor = float(X[:, 1].min()) - sc.DROP - 1e-4
+    contact = ContactPotential(ContactSurface.from_tet_boundary(b.mesh),
+                               ContactSettings(distance=sc.D_HAT, ground_normal=(0, 1, 0),
+                                               ground_height=floor))
+    solver.attach_contact(contact)
+    C = solver.constraint.C
+    C = np.asarray(C.todense() if hasattr(C, "todense") else C)
+    shares = []
+    for f in range(1, 12):
+        res = solver.step(J @ sc.drop(f).reshape(-1) - X.ravel())
+        assert res.converged and res.iterations <= 40
+        lowest = float((X + solver.u.reshape(-1, 3))[:, 1].min())
+        assert lowest > floor
+        share = res.contact["constrained_share"]
+        if not res.contact["active_pairs"]:
+            assert share is None
+            continue
+        g = contact.unit_gradient(solver.u_c)
+        lam = np.linalg.lstsq(C.T, g, rcond=None)[0]
+        assert share == pytest.approx(np.linalg.norm(C.T @ lam) / np.linalg.norm(g), abs=1e-9)
+        shares.append(share)
+    assert len(shares) >= 4 and min(shares) > 0.5
