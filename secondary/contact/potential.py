@@ -391,14 +391,15 @@ class ContactPotential(CollisionFreeSteps):
         rig's constraint takes: ``|Q^T g| / |g|`` for the barrier's gradient ``g`` (``Q``
         (3n, r): the constraint's orthonormal basis, whose span holds every force the
         constraint absorbs). Near 1 the secondary motion cannot move the body away from
-        what it presses on, only the rig's own motion can. The frame's is the largest
-        of its steps; None while nothing is closer than ``d_hat``."""
-        if not self.kappa or not Q.shape[1] or not self.active_pairs(u_c):
+        what it presses on, only the rig's own motion can (0: a constraint with no rows).
+        The frame's is the largest of its steps; None while nothing is closer than
+        ``d_hat``."""
+        if not self.kappa or not self.active_pairs(u_c):
             return
         g = self.unit_gradient(u_c)
         norm = float(np.linalg.norm(g))
         if norm > 0.0:
-            share = min(1.0, float(np.linalg.norm(Q.T @ g)) / norm)
+            share = min(1.0, float(np.linalg.norm(Q.T @ g)) / norm) if Q.shape[1] else 0.0
             last = self.stats["constrained_share"]
             self.stats["constrained_share"] = share if last is None else max(last, share)
 
