@@ -110,10 +110,12 @@ def _instrument(counts: Counter, frame: list, impact: tuple, digest):
 
 
 def _nudged(shot, k: float):
-    """``shot`` with every contact ``distance`` (given or the default) times
-    ``1 + k * 1e-9``; unchanged for ``k = 0``."""
+    """``shot`` with every contact ``distance`` times ``1 + k * 1e-9`` (each must be
+    given: the default is the body's, known only once it is built); unchanged for
+    ``k = 0``."""
     if not k:
         return shot
+
     def nudge(contact):
         if contact is None:
             return None
